@@ -1,0 +1,1 @@
+"""nxtlab server: FastAPI application, database, dispatcher and realtime hub."""

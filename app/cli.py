@@ -1,0 +1,127 @@
+"""``nxtlab`` command line: serve, agent, db upgrade, seed, demo."""
+
+from __future__ import annotations
+
+import argparse
+import asyncio
+import json
+import logging
+import os
+import signal
+import subprocess
+import sys
+from pathlib import Path
+from typing import Any
+
+from app.core.settings import get_settings
+
+log = logging.getLogger("nxtlab")
+UVICORN_WS = {"ws": "websockets-sansio", "ws_per_message_deflate": False}
+
+
+def _serve(args: argparse.Namespace) -> int:
+    import uvicorn
+
+    from app.main import create_app
+
+    settings = get_settings()
+    app = create_app(settings)
+    uvicorn.run(app, host=args.host or settings.host, port=args.port or settings.port,
+                log_level=args.log_level, **UVICORN_WS)  # type: ignore[arg-type]
+    return 0
+
+
+def _stations_from(args: argparse.Namespace) -> list[Any]:
+    from hardware.station.agent import StationConfig
+
+    if args.stations_file:
+        entries = json.loads(Path(args.stations_file).read_text())
+        return [StationConfig(token=e["token"], name=e.get("name", "sim"), seed=e.get("seed"))
+                for e in entries]
+    token = args.token or os.environ.get("NXTLAB_STATION_TOKEN")
+    if not token:
+        raise SystemExit("nxtlab agent: give --token, NXTLAB_STATION_TOKEN or --stations-file")
+    return [StationConfig(token=token, name=args.name, seed=args.seed)]
+
+
+def _agent(args: argparse.Namespace) -> int:
+    from hardware.station.agent import run_agents
+
+    stations = _stations_from(args)
+    if args.device != "sim":
+        raise SystemExit(f"nxtlab agent: device {args.device!r} is not available yet (use sim)")
+
+    async def main() -> None:
+        stop = asyncio.Event()
+        loop = asyncio.get_running_loop()
+        for sig in (signal.SIGINT, signal.SIGTERM):
+            loop.add_signal_handler(sig, stop.set)
+        await run_agents(args.server, stations, stop=stop)
+
+    asyncio.run(main())
+    return 0
+
+
+def _db_upgrade(_args: argparse.Namespace) -> int:
+    from app.core.migrate import upgrade
+
+    upgrade(get_settings().database_url)
+    return 0
+
+
+def _seed(_args: argparse.Namespace) -> int:
+    from app.core.db import make_engine, make_sessionmaker, transaction
+    from app.demo import seed
+
+    engine = make_engine(get_settings().database_url)
+    with transaction(make_sessionmaker(engine)) as db:
+        created = seed(db)
+    engine.dispose()
+    print("demo course created" if created else "demo course already present")
+    return 0
+
+
+def _demo(args: argparse.Namespace) -> int:
+    from app.demo_run import run_demo
+
+    return run_demo(get_settings(), host=args.host, port=args.port)
+
+
+def build_parser() -> argparse.ArgumentParser:
+    """The ``nxtlab`` argument parser (its sub-commands are checked by the tests)."""
+    parser = argparse.ArgumentParser(prog="nxtlab", description="nxtlab remote control lab")
+    sub = parser.add_subparsers(dest="command", required=True)
+    serve = sub.add_parser("serve", help="run the web server")
+    serve.add_argument("--host")
+    serve.add_argument("--port", type=int)
+    serve.add_argument("--log-level", default="info")
+    serve.set_defaults(func=_serve)
+    agent = sub.add_parser("agent", help="run station agent(s)")
+    agent.add_argument("--server", default="ws://127.0.0.1:8000", help="ws://host:port")
+    agent.add_argument("--token", help="station token (or NXTLAB_STATION_TOKEN)")
+    agent.add_argument("--name", default="sim")
+    agent.add_argument("--seed", type=int)
+    agent.add_argument("--device", default="sim", choices=["sim", "nxt"])
+    agent.add_argument("--stations-file", help="JSON list of {token, name, seed}")
+    agent.set_defaults(func=_agent)
+    db = sub.add_parser("db", help="database commands")
+    db_sub = db.add_subparsers(dest="db_command", required=True)
+    db_sub.add_parser("upgrade", help="apply migrations").set_defaults(func=_db_upgrade)
+    sub.add_parser("seed", help="create the demo course if missing").set_defaults(func=_seed)
+    demo = sub.add_parser("demo", help="migrate, seed, serve and run 15 simulated stations")
+    demo.add_argument("--host", default="127.0.0.1")
+    demo.add_argument("--port", type=int, default=8000)
+    demo.set_defaults(func=_demo)
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Entry point of the ``nxtlab`` console script."""
+    logging.basicConfig(level=logging.INFO, format="%(asctime)s %(levelname)s %(name)s %(message)s")
+    args = build_parser().parse_args(argv)
+    code: int = args.func(args)
+    return code
+
+
+if __name__ == "__main__":
+    sys.exit(main())

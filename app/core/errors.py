@@ -1,0 +1,82 @@
+"""The server's error root and its translation to HTTP responses."""
+
+from __future__ import annotations
+
+from fastapi import FastAPI, Request
+from fastapi.responses import JSONResponse
+
+from hardware.control.errors import SpecError
+
+
+class DomainError(Exception):
+    """A refusal a user should see: HTTP status, a machine code and a human message.
+
+    ``field`` (a dotted path into the request body) is set for bad input.
+    """
+
+    status_code = 400
+    code = "bad_request"
+
+    def __init__(self, message: str, *, field: str | None = None) -> None:
+        super().__init__(message)
+        self.message = message
+        self.field = field
+
+
+class NotFound(DomainError):
+    """The thing does not exist, or the caller may not know that it does."""
+
+    status_code = 404
+    code = "not_found"
+
+
+class Forbidden(DomainError):
+    """The caller is known but not allowed to do this."""
+
+    status_code = 403
+    code = "forbidden"
+
+
+class Unauthorized(DomainError):
+    """No valid credentials."""
+
+    status_code = 401
+    code = "unauthorized"
+
+
+class Conflict(DomainError):
+    """The request conflicts with the current state (e.g. cancelling a finished run)."""
+
+    status_code = 409
+    code = "conflict"
+
+
+class InvalidInput(DomainError):
+    """Input that passed parsing but not the domain's checks."""
+
+    status_code = 422
+    code = "invalid"
+
+
+def invalid_from_spec(err: SpecError, prefix: str = "") -> InvalidInput:
+    """Translate a hardware ``SpecError`` into a 422 naming the request field."""
+    field = f"{prefix}{err.field}" if prefix else err.field
+    return InvalidInput(err.reason, field=field)
+
+
+def _body(err: DomainError) -> dict[str, object]:
+    if err.status_code == 422:
+        loc = ["body", *(err.field or "").split(".")] if err.field else ["body"]
+        return {"detail": [{"loc": loc, "msg": err.message, "type": err.code}]}
+    return {"detail": err.message, "code": err.code}
+
+
+async def _handle_domain_error(_request: Request, err: Exception) -> JSONResponse:
+    assert isinstance(err, DomainError)
+    headers = {"WWW-Authenticate": "Bearer"} if err.status_code == 401 else None
+    return JSONResponse(_body(err), status_code=err.status_code, headers=headers)
+
+
+def install_error_handlers(app: FastAPI) -> None:
+    """Register the translation of ``DomainError`` to JSON responses."""
+    app.add_exception_handler(DomainError, _handle_domain_error)

@@ -1,0 +1,47 @@
+"""Password hashing (argon2), opaque tokens (stored as SHA-256) and CSRF tokens."""
+
+from __future__ import annotations
+
+import hashlib
+import hmac
+import secrets
+
+from argon2 import PasswordHasher
+from argon2.exceptions import InvalidHashError, VerificationError
+
+_hasher = PasswordHasher()
+_DUMMY_HASH = _hasher.hash("timing-equaliser")
+
+
+def hash_password(password: str) -> str:
+    """An argon2id hash of ``password``."""
+    return _hasher.hash(password)
+
+
+def verify_password(password_hash: str | None, password: str) -> bool:
+    """True when ``password`` matches; takes as long for an unknown user (``None``)."""
+    try:
+        return _hasher.verify(password_hash or _DUMMY_HASH, password) and password_hash is not None
+    except (VerificationError, InvalidHashError):
+        return False
+
+
+def new_token(prefix: str) -> tuple[str, str]:
+    """A fresh secret token ``prefix_…`` and the SHA-256 hex digest to store."""
+    token = f"{prefix}_{secrets.token_urlsafe(32)}"
+    return token, hash_token(token)
+
+
+def hash_token(token: str) -> str:
+    """SHA-256 hex of a high-entropy token (a slow hash is not needed for random secrets)."""
+    return hashlib.sha256(token.encode()).hexdigest()
+
+
+def new_csrf_token() -> str:
+    """A random per-session CSRF token."""
+    return secrets.token_urlsafe(24)
+
+
+def csrf_matches(expected: str | None, given: str | None) -> bool:
+    """Constant-time comparison of the session's CSRF token with the one a request carries."""
+    return bool(expected and given) and hmac.compare_digest(str(expected), str(given))

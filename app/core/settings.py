@@ -1,0 +1,61 @@
+"""Server settings from ``NXTLAB_*`` environment variables and ``.env``."""
+
+from __future__ import annotations
+
+from functools import lru_cache
+from pathlib import Path
+from typing import Literal, Self
+
+from pydantic import Field, model_validator
+from pydantic_settings import BaseSettings, SettingsConfigDict
+
+DEFAULT_SECRET = "change-me-development-only"  # noqa: S105 - the refused default
+
+
+class Settings(BaseSettings):
+    """Everything configurable about a server process.
+
+    ``secret_key`` signs session cookies; it must be changed outside ``development``.
+    """
+
+    model_config = SettingsConfigDict(env_prefix="NXTLAB_", env_file=".env", extra="ignore")
+
+    environment: Literal["development", "test", "production"] = "development"
+    database_url: str = Field(default_factory=lambda: f"sqlite:///{Path('var/nxtlab.db')}")
+    secret_key: str = DEFAULT_SECRET
+    host: str = "127.0.0.1"
+    port: int = 8000
+    session_max_age_s: int = 14 * 24 * 3600
+    secure_cookies: bool = False
+    agent_heartbeat_s: float = 2.0
+    agent_timeout_s: float = 10.0
+    max_duration_s: float = 120.0
+    min_ts_ms: int = 1
+    max_ts_ms: int = 1000
+    run_grace_s: float = 30.0
+    viewer_queue_frames: int = 256
+    dispatch_interval_s: float = 1.0
+    start_dispatcher: bool = True
+
+    @model_validator(mode="after")
+    def _refuse_default_secret(self) -> Self:
+        if self.environment == "development":
+            return self
+        if self.secret_key == DEFAULT_SECRET:
+            raise ValueError(
+                "NXTLAB_SECRET_KEY is still the development default: set a long random value"
+            )
+        if len(self.secret_key) < 32:
+            raise ValueError("NXTLAB_SECRET_KEY must be at least 32 characters")
+        return self
+
+    @property
+    def is_sqlite(self) -> bool:
+        """True when the database is an embedded SQLite file."""
+        return self.database_url.startswith("sqlite")
+
+
+@lru_cache
+def get_settings() -> Settings:
+    """The process's settings, built once on first use (never at import time)."""
+    return Settings()

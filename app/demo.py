@@ -1,0 +1,55 @@
+"""The demo course: an instructor, four students in two teams, 15 simulated stations."""
+
+from __future__ import annotations
+
+from sqlalchemy import select
+from sqlalchemy.orm import Session
+
+from app.courses import service as courses
+from app.courses.models import Course
+from app.stations import service as stations
+from app.stations.models import Station
+from app.users import service as users
+from app.users.models import Role
+
+COURSE_CODE = "CTRL3"
+N_STATIONS = 15
+DEMO_LOGINS = (
+    ("instructor", "instructor", Role.INSTRUCTOR),
+    *((f"student{i}", "student", Role.STUDENT) for i in range(1, 5)),
+)
+
+
+def station_name(index: int) -> str:
+    """Demo station names: S01 … S15."""
+    return f"S{index:02d}"
+
+
+def is_seeded(db: Session) -> bool:
+    """True when the demo course exists already."""
+    return db.scalars(select(Course).where(Course.code == COURSE_CODE)).first() is not None
+
+
+def seed(db: Session) -> bool:
+    """Create the demo course unless it exists; returns True if it created it."""
+    if is_seeded(db):
+        return False
+    people = {name: users.create(db, username=name, password=pw, role=role)
+              for name, pw, role in DEMO_LOGINS}
+    course = courses.create_course(db, code=COURSE_CODE, title="Control Engineering 3 (demo)")
+    group_a = courses.create_group(db, course=course, name="A")
+    group_b = courses.create_group(db, course=course, name="B")
+    courses.create_team(db, course=course, name="Team 1", group=group_a,
+                        members=[people["student1"], people["student2"]])
+    courses.create_team(db, course=course, name="Team 2", group=group_b,
+                        members=[people["student3"], people["student4"]])
+    for i in range(1, N_STATIONS + 1):
+        stations.create(db, name=station_name(i), kind="sim")
+    return True
+
+
+def rotate_station_tokens(db: Session) -> dict[str, str]:
+    """New agent tokens for the demo stations (the demo's own agents use them); name → token."""
+    names = [station_name(i) for i in range(1, N_STATIONS + 1)]
+    found = db.scalars(select(Station).where(Station.name.in_(names)).order_by(Station.name))
+    return {s.name: stations.rotate_token(db, station=s) for s in found}

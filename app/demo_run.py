@@ -1,0 +1,64 @@
+"""``nxtlab demo``: migrate, seed, start the server and 15 simulated station agents."""
+
+from __future__ import annotations
+
+import json
+import os
+import subprocess
+import sys
+import tempfile
+from pathlib import Path
+
+from app.core.db import make_engine, make_sessionmaker, transaction
+from app.core.migrate import upgrade
+from app.core.settings import Settings
+from app.demo import DEMO_LOGINS, rotate_station_tokens, seed
+
+
+def _prepare(settings: Settings) -> dict[str, str]:
+    upgrade(settings.database_url)
+    engine = make_engine(settings.database_url)
+    with transaction(make_sessionmaker(engine)) as db:
+        seed(db)
+        tokens = rotate_station_tokens(db)
+    engine.dispose()
+    return tokens
+
+
+def _write_stations_file(tokens: dict[str, str]) -> Path:
+    entries = [{"name": name, "token": token, "seed": i} for i, (name, token)
+               in enumerate(sorted(tokens.items()), start=1)]
+    fd, path = tempfile.mkstemp(prefix="nxtlab-demo-stations-", suffix=".json")
+    with os.fdopen(fd, "w") as handle:
+        json.dump(entries, handle)
+    return Path(path)
+
+
+def _banner(host: str, port: int, n_stations: int) -> str:
+    logins = "\n".join(f"    {name:<11} / {password}" for name, password, _ in DEMO_LOGINS)
+    return (f"\n  nxtlab demo: http://{host}:{port}/  ({n_stations} simulated stations)\n"
+            f"  logins (username / password):\n{logins}\n  Ctrl-C stops everything.\n")
+
+
+def run_demo(settings: Settings, *, host: str, port: int) -> int:
+    """Run the demo until Ctrl-C; the agents run in a child process over the real websocket."""
+    tokens = _prepare(settings)
+    stations_file = _write_stations_file(tokens)
+    server = subprocess.Popen([sys.executable, "-m", "app.cli", "serve", "--host", host,
+                               "--port", str(port), "--log-level", "warning"])
+    agents = subprocess.Popen([sys.executable, "-m", "app.cli", "agent", "--server",
+                               f"ws://{host}:{port}", "--stations-file", str(stations_file)])
+    print(_banner(host, port, len(tokens)), flush=True)
+    try:
+        return server.wait()
+    except KeyboardInterrupt:
+        return 0
+    finally:
+        for child in (agents, server):
+            child.terminate()
+        for child in (agents, server):
+            try:
+                child.wait(timeout=10)
+            except subprocess.TimeoutExpired:
+                child.kill()
+        stations_file.unlink(missing_ok=True)

@@ -1,0 +1,88 @@
+"""``create_app(settings)``: the FastAPI application (no engine or settings at import time)."""
+
+from __future__ import annotations
+
+import asyncio
+import contextlib
+from collections.abc import AsyncIterator, Coroutine
+from pathlib import Path
+from typing import Any
+
+from fastapi import APIRouter, Depends, FastAPI
+from fastapi.staticfiles import StaticFiles
+from fastapi.templating import Jinja2Templates
+from starlette.middleware.sessions import SessionMiddleware
+
+from app.core.db import make_engine, make_sessionmaker
+from app.core.deps import get_current_user
+from app.core.errors import install_error_handlers
+from app.core.settings import Settings
+from app.realtime import agent_ws, viewer_ws
+from app.realtime.agents import AgentRegistry
+from app.realtime.hub import Hub
+from app.runs.router import router as runs_router
+from app.scheduling.dispatcher import Dispatcher
+from app.stations.router import router as stations_router
+from app.users.router import public_router as auth_public_router
+from app.users.router import router as users_router
+from app.web.router import router as web_router
+
+FRONTEND = Path(__file__).resolve().parent.parent / "frontend"
+
+
+def _api_router() -> APIRouter:
+    authenticated = APIRouter(dependencies=[Depends(get_current_user)])
+    for router in (users_router, stations_router, runs_router):
+        authenticated.include_router(router)
+    return authenticated
+
+
+def _lifespan(app: FastAPI) -> Any:
+    @contextlib.asynccontextmanager
+    async def lifespan(_app: FastAPI) -> AsyncIterator[None]:
+        tasks: set[asyncio.Task[Any]] = set()
+
+        def background(coro: Coroutine[Any, Any, Any]) -> None:
+            task = asyncio.create_task(coro)
+            tasks.add(task)
+            task.add_done_callback(tasks.discard)
+
+        state = app.state
+        state.loop, state.background = asyncio.get_running_loop(), background
+        state.dispatcher = Dispatcher(
+            sessions=state.sessions, registry=state.agents, hub=state.hub,
+            settings=state.settings,
+        )
+        if state.settings.start_dispatcher:
+            state.dispatcher.start()
+        try:
+            yield
+        finally:
+            await state.dispatcher.stop()
+            state.engine.dispose()
+
+    return lifespan
+
+
+def create_app(settings: Settings) -> FastAPI:
+    """Build the application for ``settings``: database, hub, dispatcher, routes, pages."""
+    app = FastAPI(title="nxtlab", version="0.1.0", docs_url="/docs")
+    app.router.lifespan_context = _lifespan(app)
+    app.state.settings = settings
+    app.state.engine = make_engine(settings.database_url)
+    app.state.sessions = make_sessionmaker(app.state.engine)
+    app.state.hub = Hub(max_frames=settings.viewer_queue_frames)
+    app.state.agents = AgentRegistry()
+    app.state.templates = Jinja2Templates(directory=FRONTEND / "templates")
+    app.add_middleware(
+        SessionMiddleware, secret_key=settings.secret_key, session_cookie="nxtlab_session",
+        max_age=settings.session_max_age_s, same_site="lax", https_only=settings.secure_cookies,
+    )
+    install_error_handlers(app)
+    app.include_router(auth_public_router)
+    app.include_router(_api_router())
+    app.include_router(agent_ws.router)
+    app.include_router(viewer_ws.router)
+    app.include_router(web_router)
+    app.mount("/static", StaticFiles(directory=FRONTEND / "static"), name="static")
+    return app

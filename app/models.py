@@ -1,0 +1,20 @@
+"""Every model, imported so that ``Base.metadata`` is complete (Alembic, tests)."""
+
+from app.core.db import Base
+from app.courses.models import Course, CourseGroup, Team, TeamMember
+from app.runs.models import Run, RunData
+from app.stations.models import Station
+from app.users.models import ApiToken, User
+
+__all__ = [
+    "ApiToken",
+    "Base",
+    "Course",
+    "CourseGroup",
+    "Run",
+    "RunData",
+    "Station",
+    "Team",
+    "TeamMember",
+    "User",
+]

@@ -1,0 +1,1 @@
+"""Realtime: the agent endpoint, the viewer hub and websocket fan-out."""

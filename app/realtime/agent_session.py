@@ -1,0 +1,159 @@
+"""One agent connection's life: hello, heartbeats, run events, frames, results, goodbye."""
+
+from __future__ import annotations
+
+import asyncio
+import logging
+from typing import Any
+
+from sqlalchemy.orm import Session, sessionmaker
+from starlette.concurrency import run_in_threadpool
+from starlette.websockets import WebSocketDisconnect
+
+from app.realtime import agent_db
+from app.realtime.agents import AgentConnection
+from app.runs import lifecycle
+from app.runs.models import Run
+from app.scheduling.dispatcher import end_message
+from hardware.station import frames, messages
+
+log = logging.getLogger(__name__)
+
+
+class AgentSession:
+    """Serves one authenticated agent connection (see ``hardware.station.messages``)."""
+
+    def __init__(self, *, conn: AgentConnection, state: Any) -> None:
+        self.conn = conn
+        self.sessions: sessionmaker[Session] = state.sessions
+        self.registry = state.agents
+        self.hub = state.hub
+        self.dispatcher = state.dispatcher
+        self.settings = state.settings
+        self._result_meta: dict[str, Any] | None = None
+        self._stray_frames = 0
+
+    async def open(self, *, name: str, hello: dict[str, Any]) -> None:
+        """Register the connection, record the device, send welcome."""
+        old = self.registry.add(self.conn)
+        if old is not None:
+            await old.close(code=messages.CLOSE_REPLACED)
+        device = hello.get("device") if isinstance(hello.get("device"), dict) else {}
+        await run_in_threadpool(
+            agent_db.mark_online, self.sessions, station_id=self.conn.station_id,
+            connection_id=self.conn.connection_id, device=device,
+        )
+        await self.conn.send({
+            "type": "welcome", "station_id": self.conn.station_id, "name": name,
+            "heartbeat_s": self.settings.agent_heartbeat_s,
+        })
+        self.hub.stations_changed(messages.encode({"type": "stations.changed"}))
+        self.dispatcher.wake()
+
+    async def serve(self) -> None:
+        """Receive until the agent disconnects or falls silent for ``agent_timeout_s``."""
+        ws = self.conn.websocket
+        while True:
+            try:
+                event = await asyncio.wait_for(ws.receive(), self.settings.agent_timeout_s)
+            except (TimeoutError, WebSocketDisconnect, RuntimeError):
+                return
+            if event["type"] == "websocket.disconnect":
+                return
+            if event.get("bytes") is not None:
+                await self._on_bytes(event["bytes"])
+            elif event.get("text") is not None:
+                await self._on_text(event["text"])
+
+    async def close(self) -> None:
+        """Forget the connection; requeue or interrupt the run it held."""
+        if self.registry.remove(self.conn):
+            await run_in_threadpool(
+                agent_db.mark_offline, self.sessions, station_id=self.conn.station_id,
+                connection_id=self.conn.connection_id,
+            )
+            await self.dispatcher.agent_lost(self.conn)
+            self.hub.stations_changed(messages.encode({"type": "stations.changed"}))
+
+    async def _on_text(self, text: str) -> None:
+        try:
+            message = messages.decode(text)
+        except messages.MessageError as err:
+            await self.conn.send({"type": "error", "code": "bad_message", "message": str(err)})
+            return
+        kind = message["type"]
+        if kind == "heartbeat":
+            await run_in_threadpool(
+                agent_db.heartbeat, self.sessions, station_id=self.conn.station_id,
+                connection_id=self.conn.connection_id, battery_mv=message.get("battery_mv"),
+            )
+        elif kind == "run.started":
+            await self._on_started(message.get("run_id"))
+        elif kind == "run.result":
+            self._result_meta = message
+        elif kind == "error":
+            log.warning("station %s reports: %s", self.conn.station_id, message)
+
+    async def _on_started(self, run_id: object) -> None:
+        if not isinstance(run_id, int) or run_id != self.conn.run_id:
+            log.warning("station %s started run %r it was not given", self.conn.station_id, run_id)
+            return
+        started = await run_in_threadpool(self._mark_started, run_id)
+        if started:
+            self.hub.notify(run_id, messages.encode({"type": "status", "status": "running"}))
+            self.hub.stations_changed(messages.encode({"type": "stations.changed"}))
+
+    def _mark_started(self, run_id: int) -> bool:
+        with self.sessions() as db:
+            return lifecycle.mark_started(db, run_id=run_id, station_id=self.conn.station_id)
+
+    async def _on_bytes(self, payload: bytes) -> None:
+        try:
+            frame_header = frames.HEADER.unpack_from(payload)
+        except Exception:  # noqa: BLE001 - struct.error on a short frame
+            return
+        run_id, flags = frame_header[3], frame_header[1]
+        if flags & frames.FLAG_LOG:
+            await self._on_log(run_id, payload)
+        elif run_id == self.conn.run_id:
+            self.hub.publish(run_id, payload)
+        else:
+            self._stray_frames += 1
+            if self._stray_frames in (1, 100, 10_000):
+                log.warning("station %s: frames for run %s it does not hold (rejected, %d so far)",
+                            self.conn.station_id, run_id, self._stray_frames)
+
+    async def _on_log(self, run_id: int, payload: bytes) -> None:
+        meta, self._result_meta = self._result_meta, None
+        if meta is None or meta.get("run_id") != run_id:
+            log.warning("station %s: log for run %s without its run.result", self.conn.station_id,
+                        run_id)
+            return
+        try:
+            frame = frames.decode_frame(payload)
+        except frames.FrameError as err:
+            await self.conn.send({"type": "error", "code": "bad_frame", "message": str(err)})
+            return
+        run = await run_in_threadpool(self._finish, run_id, meta, frame)
+        await self.conn.send({"type": "run.ack", "run_id": run_id})
+        if self.conn.run_id == run_id:
+            self.conn.run_id = None
+        self.hub.end(run_id, end_message(run))
+        self.hub.stations_changed(messages.encode({"type": "stations.changed"}))
+        self.dispatcher.wake()
+
+    def _finish(self, run_id: int, meta: dict[str, Any], frame: frames.Frame) -> Run | None:
+        names = [str(c) for c in meta.get("columns", messages.LOG_COLUMNS)]
+        if len(names) != frame.columns.shape[0]:
+            names = [*messages.LOG_COLUMNS, *(f"x{i}" for i in range(frame.columns.shape[0] - 4))]
+        reason = meta.get("reason")
+        with self.sessions() as db:
+            stored = lifecycle.finish(
+                db, run_id=run_id, station_id=self.conn.station_id,
+                outcome=str(meta.get("outcome", "failed")),
+                reason=str(reason) if reason else None, names=names, columns=frame.columns,
+            )
+            if not stored:
+                log.warning("station %s: result for run %s not accepted", self.conn.station_id,
+                            run_id)
+            return db.get(Run, run_id)

@@ -1,0 +1,81 @@
+"""The agents connected to this server process, and how to talk to them."""
+
+from __future__ import annotations
+
+import asyncio
+import logging
+from dataclasses import dataclass, field
+
+from fastapi import WebSocket
+
+from hardware.station import messages
+
+log = logging.getLogger(__name__)
+SEND_TIMEOUT_S = 5.0
+
+
+@dataclass
+class AgentConnection:
+    """One live agent websocket, for one station."""
+
+    station_id: int
+    connection_id: str
+    websocket: WebSocket
+    run_id: int | None = None
+    pending_result: dict[str, object] | None = None
+    lock: asyncio.Lock = field(default_factory=asyncio.Lock)
+
+    async def send(self, message: messages.Message) -> bool:
+        """Send one JSON message; False (and the socket closed) if it cannot be delivered."""
+        try:
+            async with self.lock:
+                await asyncio.wait_for(
+                    self.websocket.send_text(messages.encode(message)), SEND_TIMEOUT_S
+                )
+        except Exception as err:  # noqa: BLE001 - any transport failure means: connection lost
+            log.warning("station %s: send failed (%s), closing", self.station_id, err)
+            await self.close()
+            return False
+        return True
+
+    async def close(self, code: int = 1011) -> None:
+        """Close the socket, ignoring a socket that is already gone."""
+        try:
+            await self.websocket.close(code=code)
+        except RuntimeError:
+            pass
+
+
+class AgentRegistry:
+    """Station id → its live connection (at most one; a newer one replaces an older one)."""
+
+    def __init__(self) -> None:
+        self._by_station: dict[int, AgentConnection] = {}
+        self.changed = asyncio.Event()
+
+    def add(self, conn: AgentConnection) -> AgentConnection | None:
+        """Register ``conn``; returns the connection it replaces, if any."""
+        old = self._by_station.get(conn.station_id)
+        self._by_station[conn.station_id] = conn
+        self.changed.set()
+        return old
+
+    def remove(self, conn: AgentConnection) -> bool:
+        """Forget ``conn`` if it is still the station's current one."""
+        if self._by_station.get(conn.station_id) is conn:
+            del self._by_station[conn.station_id]
+            self.changed.set()
+            return True
+        return False
+
+    def get(self, station_id: int) -> AgentConnection | None:
+        """The station's live connection in this process, if any."""
+        return self._by_station.get(station_id)
+
+    def station_ids(self) -> set[int]:
+        """Stations with a live agent in this process."""
+        return set(self._by_station)
+
+    def idle_station_ids(self) -> set[int]:
+        """Connected stations whose agent holds no run."""
+        return {sid for sid, conn in self._by_station.items() if conn.run_id is None}

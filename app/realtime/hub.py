@@ -1,0 +1,151 @@
+"""Fan-out of live frames to viewers: bounded queues, drop-oldest, one sender task each.
+
+The producer (an agent connection) never awaits a viewer's socket: ``publish`` appends the
+frame's bytes, encoded once, to every viewer's deque and wakes its sender. A stalled viewer only
+loses its own oldest frames; nobody else waits for it.
+"""
+
+from __future__ import annotations
+
+import asyncio
+import contextlib
+import logging
+from collections import deque
+from collections.abc import Awaitable, Callable
+from dataclasses import dataclass, field
+
+log = logging.getLogger(__name__)
+
+Payload = bytes | str
+Sender = Callable[[Payload], Awaitable[None]]
+
+
+class Viewer:
+    """One websocket subscriber with its own bounded queue and sender task."""
+
+    def __init__(self, send: Sender, *, max_frames: int, backlog: list[Payload] | None = None):
+        self._send = send
+        self._backlog: deque[Payload] = deque(backlog or [])
+        self._queue: deque[Payload] = deque(maxlen=max_frames)
+        self._wake = asyncio.Event()
+        self._closed = False
+        self.dropped = 0
+        self._task = asyncio.create_task(self._run())
+        if self._backlog:
+            self._wake.set()
+
+    def push(self, payload: Payload) -> None:
+        """Queue a payload; when the queue is full the oldest frame is dropped."""
+        if len(self._queue) == self._queue.maxlen:
+            self.dropped += 1
+        self._queue.append(payload)
+        self._wake.set()
+
+    def close_after_flush(self) -> None:
+        """Let the sender finish what is queued, then stop."""
+        self._closed = True
+        self._wake.set()
+
+    async def wait(self) -> None:
+        """Wait until the sender task ends (queue flushed after close, or the socket failed)."""
+        with contextlib.suppress(asyncio.CancelledError):
+            await self._task
+
+    def cancel(self) -> None:
+        """Stop sending at once."""
+        self._task.cancel()
+
+    async def _run(self) -> None:
+        while True:
+            await self._wake.wait()
+            self._wake.clear()
+            while self._backlog or self._queue:
+                item = self._backlog.popleft() if self._backlog else self._queue.popleft()
+                await self._send(item)
+            if self._closed:
+                return
+
+
+@dataclass
+class RunChannel:
+    """A run's live stream: frames so far (for late joiners) and its viewers."""
+
+    frames: list[bytes] = field(default_factory=list)
+    viewers: set[Viewer] = field(default_factory=set)
+    ended: bool = False
+
+
+class Hub:
+    """All live channels of this server process: one per run, plus the stations channel."""
+
+    def __init__(self, *, max_frames: int = 256) -> None:
+        self.max_frames = max_frames
+        self._runs: dict[int, RunChannel] = {}
+        self._station_viewers: set[Viewer] = set()
+
+    def channel(self, run_id: int) -> RunChannel:
+        """The run's channel, created on first use."""
+        return self._runs.setdefault(run_id, RunChannel())
+
+    def publish(self, run_id: int, frame: bytes) -> None:
+        """Record a live frame and hand the same bytes to every viewer of the run."""
+        chan = self.channel(run_id)
+        chan.frames.append(frame)
+        for viewer in chan.viewers:
+            viewer.push(frame)
+
+    def notify(self, run_id: int, message: str) -> None:
+        """Send a text message (status change) to the run's viewers."""
+        for viewer in self.channel(run_id).viewers:
+            viewer.push(message)
+
+    def subscribe(self, run_id: int, send: Sender, *, prologue: list[Payload]) -> Viewer:
+        """A new viewer that first receives ``prologue`` and every frame so far, then live ones."""
+        chan = self.channel(run_id)
+        viewer = Viewer(send, max_frames=self.max_frames, backlog=[*prologue, *chan.frames])
+        chan.viewers.add(viewer)
+        return viewer
+
+    def unsubscribe(self, run_id: int, viewer: Viewer) -> None:
+        """Remove a viewer and stop its sender."""
+        chan = self._runs.get(run_id)
+        if chan is not None:
+            chan.viewers.discard(viewer)
+        viewer.cancel()
+
+    def discard_if_unused(self, run_id: int) -> None:
+        """Forget a channel that has neither frames nor viewers."""
+        chan = self._runs.get(run_id)
+        if chan is not None and not chan.viewers and not chan.frames:
+            del self._runs[run_id]
+
+    def end(self, run_id: int, message: str) -> None:
+        """Send the end message, close the run's viewers after they flush, forget the channel."""
+        chan = self._runs.pop(run_id, None)
+        if chan is None:
+            return
+        chan.ended = True
+        for viewer in chan.viewers:
+            viewer.push(message)
+            viewer.close_after_flush()
+
+    def live_frames(self, run_id: int) -> list[bytes]:
+        """Frames received so far for a run that is still live."""
+        chan = self._runs.get(run_id)
+        return list(chan.frames) if chan else []
+
+    def subscribe_stations(self, send: Sender) -> Viewer:
+        """A viewer of station status changes."""
+        viewer = Viewer(send, max_frames=self.max_frames)
+        self._station_viewers.add(viewer)
+        return viewer
+
+    def unsubscribe_stations(self, viewer: Viewer) -> None:
+        """Remove a station-status viewer."""
+        self._station_viewers.discard(viewer)
+        viewer.cancel()
+
+    def stations_changed(self, message: str) -> None:
+        """Broadcast a station status message."""
+        for viewer in self._station_viewers:
+            viewer.push(message)

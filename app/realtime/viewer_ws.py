@@ -1,0 +1,148 @@
+"""Browser and script viewers: ``/ws/runs/{id}`` (live samples) and ``/ws/stations``."""
+
+from __future__ import annotations
+
+import asyncio
+import contextlib
+
+from fastapi import APIRouter, WebSocket
+from sqlalchemy.orm import Session, sessionmaker
+from starlette.concurrency import run_in_threadpool
+from starlette.websockets import WebSocketDisconnect, WebSocketState
+
+from app.realtime.hub import Payload, Viewer
+from app.runs import service as runs
+from app.runs import storage
+from app.runs.models import FINISHED, Run, RunData
+from app.scheduling.dispatcher import end_message
+from app.users import service as users
+from app.users.models import User
+from hardware.station import frames, messages
+
+router = APIRouter()
+CLOSE_POLICY = 1008
+
+
+def _viewer_user(websocket: WebSocket, db: Session) -> User | None:
+    scheme, _, token = websocket.headers.get("authorization", "").partition(" ")
+    token = token.strip() if scheme.lower() == "bearer" else websocket.query_params.get("token", "")
+    if token:
+        return users.user_for_api_token(db, token=token)
+    user_id = websocket.session.get("uid") if "session" in websocket.scope else None
+    user = db.get(User, user_id) if isinstance(user_id, int) else None
+    return user if user is not None and user.is_active else None
+
+
+def _load(factory: sessionmaker[Session], websocket: WebSocket, run_id: int) -> tuple[
+    Run | None, RunData | None
+]:
+    with factory() as db:
+        user = _viewer_user(websocket, db)
+        run = db.get(Run, run_id)
+        if user is None or run is None or not runs.can_see(db, user=user, run=run):
+            return None, None
+        db.commit()
+        return run, db.get(RunData, run_id) if run.status in FINISHED else None
+
+
+def _hello(run: Run) -> str:
+    return messages.encode({
+        "type": "run", "run_id": run.id, "status": run.status, "ts_ms": run.ts_ms,
+        "duration_s": run.duration_s, "columns": list(messages.LOG_COLUMNS),
+        "simulated": run.simulated, "station_id": run.station_id,
+    })
+
+
+def _stored_frame(data: RunData) -> bytes:
+    columns = storage.unpack(data)
+    return frames.encode_frame(run_id=data.run_id, seq=0, first_index=0, columns=columns,
+                               is_log=True)
+
+
+async def _send(websocket: WebSocket, payload: Payload) -> None:
+    if isinstance(payload, bytes):
+        await websocket.send_bytes(payload)
+    else:
+        await websocket.send_text(payload)
+
+
+async def _until_disconnect(websocket: WebSocket) -> None:
+    with contextlib.suppress(WebSocketDisconnect, RuntimeError):
+        while (await websocket.receive())["type"] != "websocket.disconnect":
+            pass
+
+
+async def _serve_viewer(websocket: WebSocket, viewer: Viewer) -> None:
+    listen = asyncio.create_task(_until_disconnect(websocket))
+    flush = asyncio.create_task(viewer.wait())
+    await asyncio.wait({listen, flush}, return_when=asyncio.FIRST_COMPLETED)
+    listen.cancel()
+    viewer.cancel()
+
+
+def _user_only(factory: sessionmaker[Session], websocket: WebSocket) -> User | None:
+    with factory() as db:
+        user = _viewer_user(websocket, db)
+        db.commit()
+        return user
+
+
+@router.websocket("/ws/runs/{run_id}")
+async def run_socket(websocket: WebSocket, run_id: int) -> None:
+    """Live frames of a run: first what it produced so far, then live ones, then an end message.
+
+    A finished run is sent at once from storage (one LOG frame) followed by its end message.
+    """
+    state = websocket.app.state
+    await websocket.accept()
+    run, data = await run_in_threadpool(_load, state.sessions, websocket, run_id)
+    if run is not None and run.status not in FINISHED:
+        viewer = state.hub.subscribe(run_id, lambda p: _send(websocket, p), prologue=[_hello(run)])
+        # The run may have ended between the load and the subscription: check once more.
+        run, data = await run_in_threadpool(_load, state.sessions, websocket, run_id)
+        if run is not None and run.status not in FINISHED:
+            try:
+                await _serve_viewer(websocket, viewer)
+            finally:
+                state.hub.unsubscribe(run_id, viewer)
+                state.hub.discard_if_unused(run_id)
+            await _close(websocket)
+            return
+        state.hub.unsubscribe(run_id, viewer)
+        state.hub.discard_if_unused(run_id)
+    if run is None:
+        await websocket.close(code=CLOSE_POLICY, reason="no such run, or not yours")
+        return
+    await _send_stored(websocket, run, data)
+
+
+async def _send_stored(websocket: WebSocket, run: Run, data: RunData | None) -> None:
+    with contextlib.suppress(WebSocketDisconnect, RuntimeError):
+        await websocket.send_text(_hello(run))
+        if data is not None:
+            await websocket.send_bytes(_stored_frame(data))
+        await websocket.send_text(end_message(run))
+    await _close(websocket)
+
+
+async def _close(websocket: WebSocket) -> None:
+    if websocket.application_state != WebSocketState.DISCONNECTED:
+        with contextlib.suppress(RuntimeError):
+            await websocket.close()
+
+
+@router.websocket("/ws/stations")
+async def stations_socket(websocket: WebSocket) -> None:
+    """A ``{"type": "stations.changed"}`` message whenever any station's status changes."""
+    state = websocket.app.state
+    await websocket.accept()
+    user = await run_in_threadpool(_user_only, state.sessions, websocket)
+    if user is None:
+        await websocket.close(code=CLOSE_POLICY, reason="log in first")
+        return
+    viewer = state.hub.subscribe_stations(lambda p: _send(websocket, p))
+    try:
+        await _serve_viewer(websocket, viewer)
+    finally:
+        state.hub.unsubscribe_stations(viewer)
+        await _close(websocket)

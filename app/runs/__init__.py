@@ -1,0 +1,1 @@
+"""Runs: submission, state machine, stored data and export."""

@@ -1,0 +1,162 @@
+"""Run state transitions shared by the dispatcher, the agent endpoint and cancellation.
+
+Every transition is a compare-and-set (``UPDATE … WHERE status = …``), so two server tasks or
+processes can never move one run twice, and a station is claimed only while it has no run.
+"""
+
+from __future__ import annotations
+
+import logging
+
+from sqlalchemy import update
+from sqlalchemy.orm import Session
+
+from app.core.db import utcnow
+from app.runs import storage
+from app.runs.models import Run, RunData, RunStatus
+from app.stations.models import Station
+from hardware.station.frames import FloatArray
+
+log = logging.getLogger(__name__)
+OUTCOMES = {"completed": RunStatus.COMPLETED, "failed": RunStatus.FAILED}
+
+
+def claim(db: Session, *, run_id: int, station_id: int, simulated: bool) -> bool:
+    """Assign a queued run to an idle station atomically; False if either was taken.
+
+    ``simulated`` records whether the station is a simulator, for every export of the run.
+    """
+    took_station = db.execute(
+        update(Station)
+        .where(Station.id == station_id, Station.current_run_id.is_(None))
+        .values(current_run_id=run_id)
+    ).rowcount
+    took_run = took_station and db.execute(
+        update(Run)
+        .where(Run.id == run_id, Run.status == RunStatus.QUEUED)
+        .values(
+            status=RunStatus.ASSIGNED, station_id=station_id, assigned_at=utcnow(),
+            simulated=simulated,
+        )
+    ).rowcount
+    if not took_run:
+        db.rollback()
+        return False
+    db.commit()
+    return True
+
+
+def release_station(db: Session, *, station_id: int, run_id: int) -> None:
+    """Free the station if it is still held by ``run_id``."""
+    db.execute(
+        update(Station)
+        .where(Station.id == station_id, Station.current_run_id == run_id)
+        .values(current_run_id=None)
+    )
+
+
+def mark_started(db: Session, *, run_id: int, station_id: int) -> bool:
+    """ASSIGNED → RUNNING for the station that holds the run."""
+    moved = db.execute(
+        update(Run)
+        .where(Run.id == run_id, Run.station_id == station_id, Run.status == RunStatus.ASSIGNED)
+        .values(status=RunStatus.RUNNING, started_at=utcnow())
+    ).rowcount
+    db.commit()
+    return bool(moved)
+
+
+def _store(db: Session, *, run: Run, names: list[str], columns: FloatArray, complete: bool) -> None:
+    existing = db.get(RunData, run.id)
+    if existing is not None:
+        db.delete(existing)
+        db.flush()
+    db.add(storage.pack(run_id=run.id, names=names, columns=columns, complete=complete))
+    run.n_samples = int(columns.shape[1])
+
+
+def outcome_status(outcome: str, reason: str | None) -> RunStatus:
+    """The run status for an agent's outcome; a stop on a limit keeps its data as completed."""
+    if outcome == "stopped":
+        return RunStatus.CANCELLED if reason == "cancelled" else RunStatus.COMPLETED
+    return OUTCOMES.get(outcome, RunStatus.FAILED)
+
+
+def finish(
+    db: Session,
+    *,
+    run_id: int,
+    station_id: int,
+    outcome: str,
+    reason: str | None,
+    names: list[str],
+    columns: FloatArray,
+) -> bool:
+    """Store a station's complete log and end the run; idempotent by run id.
+
+    Accepted while the run is assigned, running, or interrupted (a result delivered after a
+    reconnect); returns False, storing nothing, for a run that this station does not hold.
+    """
+    run = db.get(Run, run_id, with_for_update=True)
+    late_ok = (RunStatus.ASSIGNED, RunStatus.RUNNING, RunStatus.INTERRUPTED)
+    if run is None or run.station_id != station_id or run.status not in late_ok:
+        db.rollback()
+        return False
+    complete_row = db.get(RunData, run_id)
+    if complete_row is not None and complete_row.complete:
+        db.rollback()
+        return True
+    _store(db, run=run, names=names, columns=columns, complete=True)
+    run.status = outcome_status(outcome, reason)
+    run.status_reason = reason
+    run.finished_at = run.finished_at or utcnow()
+    release_station(db, station_id=station_id, run_id=run_id)
+    db.commit()
+    return True
+
+
+def interrupt(
+    db: Session, *, run_id: int, reason: str, partial: tuple[list[str], FloatArray] | None
+) -> bool:
+    """RUNNING/ASSIGNED → INTERRUPTED, keeping whatever samples were received."""
+    run = db.get(Run, run_id, with_for_update=True)
+    if run is None or run.status not in (RunStatus.RUNNING, RunStatus.ASSIGNED):
+        db.rollback()
+        return False
+    if partial is not None and partial[1].shape[1] > 0:
+        _store(db, run=run, names=partial[0], columns=partial[1], complete=False)
+    run.status, run.status_reason, run.finished_at = RunStatus.INTERRUPTED, reason, utcnow()
+    if run.station_id is not None:
+        release_station(db, station_id=run.station_id, run_id=run_id)
+    db.commit()
+    log.warning("run %s interrupted: %s", run_id, reason)
+    return True
+
+
+def requeue(db: Session, *, run_id: int, reason: str) -> bool:
+    """ASSIGNED (never started) → QUEUED, freeing its station."""
+    run = db.get(Run, run_id, with_for_update=True)
+    if run is None or run.status != RunStatus.ASSIGNED:
+        db.rollback()
+        return False
+    if run.station_id is not None:
+        release_station(db, station_id=run.station_id, run_id=run_id)
+    run.status, run.station_id, run.assigned_at = RunStatus.QUEUED, None, None
+    run.status_reason = reason
+    db.commit()
+    return True
+
+
+def cancel(db: Session, *, run: Run) -> bool:
+    """Cancel a run; True when it is done at once, False when its station must stop it."""
+    if run.status == RunStatus.QUEUED:
+        moved = db.execute(
+            update(Run)
+            .where(Run.id == run.id, Run.status == RunStatus.QUEUED)
+            .values(status=RunStatus.CANCELLED, finished_at=utcnow(), status_reason="cancelled")
+        ).rowcount
+        db.commit()
+        if moved:
+            return True
+        db.refresh(run)
+    return False

@@ -1,0 +1,108 @@
+"""Run routes (authenticated): submit, read, list, cancel, data."""
+
+from __future__ import annotations
+
+from typing import Annotated, Literal
+
+from fastapi import APIRouter, Query, Request, Response, status
+from fastapi.responses import JSONResponse, PlainTextResponse
+
+from app.core.deps import CurrentUser, SessionDep, SettingsDep
+from app.core.errors import Conflict
+from app.runs import export, lifecycle, service, storage
+from app.runs.models import ACTIVE, Run, RunStatus
+from app.runs.schemas import RunCreate, RunRead
+from hardware.station import messages
+
+router = APIRouter(prefix="/api/v1/runs", tags=["runs"])
+
+
+def _read(request: Request, db: SessionDep, run: Run) -> RunRead:
+    online = max(len(request.app.state.agents.station_ids()), 1)
+    return service.to_read(db, run=run, online_stations=online)
+
+
+@router.post("", response_model=RunRead, status_code=status.HTTP_201_CREATED)
+def create_run(
+    body: RunCreate, request: Request, db: SessionDep, settings: SettingsDep, user: CurrentUser
+) -> RunRead:
+    """Queue an experiment; it starts on the first idle station it may use."""
+    run = service.create(db, user=user, body=body, settings=settings)
+    db.commit()
+    request.app.state.loop.call_soon_threadsafe(request.app.state.dispatcher.wake)
+    return _read(request, db, run)
+
+
+@router.get("", response_model=list[RunRead])
+def read_runs(
+    request: Request,
+    db: SessionDep,
+    user: CurrentUser,
+    status_filter: Annotated[RunStatus | None, Query(alias="status")] = None,
+    station_id: int | None = None,
+    limit: Annotated[int, Query(ge=1, le=500)] = 50,
+    offset: Annotated[int, Query(ge=0)] = 0,
+) -> list[RunRead]:
+    """Runs the caller may see, newest first."""
+    found = service.list_visible(
+        db, user=user, status=status_filter, station_id=station_id, limit=limit, offset=offset
+    )
+    return [_read(request, db, run) for run in found]
+
+
+@router.get("/{run_id}", response_model=RunRead)
+def read_run(run_id: int, request: Request, db: SessionDep, user: CurrentUser) -> RunRead:
+    """One run with its status and queue position."""
+    return _read(request, db, service.get_visible(db, user=user, run_id=run_id))
+
+
+@router.post("/{run_id}/cancel", response_model=RunRead)
+def cancel_run(run_id: int, request: Request, db: SessionDep, user: CurrentUser) -> RunRead:
+    """Cancel a queued run at once, or ask its station to stop it (motor stopped, data kept)."""
+    run = service.get_visible(db, user=user, run_id=run_id)
+    if run.status not in ACTIVE:
+        raise Conflict(f"run {run_id} is already {run.status}")
+    state = request.app.state
+    if lifecycle.cancel(db, run=run):
+        state.loop.call_soon_threadsafe(state.hub.end, run_id, _end_cancelled())
+    elif run.station_id is not None:
+        run.status_reason = "cancel requested"
+        db.commit()
+        conn = state.agents.get(run.station_id)
+        if conn is not None and conn.run_id == run_id:
+            message = {"type": "run.cancel", "run_id": run_id}
+            state.loop.call_soon_threadsafe(state.background, conn.send(message))
+    db.refresh(run)
+    return _read(request, db, run)
+
+
+def _end_cancelled() -> str:
+    return messages.encode({"type": "end", "status": "cancelled", "reason": "cancelled"})
+
+
+@router.get(
+    "/{run_id}/data",
+    responses={200: {"content": {"text/csv": {}, "application/json": {}}}},
+)
+def read_run_data(
+    run_id: int,
+    db: SessionDep,
+    user: CurrentUser,
+    format: Literal["csv", "json", "mat"] = "csv",  # noqa: A002 - the public query name
+) -> Response:
+    """The run's samples: columns ``t_s, r, y_deg, u`` (+ states), as CSV, JSON or .mat."""
+    run = service.get_visible(db, user=user, run_id=run_id)
+    row = service.stored_data(db, run=run)
+    columns, names = storage.unpack(row), list(row.columns)
+    stem = f"nxtlab-run-{run.id}{'-simulated' if run.simulated else ''}"
+    if format == "json":
+        return JSONResponse(export.to_json(run, names, columns, row.complete))
+    if format == "mat":
+        return Response(
+            export.to_mat(run, names, columns), media_type="application/x-matlab-data",
+            headers={"Content-Disposition": f'attachment; filename="{stem}.mat"'},
+        )
+    return PlainTextResponse(
+        export.to_csv(names, columns), media_type="text/csv",
+        headers={"Content-Disposition": f'attachment; filename="{stem}.csv"'},
+    )

@@ -1,0 +1,129 @@
+"""Run API shapes: what a client submits and what it reads back."""
+
+from __future__ import annotations
+
+from datetime import datetime
+from typing import Annotated, Any, Literal
+
+from pydantic import BaseModel, ConfigDict, Field
+
+Finite = Annotated[float, Field(allow_inf_nan=False, ge=-1e6, le=1e6)]
+Positive = Annotated[float, Field(allow_inf_nan=False, gt=0, le=1e6)]
+NonNegative = Annotated[float, Field(allow_inf_nan=False, ge=0, le=1e6)]
+Matrix = list[list[Annotated[float, Field(allow_inf_nan=False)]]]
+
+
+class _Strict(BaseModel):
+    model_config = ConfigDict(extra="forbid", allow_inf_nan=False)
+
+
+class StepRef(_Strict):
+    """``offset`` before ``delay_s``, then ``offset + amplitude``."""
+
+    kind: Literal["step"]
+    amplitude: Finite
+    delay_s: NonNegative = 0.0
+    offset: Finite = 0.0
+
+
+class PulseRef(_Strict):
+    """Pulse train; the paper's Lab 1 input is amplitude 20, width 2.5 s, period 5 s."""
+
+    kind: Literal["pulse"]
+    amplitude: Finite
+    width_s: Positive
+    period_s: Positive
+    delay_s: NonNegative = 0.0
+    offset: Finite = 0.0
+
+
+class RampRef(_Strict):
+    """``offset`` until ``delay_s``, then rising at ``slope_per_s``."""
+
+    kind: Literal["ramp"]
+    slope_per_s: Finite
+    delay_s: NonNegative = 0.0
+    offset: Finite = 0.0
+
+
+class SineRef(_Strict):
+    """``offset + amplitude·sin(2π·freq_hz·t + phase_rad)``."""
+
+    kind: Literal["sine"]
+    amplitude: Finite
+    freq_hz: Positive
+    phase_rad: Finite = 0.0
+    offset: Finite = 0.0
+
+
+Reference = Annotated[StepRef | PulseRef | RampRef | SineRef, Field(discriminator="kind")]
+
+
+class OpenLoop(_Strict):
+    """Lab 1: the motor power is the reference, ``u = r``."""
+
+    kind: Literal["open_loop"]
+
+
+class LtiControllerIn(_Strict):
+    """A controller given directly in the universal form of architecture §2.
+
+    ``A`` n×n, ``B`` n×2 (acting on ``[r, y]``), ``C`` 1×n, ``D`` 1×2, ``E`` n×1 (fed with the
+    saturated ``u``), ``x0`` n; n ≤ 8.
+    """
+
+    kind: Literal["lti"]
+    A: Matrix = Field(default_factory=list)
+    B: Matrix = Field(default_factory=list)
+    C: Matrix = Field(default_factory=lambda: [[]])
+    D: Matrix
+    E: Matrix = Field(default_factory=list)
+    x0: list[Annotated[float, Field(allow_inf_nan=False)]] | None = None
+
+
+Controller = Annotated[OpenLoop | LtiControllerIn, Field(discriminator="kind")]
+
+
+class LimitsIn(_Strict):
+    """Safety limits that travel with the run."""
+
+    u_max: int = Field(default=100, ge=1, le=100)
+    max_angle_deg: float = Field(default=100_000.0, gt=0, le=1e7, allow_inf_nan=False)
+
+
+class RunCreate(_Strict):
+    """An experiment to queue. ``station_id`` null means any idle station."""
+
+    station_id: int | None = None
+    team_id: int | None = None
+    label: str = Field(default="", max_length=200)
+    ts_ms: int = Field(ge=1, le=1000, description="sample period, whole milliseconds")
+    duration_s: float = Field(gt=0, allow_inf_nan=False, description="run length in seconds")
+    reference: Reference
+    controller: Controller
+    limits: LimitsIn = Field(default_factory=LimitsIn)
+
+
+class RunRead(BaseModel):
+    """A run as a client sees it."""
+
+    id: int
+    status: str
+    status_reason: str | None
+    label: str
+    station_id: int | None
+    requested_station_id: int | None
+    team_id: int | None
+    simulated: bool | None
+    ts_ms: int
+    duration_s: float
+    reference: dict[str, Any]
+    controller: dict[str, Any]
+    limits: dict[str, Any]
+    n_samples: int
+    queue_position: int | None = None
+    estimated_start_at: datetime | None = None
+    created_at: datetime
+    assigned_at: datetime | None
+    started_at: datetime | None
+    finished_at: datetime | None

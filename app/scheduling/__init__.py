@@ -1,0 +1,1 @@
+"""Dispatch of queued runs to idle stations."""

@@ -1,0 +1,207 @@
+"""Dispatch queued runs to idle stations, and the watchdog that keeps no run stuck.
+
+One ``Dispatcher`` per server process. It wakes on every event that can free a station or add
+a run (submission, agent hello, result, disconnect) and once per ``dispatch_interval_s``.
+Database work runs in worker threads; claims are compare-and-set (see ``runs.lifecycle``).
+"""
+
+from __future__ import annotations
+
+import asyncio
+import contextlib
+import logging
+from dataclasses import dataclass
+from datetime import timedelta
+from typing import Any
+
+from sqlalchemy import select
+from sqlalchemy.orm import Session, sessionmaker
+from starlette.concurrency import run_in_threadpool
+
+from app.core.db import utcnow
+from app.core.settings import Settings
+from app.realtime.agents import AgentConnection, AgentRegistry
+from app.realtime.hub import Hub
+from app.realtime.partial import assemble
+from app.runs import lifecycle
+from app.runs.models import Run, RunStatus
+from app.stations.models import Station
+from hardware.station import messages
+
+log = logging.getLogger(__name__)
+ASSIGN_TIMEOUT_S = 15.0
+QUEUE_SCAN = 500
+
+
+@dataclass(frozen=True)
+class Assignment:
+    """A run claimed for a station, ready to send."""
+
+    run_id: int
+    station_id: int
+    spec: dict[str, Any]
+
+
+def end_message(run: Run | None) -> str:
+    """The text message that tells viewers a run is over."""
+    if run is None:
+        return messages.encode({"type": "end", "status": "unknown"})
+    return messages.encode({
+        "type": "end", "status": run.status, "reason": run.status_reason,
+        "n_samples": run.n_samples,
+    })
+
+
+class Dispatcher:
+    """Assigns runs, reacts to agents coming and going, and times out stuck runs."""
+
+    def __init__(
+        self, *, sessions: sessionmaker[Session], registry: AgentRegistry, hub: Hub,
+        settings: Settings,
+    ) -> None:
+        self.sessions, self.registry, self.hub, self.settings = sessions, registry, hub, settings
+        self._wake = asyncio.Event()
+        self._task: asyncio.Task[None] | None = None
+        self._sends: set[asyncio.Task[bool]] = set()
+
+    def start(self) -> None:
+        """Start the background loop (idempotent)."""
+        if self._task is None:
+            self._task = asyncio.create_task(self._loop(), name="dispatcher")
+
+    async def stop(self) -> None:
+        """Stop the background loop."""
+        if self._task is not None:
+            self._task.cancel()
+            with contextlib.suppress(asyncio.CancelledError):
+                await self._task
+            self._task = None
+
+    def wake(self) -> None:
+        """Ask for a dispatch pass soon."""
+        self._wake.set()
+
+    async def _loop(self) -> None:
+        while True:
+            with contextlib.suppress(TimeoutError):
+                await asyncio.wait_for(self._wake.wait(), self.settings.dispatch_interval_s)
+            self._wake.clear()
+            try:
+                await self.dispatch_once()
+                await self.watchdog_once()
+            except Exception:
+                log.exception("dispatcher pass failed; retrying on the next pass")
+
+    async def dispatch_once(self) -> int:
+        """Assign queued runs to idle connected stations; returns how many were sent."""
+        idle = self.registry.idle_station_ids()
+        if not idle:
+            return 0
+        claimed = await run_in_threadpool(self._claim, idle)
+        sent = 0
+        for item in claimed:
+            conn = self.registry.get(item.station_id)
+            if conn is not None:
+                conn.run_id = item.run_id
+        for item in claimed:
+            sent += await self._send_assignment(item)
+        return sent
+
+    async def _send_assignment(self, item: Assignment) -> int:
+        conn = self.registry.get(item.station_id)
+        message = {"type": "run.assign", "run_id": item.run_id, "spec": item.spec}
+        if conn is not None and await conn.send(message):
+            self.hub.notify(item.run_id, messages.encode({"type": "status", "status": "assigned"}))
+            return 1
+        await run_in_threadpool(self._requeue, item.run_id, "station went away before the start")
+        return 0
+
+    def _claim(self, idle: set[int]) -> list[Assignment]:
+        with self.sessions() as db:
+            rows = db.execute(select(Station.id, Station.simulated).where(
+                Station.id.in_(idle), Station.current_run_id.is_(None),
+                Station.in_maintenance.is_(False), Station.fault_reason.is_(None),
+            )).all()
+            simulated = {row.id: row.simulated for row in rows}
+            free = set(simulated)
+            queued = db.scalars(
+                select(Run).where(Run.status == RunStatus.QUEUED).order_by(Run.id).limit(QUEUE_SCAN)
+            ).all()
+            claims: list[Assignment] = []
+            for run in queued:
+                station_id = self._pick(run, free)
+                if station_id is None:
+                    continue
+                if lifecycle.claim(
+                    db, run_id=run.id, station_id=station_id, simulated=simulated[station_id]
+                ):
+                    free.discard(station_id)
+                    claims.append(Assignment(run.id, station_id, run.spec))
+                if not free:
+                    break
+            return claims
+
+    @staticmethod
+    def _pick(run: Run, free: set[int]) -> int | None:
+        if run.requested_station_id is not None:
+            return run.requested_station_id if run.requested_station_id in free else None
+        return min(free) if free else None
+
+    def _requeue(self, run_id: int, reason: str) -> None:
+        with self.sessions() as db:
+            lifecycle.requeue(db, run_id=run_id, reason=reason)
+
+    def interrupt_live(self, run_id: int, reason: str) -> Run | None:
+        """Interrupt a run, storing the live samples received so far (worker thread)."""
+        names, columns = assemble(self.hub.live_frames(run_id))
+        with self.sessions() as db:
+            lifecycle.interrupt(db, run_id=run_id, reason=reason, partial=(names, columns))
+            return db.get(Run, run_id)
+
+    async def agent_lost(self, conn: AgentConnection) -> None:
+        """The agent's connection ended: requeue a run it never started, interrupt a live one."""
+        run_id = conn.run_id
+        conn.run_id = None
+        if run_id is not None:
+            reason = "station disconnected during the run"
+            await run_in_threadpool(self._requeue, run_id, "station disconnected before start")
+            run = await run_in_threadpool(self.interrupt_live, run_id, reason)
+            if run is not None and run.status != RunStatus.QUEUED:
+                self.hub.end(run_id, end_message(run))
+        self.wake()
+
+    async def watchdog_once(self) -> None:
+        """Requeue runs assigned too long ago; interrupt runs far past their duration."""
+        stale_assigned, overdue = await run_in_threadpool(self._find_stuck)
+        for run_id in stale_assigned:
+            await run_in_threadpool(self._requeue, run_id, "station did not start the run")
+            self._forget(run_id)
+        for run_id in overdue:
+            run = await run_in_threadpool(
+                self.interrupt_live, run_id, "no result from the station in time"
+            )
+            self._forget(run_id)
+            self.hub.end(run_id, end_message(run))
+
+    def _forget(self, run_id: int) -> None:
+        for station_id in self.registry.station_ids():
+            conn = self.registry.get(station_id)
+            if conn is not None and conn.run_id == run_id:
+                conn.run_id = None
+                task = asyncio.create_task(conn.send({"type": "run.cancel", "run_id": run_id}))
+                self._sends.add(task)
+                task.add_done_callback(self._sends.discard)
+
+    def _find_stuck(self) -> tuple[list[int], list[int]]:
+        now = utcnow()
+        with self.sessions() as db:
+            assigned = db.scalars(select(Run).where(Run.status == RunStatus.ASSIGNED)).all()
+            running = db.scalars(select(Run).where(Run.status == RunStatus.RUNNING)).all()
+        limit = timedelta(seconds=ASSIGN_TIMEOUT_S)
+        stale = [r.id for r in assigned if r.assigned_at and now - r.assigned_at > limit]
+        overdue = [
+            r.id for r in running
+            if r.started_at
+            and now - r.started_at > timedelta(seconds=r.duration_s + self.settings.run_grace_s)
+        ]
+        return stale, overdue

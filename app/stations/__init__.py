@@ -1,0 +1,1 @@
+"""Experiment stations: registration, tokens and derived status."""

@@ -1,0 +1,38 @@
+"""Experiment stations (one NXT motor each, real or simulated)."""
+
+from __future__ import annotations
+
+from datetime import datetime
+
+from sqlalchemy import Boolean, ForeignKey, Integer, String
+from sqlalchemy.orm import Mapped, mapped_column
+
+from app.core.db import Base, UtcDateTime, utcnow
+
+
+class Station(Base):
+    """A station; its agent authenticates with a token whose SHA-256 is stored here.
+
+    Connection state (``online``, ``last_seen_at``) is kept in the database so that every server
+    process derives the same status.
+    """
+
+    __tablename__ = "stations"
+
+    id: Mapped[int] = mapped_column(primary_key=True)
+    name: Mapped[str] = mapped_column(String(64), unique=True)
+    kind: Mapped[str] = mapped_column(String(16), default="sim")
+    simulated: Mapped[bool] = mapped_column(Boolean, default=True)
+    token_hash: Mapped[str] = mapped_column(String(64), unique=True)
+    in_maintenance: Mapped[bool] = mapped_column(Boolean, default=False)
+    fault_reason: Mapped[str | None] = mapped_column(String(500), nullable=True)
+    online: Mapped[bool] = mapped_column(Boolean, default=False)
+    connection_id: Mapped[str | None] = mapped_column(String(64), nullable=True)
+    last_seen_at: Mapped[datetime | None] = mapped_column(UtcDateTime, nullable=True)
+    battery_mv: Mapped[int | None] = mapped_column(Integer, nullable=True)
+    firmware: Mapped[str | None] = mapped_column(String(64), nullable=True)
+    device_name: Mapped[str | None] = mapped_column(String(64), nullable=True)
+    current_run_id: Mapped[int | None] = mapped_column(
+        ForeignKey("runs.id", use_alter=True, ondelete="SET NULL"), nullable=True
+    )
+    created_at: Mapped[datetime] = mapped_column(UtcDateTime, default=utcnow)

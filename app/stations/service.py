@@ -1,0 +1,82 @@
+"""Stations: registration, tokens, connection state and derived status."""
+
+from __future__ import annotations
+
+from datetime import datetime, timedelta
+
+from sqlalchemy import select
+from sqlalchemy.orm import Session
+
+from app.core.db import utcnow
+from app.core.errors import Conflict, NotFound
+from app.core.security import hash_token, new_token
+from app.stations.models import Station
+from app.stations.schemas import StationRead, StationStatus
+
+TOKEN_PREFIX = "nxs"
+
+
+def derive_status(station: Station, *, now: datetime, timeout_s: float) -> StationStatus:
+    """Status from the stored facts: maintenance > offline > faulted > busy > idle."""
+    if station.in_maintenance:
+        return "maintenance"
+    seen = station.last_seen_at
+    if not station.online or seen is None or now - seen > timedelta(seconds=timeout_s):
+        return "offline"
+    if station.fault_reason:
+        return "faulted"
+    return "busy" if station.current_run_id is not None else "idle"
+
+
+def to_read(station: Station, *, timeout_s: float) -> StationRead:
+    """The API view of a station."""
+    status = derive_status(station, now=utcnow(), timeout_s=timeout_s)
+    return StationRead(
+        id=station.id,
+        name=station.name,
+        kind=station.kind,
+        simulated=station.simulated,
+        status=status,
+        fault_reason=station.fault_reason,
+        battery_mv=station.battery_mv,
+        firmware=station.firmware,
+        last_seen_at=station.last_seen_at,
+        current_run_id=station.current_run_id,
+    )
+
+
+def list_stations(db: Session) -> list[Station]:
+    """Every station, by name."""
+    return list(db.scalars(select(Station).order_by(Station.name)))
+
+
+def get(db: Session, *, station_id: int) -> Station:
+    """One station; ``NotFound`` otherwise."""
+    station = db.get(Station, station_id)
+    if station is None:
+        raise NotFound(f"no station with id {station_id}", field="station_id")
+    return station
+
+
+def create(db: Session, *, name: str, kind: str = "sim") -> tuple[Station, str]:
+    """Register a station; returns it and its agent token (the secret, shown once)."""
+    if db.scalars(select(Station).where(Station.name == name)).first() is not None:
+        raise Conflict(f"a station called {name!r} exists", field="name")
+    token, digest = new_token(TOKEN_PREFIX)
+    station = Station(name=name, kind=kind, simulated=kind == "sim", token_hash=digest)
+    db.add(station)
+    db.flush()
+    return station, token
+
+
+def rotate_token(db: Session, *, station: Station) -> str:
+    """Give the station a new agent token (the old one stops working); returns it."""
+    token, digest = new_token(TOKEN_PREFIX)
+    station.token_hash = digest
+    return token
+
+
+def by_token(db: Session, *, token: str) -> Station | None:
+    """The station whose agent token this is, or None."""
+    query = select(Station).where(Station.token_hash == hash_token(token))
+    return db.scalars(query).first()

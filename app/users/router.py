@@ -1,0 +1,49 @@
+"""Auth routes: API tokens for scripts, and who am I."""
+
+from __future__ import annotations
+
+from fastapi import APIRouter, status
+
+from app.core.deps import CurrentUser, SessionDep
+from app.core.errors import Unauthorized
+from app.courses.service import team_ids_for
+from app.users import service
+from app.users.schemas import TokenCreated, TokenRead, TokenRequest, UserRead
+
+public_router = APIRouter(prefix="/api/v1/auth", tags=["auth"])
+router = APIRouter(prefix="/api/v1", tags=["auth"])
+
+
+@public_router.post("/token", response_model=TokenCreated, status_code=status.HTTP_201_CREATED)
+def create_token(body: TokenRequest, db: SessionDep) -> TokenCreated:
+    """A new bearer token for ``Authorization: Bearer …``; 401 for wrong credentials."""
+    user = service.authenticate(db, username=body.username, password=body.password)
+    if user is None:
+        raise Unauthorized("wrong username or password")
+    token, secret = service.create_api_token(db, user=user, name=body.name)
+    db.commit()
+    return TokenCreated(id=token.id, token=secret, prefix=token.prefix, name=token.name)
+
+
+@router.get("/me", response_model=UserRead)
+def read_me(db: SessionDep, user: CurrentUser) -> UserRead:
+    """The authenticated user and their teams."""
+    return UserRead(
+        id=user.id, username=user.username, display_name=user.display_name, role=user.role,
+        team_ids=team_ids_for(db, user=user),
+    )
+
+
+@router.get("/auth/tokens", response_model=list[TokenRead])
+def read_tokens(db: SessionDep, user: CurrentUser) -> list[TokenRead]:
+    """The caller's API tokens."""
+    return [TokenRead.model_validate(t, from_attributes=True)
+            for t in service.list_api_tokens(db, user=user)]
+
+
+@router.post("/auth/tokens/{token_id}/revoke", response_model=TokenRead)
+def revoke_token(token_id: int, db: SessionDep, user: CurrentUser) -> TokenRead:
+    """Revoke one of the caller's tokens; it stops working at once."""
+    token = service.revoke_api_token(db, user=user, token_id=token_id)
+    db.commit()
+    return TokenRead.model_validate(token, from_attributes=True)

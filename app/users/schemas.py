@@ -1,0 +1,46 @@
+"""User and token API shapes."""
+
+from __future__ import annotations
+
+from datetime import datetime
+
+from pydantic import BaseModel, Field
+
+
+class TokenRequest(BaseModel):
+    """Exchange a username and password for an API token."""
+
+    username: str = Field(min_length=1, max_length=64)
+    password: str = Field(min_length=1, max_length=256)
+    name: str = Field(default="script", max_length=64, description="a label for the token")
+
+
+class TokenCreated(BaseModel):
+    """A new API token; ``token`` is shown only in this response."""
+
+    id: int
+    token: str
+    token_type: str = "bearer"
+    prefix: str
+    name: str
+
+
+class TokenRead(BaseModel):
+    """A token as listed (never the secret)."""
+
+    id: int
+    name: str
+    prefix: str
+    created_at: datetime
+    last_used_at: datetime | None
+    revoked_at: datetime | None
+
+
+class UserRead(BaseModel):
+    """The caller."""
+
+    id: int
+    username: str
+    display_name: str
+    role: str
+    team_ids: list[int]

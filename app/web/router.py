@@ -1,0 +1,116 @@
+"""Page routes: login, the student's lab page, the instructor's stations page."""
+
+from __future__ import annotations
+
+from typing import Annotated, Any
+from urllib.parse import quote
+
+from fastapi import APIRouter, Form, Request
+from fastapi.responses import HTMLResponse, RedirectResponse, Response
+
+from app.core.deps import SessionDep
+from app.core.security import csrf_matches, new_csrf_token
+from app.users import service as users
+from app.users.models import User
+
+router = APIRouter(include_in_schema=False)
+
+
+def _csrf(request: Request) -> str:
+    token = request.session.get("csrf")
+    if not isinstance(token, str):
+        token = new_csrf_token()
+        request.session["csrf"] = token
+    return token
+
+
+def _page(request: Request, name: str, user: User | None, **context: Any) -> HTMLResponse:
+    templates = request.app.state.templates
+    values = {"user": user, "csrf_token": _csrf(request), **context}
+    response: HTMLResponse = templates.TemplateResponse(request, name, values)
+    return response
+
+
+def _session_user(request: Request, db: SessionDep) -> User | None:
+    user_id = request.session.get("uid")
+    user = db.get(User, user_id) if isinstance(user_id, int) else None
+    return user if user is not None and user.is_active else None
+
+
+def _to_login(request: Request) -> RedirectResponse:
+    return RedirectResponse(f"/login?next={quote(request.url.path)}", status_code=303)
+
+
+def _home_for(user: User) -> str:
+    return "/instructor" if user.is_staff else "/lab"
+
+
+def _safe_next(target: str | None, user: User) -> str:
+    if target and target.startswith("/") and not target.startswith("//"):
+        return target
+    return _home_for(user)
+
+
+@router.get("/")
+def home(request: Request, db: SessionDep) -> Response:
+    """Students go to their lab page, instructors to the stations; others log in."""
+    user = _session_user(request, db)
+    return RedirectResponse(_home_for(user), 303) if user else _to_login(request)
+
+
+@router.get("/login", response_class=HTMLResponse)
+def login_form(request: Request, db: SessionDep, next: str = "") -> HTMLResponse:  # noqa: A002
+    """The login form."""
+    return _page(request, "login.html", _session_user(request, db), next=next, error=None)
+
+
+@router.post("/login", response_model=None)
+def login(
+    request: Request,
+    db: SessionDep,
+    username: Annotated[str, Form()],
+    password: Annotated[str, Form()],
+    csrf_token: Annotated[str, Form()] = "",
+    next: Annotated[str, Form()] = "",  # noqa: A002
+) -> Response:
+    """Check the credentials; on success start a session (new CSRF token) and redirect."""
+    if not csrf_matches(request.session.get("csrf"), csrf_token):
+        return _page(request, "login.html", None, next=next,
+                     error="Your form expired: please try again.")
+    user = users.authenticate(db, username=username, password=password)
+    if user is None:
+        response = _page(request, "login.html", None, next=next,
+                         error="Wrong username or password.")
+        response.status_code = 401
+        return response
+    request.session.clear()
+    request.session.update(uid=user.id, csrf=new_csrf_token())
+    return RedirectResponse(_safe_next(next, user), status_code=303)
+
+
+@router.post("/logout")
+def logout(request: Request, csrf_token: Annotated[str, Form()] = "") -> RedirectResponse:
+    """End the session (CSRF-checked, so another site cannot log you out)."""
+    if csrf_matches(request.session.get("csrf"), csrf_token):
+        request.session.clear()
+    return RedirectResponse("/login", status_code=303)
+
+
+@router.get("/lab", response_class=HTMLResponse, response_model=None)
+def lab_page(request: Request, db: SessionDep) -> Response:
+    """The student's page: pick a station, run the Lab 1 pulse, watch it live, download it."""
+    user = _session_user(request, db)
+    return _page(request, "lab.html", user) if user else _to_login(request)
+
+
+@router.get("/instructor", response_class=HTMLResponse, response_model=None)
+def instructor_page(request: Request, db: SessionDep) -> Response:
+    """The instructor's view of every station and its status."""
+    user = _session_user(request, db)
+    if user is None:
+        return _to_login(request)
+    if not user.is_staff:
+        response = _page(request, "forbidden.html", user)
+        response.status_code = 403
+        return response
+    return _page(request, "instructor.html", user)

@@ -1,0 +1,1 @@
+"""The universal controller runtime (architecture §2) and parametric reference signals."""

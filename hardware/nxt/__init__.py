@@ -1,0 +1,1 @@
+"""LEGO Communication Protocol (LCP) codec and the real-brick device."""

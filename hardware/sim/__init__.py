@@ -1,0 +1,1 @@
+"""Motor simulators and the virtual brick."""

@@ -1,0 +1,1 @@
+"""The station agent: device interface, agent loop and the agent ⇄ server wire protocol."""

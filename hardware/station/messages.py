@@ -1,0 +1,65 @@
+"""Agent ⇄ server wire protocol, version 1 (JSON text messages on ``/ws/agent``).
+
+The agent connects to ``ws(s)://SERVER/ws/agent`` with the header
+``Authorization: Bearer <station token>``. A wrong token closes the socket with code 4401
+(``CLOSE_UNAUTHORIZED``); a protocol version the server does not speak, with 4400.
+
+Agent → server::
+
+    {"type": "hello", "protocol": 1, "agent": "nxtlab-agent/0.1",
+     "device": {"kind": "sim" | "nxt", "simulated": bool, "name": str,
+                "firmware": str | null, "battery_mv": int | null},
+     "capabilities": {"max_order": int, "min_ts_ms": int, "references": [...]},
+     "pending_results": [run_id, ...]}          # results kept for a server that went away
+    {"type": "heartbeat", "run_id": int | null, "battery_mv": int | null}
+    {"type": "run.started", "run_id": int}
+    <binary live frames, see frames.py>
+    {"type": "run.result", "run_id": int, "outcome": "completed" | "failed" | "stopped",
+     "reason": str | null, "n_samples": int, "columns": ["t_s", "r", "y_deg", "u", ...]}
+    <one binary LOG frame with all the samples, sent right after run.result>
+
+Server → agent::
+
+    {"type": "welcome", "station_id": int, "name": str, "heartbeat_s": float}
+    {"type": "run.assign", "run_id": int, "spec": RunSpec-as-dict (hardware.control.spec)}
+    {"type": "run.cancel", "run_id": int}
+    {"type": "run.ack", "run_id": int}          # the result is stored: the agent may forget it
+    {"type": "error", "code": str, "message": str}
+
+An agent keeps each finished run's result until it receives ``run.ack`` for it, and sends it
+again (``run.result`` + LOG frame) after every reconnect: the server treats results
+idempotently by run id.
+"""
+
+from __future__ import annotations
+
+import json
+from typing import Any
+
+PROTOCOL_VERSION = 1
+CLOSE_BAD_REQUEST = 4400
+CLOSE_UNAUTHORIZED = 4401
+CLOSE_REPLACED = 4409
+LOG_COLUMNS = ("t_s", "r", "y_deg", "u")
+
+Message = dict[str, Any]
+
+
+class MessageError(ValueError):
+    """A text message that is not valid JSON, not an object, or lacks its ``type``."""
+
+
+def encode(message: Message) -> str:
+    """Serialize one message to compact JSON text."""
+    return json.dumps(message, separators=(",", ":"), allow_nan=False)
+
+
+def decode(text: str | bytes) -> Message:
+    """Parse one message; raises ``MessageError`` when it is not a typed JSON object."""
+    try:
+        value = json.loads(text)
+    except ValueError as err:
+        raise MessageError(f"message is not JSON: {err}") from err
+    if not isinstance(value, dict) or not isinstance(value.get("type"), str):
+        raise MessageError("message must be a JSON object with a string 'type'")
+    return value

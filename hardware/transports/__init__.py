@@ -1,0 +1,1 @@
+"""Byte transports to a brick: Bluetooth serial, USB, TCP."""
