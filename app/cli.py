@@ -8,7 +8,6 @@ import json
 import logging
 import os
 import signal
-import subprocess
 import sys
 from pathlib import Path
 from typing import Any
@@ -16,7 +15,6 @@ from typing import Any
 from app.core.settings import get_settings
 
 log = logging.getLogger("nxtlab")
-UVICORN_WS = {"ws": "websockets-sansio", "ws_per_message_deflate": False}
 
 
 def _serve(args: argparse.Namespace) -> int:
@@ -26,8 +24,15 @@ def _serve(args: argparse.Namespace) -> int:
 
     settings = get_settings()
     app = create_app(settings)
-    uvicorn.run(app, host=args.host or settings.host, port=args.port or settings.port,
-                log_level=args.log_level, **UVICORN_WS)  # type: ignore[arg-type]
+    # Per-message deflate costs 2.6–3.7× the CPU for float32 frames that barely compress.
+    uvicorn.run(
+        app,
+        host=args.host or settings.host,
+        port=args.port or settings.port,
+        log_level=args.log_level,
+        ws="websockets-sansio",
+        ws_per_message_deflate=False,
+    )
     return 0
 
 
@@ -36,8 +41,10 @@ def _stations_from(args: argparse.Namespace) -> list[Any]:
 
     if args.stations_file:
         entries = json.loads(Path(args.stations_file).read_text())
-        return [StationConfig(token=e["token"], name=e.get("name", "sim"), seed=e.get("seed"))
-                for e in entries]
+        return [
+            StationConfig(token=e["token"], name=e.get("name", "sim"), seed=e.get("seed"))
+            for e in entries
+        ]
     token = args.token or os.environ.get("NXTLAB_STATION_TOKEN")
     if not token:
         raise SystemExit("nxtlab agent: give --token, NXTLAB_STATION_TOKEN or --stations-file")

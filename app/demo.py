@@ -34,15 +34,27 @@ def seed(db: Session) -> bool:
     """Create the demo course unless it exists; returns True if it created it."""
     if is_seeded(db):
         return False
-    people = {name: users.create(db, username=name, password=pw, role=role)
-              for name, pw, role in DEMO_LOGINS}
+    people = {
+        name: users.create(db, username=name, password=pw, role=role)
+        for name, pw, role in DEMO_LOGINS
+    }
     course = courses.create_course(db, code=COURSE_CODE, title="Control Engineering 3 (demo)")
     group_a = courses.create_group(db, course=course, name="A")
     group_b = courses.create_group(db, course=course, name="B")
-    courses.create_team(db, course=course, name="Team 1", group=group_a,
-                        members=[people["student1"], people["student2"]])
-    courses.create_team(db, course=course, name="Team 2", group=group_b,
-                        members=[people["student3"], people["student4"]])
+    courses.create_team(
+        db,
+        course=course,
+        name="Team 1",
+        group=group_a,
+        members=[people["student1"], people["student2"]],
+    )
+    courses.create_team(
+        db,
+        course=course,
+        name="Team 2",
+        group=group_b,
+        members=[people["student3"], people["student4"]],
+    )
     for i in range(1, N_STATIONS + 1):
         stations.create(db, name=station_name(i), kind="sim")
     return True

@@ -26,8 +26,8 @@ def _prepare(settings: Settings) -> dict[str, str]:
 
 
 def _write_stations_file(tokens: dict[str, str]) -> Path:
-    entries = [{"name": name, "token": token, "seed": i} for i, (name, token)
-               in enumerate(sorted(tokens.items()), start=1)]
+    # The skeleton's stations all run the paper's nominal motor; per-station spread comes later.
+    entries = [{"name": name, "token": token} for name, token in sorted(tokens.items())]
     fd, path = tempfile.mkstemp(prefix="nxtlab-demo-stations-", suffix=".json")
     with os.fdopen(fd, "w") as handle:
         json.dump(entries, handle)
@@ -36,18 +36,25 @@ def _write_stations_file(tokens: dict[str, str]) -> Path:
 
 def _banner(host: str, port: int, n_stations: int) -> str:
     logins = "\n".join(f"    {name:<11} / {password}" for name, password, _ in DEMO_LOGINS)
-    return (f"\n  nxtlab demo: http://{host}:{port}/  ({n_stations} simulated stations)\n"
-            f"  logins (username / password):\n{logins}\n  Ctrl-C stops everything.\n")
+    return (
+        f"\n  nxtlab demo: http://{host}:{port}/  ({n_stations} simulated stations)\n"
+        f"  logins (username / password):\n{logins}\n  Ctrl-C stops everything.\n"
+    )
+
+
+def _child(*args: str) -> subprocess.Popen[bytes]:
+    """``python -m app.cli ARGS`` with this interpreter, as a child process."""
+    return subprocess.Popen([sys.executable, "-m", "app.cli", *args])  # noqa: S603 - our own CLI
 
 
 def run_demo(settings: Settings, *, host: str, port: int) -> int:
     """Run the demo until Ctrl-C; the agents run in a child process over the real websocket."""
     tokens = _prepare(settings)
     stations_file = _write_stations_file(tokens)
-    server = subprocess.Popen([sys.executable, "-m", "app.cli", "serve", "--host", host,
-                               "--port", str(port), "--log-level", "warning"])
-    agents = subprocess.Popen([sys.executable, "-m", "app.cli", "agent", "--server",
-                               f"ws://{host}:{port}", "--stations-file", str(stations_file)])
+    server = _child("serve", "--host", host, "--port", str(port), "--log-level", "warning")
+    agents = _child(
+        "agent", "--server", f"ws://{host}:{port}", "--stations-file", str(stations_file)
+    )
     print(_banner(host, port, len(tokens)), flush=True)
     try:
         return server.wait()

@@ -50,7 +50,9 @@ def _lifespan(app: FastAPI) -> Any:
         state = app.state
         state.loop, state.background = asyncio.get_running_loop(), background
         state.dispatcher = Dispatcher(
-            sessions=state.sessions, registry=state.agents, hub=state.hub,
+            sessions=state.sessions,
+            registry=state.agents,
+            hub=state.hub,
             settings=state.settings,
         )
         if state.settings.start_dispatcher:
@@ -75,8 +77,12 @@ def create_app(settings: Settings) -> FastAPI:
     app.state.agents = AgentRegistry()
     app.state.templates = Jinja2Templates(directory=FRONTEND / "templates")
     app.add_middleware(
-        SessionMiddleware, secret_key=settings.secret_key, session_cookie="nxtlab_session",
-        max_age=settings.session_max_age_s, same_site="lax", https_only=settings.secure_cookies,
+        SessionMiddleware,
+        secret_key=settings.secret_key,
+        session_cookie="nxtlab_session",
+        max_age=settings.session_max_age_s,
+        same_site="lax",
+        https_only=settings.secure_cookies,
     )
     install_error_handlers(app)
     app.include_router(auth_public_router)

@@ -32,7 +32,10 @@ def get_sessionmaker(request: Request) -> sessionmaker[Session]:
     return factory
 
 
-def get_db(factory: Annotated[sessionmaker[Session], Depends(get_sessionmaker)]) -> Iterator[Session]:
+FactoryDep = Annotated[sessionmaker[Session], Depends(get_sessionmaker)]
+
+
+def get_db(factory: FactoryDep) -> Iterator[Session]:
     """One session per request; the route commits what it changes."""
     with factory() as session:
         yield session

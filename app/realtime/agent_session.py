@@ -38,15 +38,23 @@ class AgentSession:
         old = self.registry.add(self.conn)
         if old is not None:
             await old.close(code=messages.CLOSE_REPLACED)
-        device = hello.get("device") if isinstance(hello.get("device"), dict) else {}
+        raw_device = hello.get("device")
+        device: dict[str, Any] = raw_device if isinstance(raw_device, dict) else {}
         await run_in_threadpool(
-            agent_db.mark_online, self.sessions, station_id=self.conn.station_id,
-            connection_id=self.conn.connection_id, device=device,
+            agent_db.mark_online,
+            self.sessions,
+            station_id=self.conn.station_id,
+            connection_id=self.conn.connection_id,
+            device=device,
         )
-        await self.conn.send({
-            "type": "welcome", "station_id": self.conn.station_id, "name": name,
-            "heartbeat_s": self.settings.agent_heartbeat_s,
-        })
+        await self.conn.send(
+            {
+                "type": "welcome",
+                "station_id": self.conn.station_id,
+                "name": name,
+                "heartbeat_s": self.settings.agent_heartbeat_s,
+            }
+        )
         self.hub.stations_changed(messages.encode({"type": "stations.changed"}))
         self.dispatcher.wake()
 
@@ -69,7 +77,9 @@ class AgentSession:
         """Forget the connection; requeue or interrupt the run it held."""
         if self.registry.remove(self.conn):
             await run_in_threadpool(
-                agent_db.mark_offline, self.sessions, station_id=self.conn.station_id,
+                agent_db.mark_offline,
+                self.sessions,
+                station_id=self.conn.station_id,
                 connection_id=self.conn.connection_id,
             )
             await self.dispatcher.agent_lost(self.conn)
@@ -84,8 +94,11 @@ class AgentSession:
         kind = message["type"]
         if kind == "heartbeat":
             await run_in_threadpool(
-                agent_db.heartbeat, self.sessions, station_id=self.conn.station_id,
-                connection_id=self.conn.connection_id, battery_mv=message.get("battery_mv"),
+                agent_db.heartbeat,
+                self.sessions,
+                station_id=self.conn.station_id,
+                connection_id=self.conn.connection_id,
+                battery_mv=message.get("battery_mv"),
             )
         elif kind == "run.started":
             await self._on_started(message.get("run_id"))
@@ -110,7 +123,7 @@ class AgentSession:
     async def _on_bytes(self, payload: bytes) -> None:
         try:
             frame_header = frames.HEADER.unpack_from(payload)
-        except Exception:  # noqa: BLE001 - struct.error on a short frame
+        except Exception:
             return
         run_id, flags = frame_header[3], frame_header[1]
         if flags & frames.FLAG_LOG:
@@ -120,14 +133,19 @@ class AgentSession:
         else:
             self._stray_frames += 1
             if self._stray_frames in (1, 100, 10_000):
-                log.warning("station %s: frames for run %s it does not hold (rejected, %d so far)",
-                            self.conn.station_id, run_id, self._stray_frames)
+                log.warning(
+                    "station %s: frames for run %s it does not hold (rejected, %d so far)",
+                    self.conn.station_id,
+                    run_id,
+                    self._stray_frames,
+                )
 
     async def _on_log(self, run_id: int, payload: bytes) -> None:
         meta, self._result_meta = self._result_meta, None
         if meta is None or meta.get("run_id") != run_id:
-            log.warning("station %s: log for run %s without its run.result", self.conn.station_id,
-                        run_id)
+            log.warning(
+                "station %s: log for run %s without its run.result", self.conn.station_id, run_id
+            )
             return
         try:
             frame = frames.decode_frame(payload)
@@ -149,11 +167,16 @@ class AgentSession:
         reason = meta.get("reason")
         with self.sessions() as db:
             stored = lifecycle.finish(
-                db, run_id=run_id, station_id=self.conn.station_id,
+                db,
+                run_id=run_id,
+                station_id=self.conn.station_id,
                 outcome=str(meta.get("outcome", "failed")),
-                reason=str(reason) if reason else None, names=names, columns=frame.columns,
+                reason=str(reason) if reason else None,
+                names=names,
+                columns=frame.columns,
             )
             if not stored:
-                log.warning("station %s: result for run %s not accepted", self.conn.station_id,
-                            run_id)
+                log.warning(
+                    "station %s: result for run %s not accepted", self.conn.station_id, run_id
+                )
             return db.get(Run, run_id)

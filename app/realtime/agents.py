@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import asyncio
+import contextlib
 import logging
 from dataclasses import dataclass, field
 
@@ -32,7 +33,7 @@ class AgentConnection:
                 await asyncio.wait_for(
                     self.websocket.send_text(messages.encode(message)), SEND_TIMEOUT_S
                 )
-        except Exception as err:  # noqa: BLE001 - any transport failure means: connection lost
+        except Exception as err:
             log.warning("station %s: send failed (%s), closing", self.station_id, err)
             await self.close()
             return False
@@ -40,10 +41,8 @@ class AgentConnection:
 
     async def close(self, code: int = 1011) -> None:
         """Close the socket, ignoring a socket that is already gone."""
-        try:
+        with contextlib.suppress(RuntimeError):
             await self.websocket.close(code=code)
-        except RuntimeError:
-            pass
 
 
 class AgentRegistry:

@@ -33,9 +33,9 @@ def _viewer_user(websocket: WebSocket, db: Session) -> User | None:
     return user if user is not None and user.is_active else None
 
 
-def _load(factory: sessionmaker[Session], websocket: WebSocket, run_id: int) -> tuple[
-    Run | None, RunData | None
-]:
+def _load(
+    factory: sessionmaker[Session], websocket: WebSocket, run_id: int
+) -> tuple[Run | None, RunData | None]:
     with factory() as db:
         user = _viewer_user(websocket, db)
         run = db.get(Run, run_id)
@@ -46,17 +46,25 @@ def _load(factory: sessionmaker[Session], websocket: WebSocket, run_id: int) -> 
 
 
 def _hello(run: Run) -> str:
-    return messages.encode({
-        "type": "run", "run_id": run.id, "status": run.status, "ts_ms": run.ts_ms,
-        "duration_s": run.duration_s, "columns": list(messages.LOG_COLUMNS),
-        "simulated": run.simulated, "station_id": run.station_id,
-    })
+    return messages.encode(
+        {
+            "type": "run",
+            "run_id": run.id,
+            "status": run.status,
+            "ts_ms": run.ts_ms,
+            "duration_s": run.duration_s,
+            "columns": list(messages.LOG_COLUMNS),
+            "simulated": run.simulated,
+            "station_id": run.station_id,
+        }
+    )
 
 
 def _stored_frame(data: RunData) -> bytes:
     columns = storage.unpack(data)
-    return frames.encode_frame(run_id=data.run_id, seq=0, first_index=0, columns=columns,
-                               is_log=True)
+    return frames.encode_frame(
+        run_id=data.run_id, seq=0, first_index=0, columns=columns, is_log=True
+    )
 
 
 async def _send(websocket: WebSocket, payload: Payload) -> None:

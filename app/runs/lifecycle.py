@@ -7,8 +7,9 @@ processes can never move one run twice, and a station is claimed only while it h
 from __future__ import annotations
 
 import logging
+from typing import Any, cast
 
-from sqlalchemy import update
+from sqlalchemy import CursorResult, Update, update
 from sqlalchemy.orm import Session
 
 from app.core.db import utcnow
@@ -21,24 +22,33 @@ log = logging.getLogger(__name__)
 OUTCOMES = {"completed": RunStatus.COMPLETED, "failed": RunStatus.FAILED}
 
 
+def _changed(db: Session, statement: Update) -> int:
+    """Execute an UPDATE and return how many rows it changed."""
+    return cast("CursorResult[Any]", db.execute(statement)).rowcount
+
+
 def claim(db: Session, *, run_id: int, station_id: int, simulated: bool) -> bool:
     """Assign a queued run to an idle station atomically; False if either was taken.
 
     ``simulated`` records whether the station is a simulator, for every export of the run.
     """
-    took_station = db.execute(
+    took_station = _changed(
+        db,
         update(Station)
         .where(Station.id == station_id, Station.current_run_id.is_(None))
-        .values(current_run_id=run_id)
-    ).rowcount
-    took_run = took_station and db.execute(
+        .values(current_run_id=run_id),
+    )
+    took_run = took_station and _changed(
+        db,
         update(Run)
         .where(Run.id == run_id, Run.status == RunStatus.QUEUED)
         .values(
-            status=RunStatus.ASSIGNED, station_id=station_id, assigned_at=utcnow(),
+            status=RunStatus.ASSIGNED,
+            station_id=station_id,
+            assigned_at=utcnow(),
             simulated=simulated,
-        )
-    ).rowcount
+        ),
+    )
     if not took_run:
         db.rollback()
         return False
@@ -48,20 +58,22 @@ def claim(db: Session, *, run_id: int, station_id: int, simulated: bool) -> bool
 
 def release_station(db: Session, *, station_id: int, run_id: int) -> None:
     """Free the station if it is still held by ``run_id``."""
-    db.execute(
+    _changed(
+        db,
         update(Station)
         .where(Station.id == station_id, Station.current_run_id == run_id)
-        .values(current_run_id=None)
+        .values(current_run_id=None),
     )
 
 
 def mark_started(db: Session, *, run_id: int, station_id: int) -> bool:
     """ASSIGNED → RUNNING for the station that holds the run."""
-    moved = db.execute(
+    moved = _changed(
+        db,
         update(Run)
         .where(Run.id == run_id, Run.station_id == station_id, Run.status == RunStatus.ASSIGNED)
-        .values(status=RunStatus.RUNNING, started_at=utcnow())
-    ).rowcount
+        .values(status=RunStatus.RUNNING, started_at=utcnow()),
+    )
     db.commit()
     return bool(moved)
 
@@ -150,11 +162,12 @@ def requeue(db: Session, *, run_id: int, reason: str) -> bool:
 def cancel(db: Session, *, run: Run) -> bool:
     """Cancel a run; True when it is done at once, False when its station must stop it."""
     if run.status == RunStatus.QUEUED:
-        moved = db.execute(
+        moved = _changed(
+            db,
             update(Run)
             .where(Run.id == run.id, Run.status == RunStatus.QUEUED)
-            .values(status=RunStatus.CANCELLED, finished_at=utcnow(), status_reason="cancelled")
-        ).rowcount
+            .values(status=RunStatus.CANCELLED, finished_at=utcnow(), status_reason="cancelled"),
+        )
         db.commit()
         if moved:
             return True

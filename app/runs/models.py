@@ -71,9 +71,7 @@ class RunData(Base):
 
     __tablename__ = "run_data"
 
-    run_id: Mapped[int] = mapped_column(
-        ForeignKey("runs.id", ondelete="CASCADE"), primary_key=True
-    )
+    run_id: Mapped[int] = mapped_column(ForeignKey("runs.id", ondelete="CASCADE"), primary_key=True)
     columns: Mapped[list[str]] = mapped_column(JSON)
     n_samples: Mapped[int] = mapped_column(Integer)
     complete: Mapped[bool] = mapped_column(Boolean)

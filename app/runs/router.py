@@ -88,7 +88,7 @@ def read_run_data(
     run_id: int,
     db: SessionDep,
     user: CurrentUser,
-    format: Literal["csv", "json", "mat"] = "csv",  # noqa: A002 - the public query name
+    format: Literal["csv", "json", "mat"] = "csv",
 ) -> Response:
     """The run's samples: columns ``t_s, r, y_deg, u`` (+ states), as CSV, JSON or .mat."""
     run = service.get_visible(db, user=user, run_id=run_id)
@@ -99,10 +99,12 @@ def read_run_data(
         return JSONResponse(export.to_json(run, names, columns, row.complete))
     if format == "mat":
         return Response(
-            export.to_mat(run, names, columns), media_type="application/x-matlab-data",
+            export.to_mat(run, names, columns),
+            media_type="application/x-matlab-data",
             headers={"Content-Disposition": f'attachment; filename="{stem}.mat"'},
         )
     return PlainTextResponse(
-        export.to_csv(names, columns), media_type="text/csv",
+        export.to_csv(names, columns),
+        media_type="text/csv",
         headers={"Content-Disposition": f'attachment; filename="{stem}.csv"'},
     )

@@ -75,7 +75,7 @@ class LtiControllerIn(_Strict):
     kind: Literal["lti"]
     A: Matrix = Field(default_factory=list)
     B: Matrix = Field(default_factory=list)
-    C: Matrix = Field(default_factory=lambda: [[]])
+    C: Matrix = Field(default_factory=lambda: [list[float]()])
     D: Matrix
     E: Matrix = Field(default_factory=list)
     x0: list[Annotated[float, Field(allow_inf_nan=False)]] | None = None

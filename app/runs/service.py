@@ -114,8 +114,8 @@ def queue_position(db: Session, *, run: Run) -> int | None:
     """1 for the next queued run to be dispatched; None when not queued."""
     if run.status != RunStatus.QUEUED:
         return None
-    ahead = select(func.count()).select_from(Run).where(
-        Run.status == RunStatus.QUEUED, Run.id < run.id
+    ahead = (
+        select(func.count()).select_from(Run).where(Run.status == RunStatus.QUEUED, Run.id < run.id)
     )
     return int(db.scalar(ahead) or 0) + 1
 
@@ -129,13 +129,25 @@ def to_read(db: Session, *, run: Run, online_stations: int = 1) -> RunRead:
         eta = utcnow() + timedelta(seconds=per_station * (run.duration_s + 1.0))
     spec, request = run.spec, run.request
     return RunRead(
-        id=run.id, status=run.status, status_reason=run.status_reason, label=run.label,
-        station_id=run.station_id, requested_station_id=run.requested_station_id,
-        team_id=run.team_id, simulated=run.simulated, ts_ms=run.ts_ms,
-        duration_s=run.duration_s, reference=spec["reference"],
-        controller=request.get("controller", {}), limits=spec["limits"],
-        n_samples=run.n_samples, queue_position=position, estimated_start_at=eta,
-        created_at=run.created_at, assigned_at=run.assigned_at, started_at=run.started_at,
+        id=run.id,
+        status=run.status,
+        status_reason=run.status_reason,
+        label=run.label,
+        station_id=run.station_id,
+        requested_station_id=run.requested_station_id,
+        team_id=run.team_id,
+        simulated=run.simulated,
+        ts_ms=run.ts_ms,
+        duration_s=run.duration_s,
+        reference=spec["reference"],
+        controller=request.get("controller", {}),
+        limits=spec["limits"],
+        n_samples=run.n_samples,
+        queue_position=position,
+        estimated_start_at=eta,
+        created_at=run.created_at,
+        assigned_at=run.assigned_at,
+        started_at=run.started_at,
         finished_at=run.finished_at,
     )
 

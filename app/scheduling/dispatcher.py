@@ -46,17 +46,25 @@ def end_message(run: Run | None) -> str:
     """The text message that tells viewers a run is over."""
     if run is None:
         return messages.encode({"type": "end", "status": "unknown"})
-    return messages.encode({
-        "type": "end", "status": run.status, "reason": run.status_reason,
-        "n_samples": run.n_samples,
-    })
+    return messages.encode(
+        {
+            "type": "end",
+            "status": run.status,
+            "reason": run.status_reason,
+            "n_samples": run.n_samples,
+        }
+    )
 
 
 class Dispatcher:
     """Assigns runs, reacts to agents coming and going, and times out stuck runs."""
 
     def __init__(
-        self, *, sessions: sessionmaker[Session], registry: AgentRegistry, hub: Hub,
+        self,
+        *,
+        sessions: sessionmaker[Session],
+        registry: AgentRegistry,
+        hub: Hub,
         settings: Settings,
     ) -> None:
         self.sessions, self.registry, self.hub, self.settings = sessions, registry, hub, settings
@@ -118,10 +126,14 @@ class Dispatcher:
 
     def _claim(self, idle: set[int]) -> list[Assignment]:
         with self.sessions() as db:
-            rows = db.execute(select(Station.id, Station.simulated).where(
-                Station.id.in_(idle), Station.current_run_id.is_(None),
-                Station.in_maintenance.is_(False), Station.fault_reason.is_(None),
-            )).all()
+            rows = db.execute(
+                select(Station.id, Station.simulated).where(
+                    Station.id.in_(idle),
+                    Station.current_run_id.is_(None),
+                    Station.in_maintenance.is_(False),
+                    Station.fault_reason.is_(None),
+                )
+            ).all()
             simulated = {row.id: row.simulated for row in rows}
             free = set(simulated)
             queued = db.scalars(
@@ -200,7 +212,8 @@ class Dispatcher:
         limit = timedelta(seconds=ASSIGN_TIMEOUT_S)
         stale = [r.id for r in assigned if r.assigned_at and now - r.assigned_at > limit]
         overdue = [
-            r.id for r in running
+            r.id
+            for r in running
             if r.started_at
             and now - r.started_at > timedelta(seconds=r.duration_s + self.settings.run_grace_s)
         ]

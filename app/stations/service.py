@@ -13,7 +13,7 @@ from app.core.security import hash_token, new_token
 from app.stations.models import Station
 from app.stations.schemas import StationRead, StationStatus
 
-TOKEN_PREFIX = "nxs"
+TOKEN_PREFIX = "nxs"  # noqa: S105 - a public prefix, not a secret
 
 
 def derive_status(station: Station, *, now: datetime, timeout_s: float) -> StationStatus:

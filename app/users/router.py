@@ -29,7 +29,10 @@ def create_token(body: TokenRequest, db: SessionDep) -> TokenCreated:
 def read_me(db: SessionDep, user: CurrentUser) -> UserRead:
     """The authenticated user and their teams."""
     return UserRead(
-        id=user.id, username=user.username, display_name=user.display_name, role=user.role,
+        id=user.id,
+        username=user.username,
+        display_name=user.display_name,
+        role=user.role,
         team_ids=team_ids_for(db, user=user),
     )
 
@@ -37,8 +40,10 @@ def read_me(db: SessionDep, user: CurrentUser) -> UserRead:
 @router.get("/auth/tokens", response_model=list[TokenRead])
 def read_tokens(db: SessionDep, user: CurrentUser) -> list[TokenRead]:
     """The caller's API tokens."""
-    return [TokenRead.model_validate(t, from_attributes=True)
-            for t in service.list_api_tokens(db, user=user)]
+    return [
+        TokenRead.model_validate(t, from_attributes=True)
+        for t in service.list_api_tokens(db, user=user)
+    ]
 
 
 @router.post("/auth/tokens/{token_id}/revoke", response_model=TokenRead)

@@ -20,7 +20,7 @@ class TokenCreated(BaseModel):
 
     id: int
     token: str
-    token_type: str = "bearer"
+    token_type: str = "bearer"  # noqa: S105 - the OAuth2 token type name
     prefix: str
     name: str
 

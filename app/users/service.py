@@ -10,7 +10,7 @@ from app.core.errors import Conflict, NotFound
 from app.core.security import hash_password, hash_token, new_token, verify_password
 from app.users.models import ApiToken, Role, User
 
-TOKEN_PREFIX = "nxt"
+TOKEN_PREFIX = "nxt"  # noqa: S105 - a public prefix, not a secret
 
 
 def get_by_username(db: Session, *, username: str) -> User | None:

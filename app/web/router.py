@@ -59,7 +59,7 @@ def home(request: Request, db: SessionDep) -> Response:
 
 
 @router.get("/login", response_class=HTMLResponse)
-def login_form(request: Request, db: SessionDep, next: str = "") -> HTMLResponse:  # noqa: A002
+def login_form(request: Request, db: SessionDep, next: str = "") -> HTMLResponse:
     """The login form."""
     return _page(request, "login.html", _session_user(request, db), next=next, error=None)
 
@@ -71,16 +71,18 @@ def login(
     username: Annotated[str, Form()],
     password: Annotated[str, Form()],
     csrf_token: Annotated[str, Form()] = "",
-    next: Annotated[str, Form()] = "",  # noqa: A002
+    next: Annotated[str, Form()] = "",
 ) -> Response:
     """Check the credentials; on success start a session (new CSRF token) and redirect."""
     if not csrf_matches(request.session.get("csrf"), csrf_token):
-        return _page(request, "login.html", None, next=next,
-                     error="Your form expired: please try again.")
+        return _page(
+            request, "login.html", None, next=next, error="Your form expired: please try again."
+        )
     user = users.authenticate(db, username=username, password=password)
     if user is None:
-        response = _page(request, "login.html", None, next=next,
-                         error="Wrong username or password.")
+        response = _page(
+            request, "login.html", None, next=next, error="Wrong username or password."
+        )
         response.status_code = 401
         return response
     request.session.clear()

@@ -131,6 +131,8 @@ class StationAgent:
             logger.warning("%s: connection refused (%s)", name, err)
         except (OSError, TimeoutError, InvalidHandshake) as err:
             logger.warning("%s: cannot connect to %s (%s)", name, self.url, err)
+        except (ValueError, TypeError) as err:  # a welcome that is not what protocol v1 says
+            logger.error("%s: bad handshake from the server (%s)", name, err)
         attempt, self.attempts = self.attempts, self.attempts + 1
         if code in _REJECTED:
             logger.error("%s: rejected by the server (code %s): check the token", name, code)
@@ -144,7 +146,7 @@ class StationAgent:
         if welcome["type"] != "welcome":
             logger.error("%s: expected welcome, got %s", self.station.name, welcome)
             return None
-        self.heartbeat_s = float(welcome.get("heartbeat_s", self.heartbeat_s))
+        self.heartbeat_s = max(0.01, float(welcome.get("heartbeat_s", self.heartbeat_s)))
         logger.info("%s: connected as station %s", self.station.name, welcome.get("station_id"))
         self.attempts = 0
         out: _Outbox = asyncio.Queue()

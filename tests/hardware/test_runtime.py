@@ -5,6 +5,7 @@ from __future__ import annotations
 import math
 from typing import Any
 
+import numpy as np
 import pytest
 from numpy.testing import assert_allclose
 
@@ -105,7 +106,8 @@ def test_non_finite_command_stops_the_run_with_u_zero() -> None:
     assert runtime.step(0.01, 0.0).u == 0
     assert runtime.done
     assert runtime.outcome == "stopped"
-    assert runtime.reason is not None and "finite" in runtime.reason
+    assert runtime.reason is not None
+    assert "finite" in runtime.reason
 
 
 def test_angle_limit_stops_the_run() -> None:
@@ -114,7 +116,8 @@ def test_angle_limit_stops_the_run() -> None:
     assert runtime.step(0.0, -100.0).u == 1
     assert runtime.step(0.01, -101.0).u == 0
     assert runtime.outcome == "stopped"
-    assert runtime.reason is not None and "limit" in runtime.reason
+    assert runtime.reason is not None
+    assert "limit" in runtime.reason
     with pytest.raises(RuntimeError):
         runtime.step(0.02, 0.0)
 
@@ -146,5 +149,6 @@ def test_samples_to_columns_has_the_log_column_order() -> None:
         runtime.step(runtime.time_of(k), float(-k))
     columns = samples_to_columns(runtime.samples)
     assert LOG_COLUMNS == ("t_s", "r", "y_deg", "u")
-    assert_allclose(columns, [[0.0, 0.01, 0.02], [1, 1, 1], [0, -1, -2], [1, 2, 3]])
+    expected = np.array([[0.0, 0.01, 0.02], [1, 1, 1], [0, -1, -2], [1, 2, 3]], dtype=float)
+    assert_allclose(columns, expected)
     assert samples_to_columns([]).shape == (4, 0)

@@ -1,0 +1,97 @@
+"""End to end in headless Chromium: log in, run the Lab 1 pulse live, download it; roles."""
+
+from __future__ import annotations
+
+import re
+from pathlib import Path
+
+import pytest
+from playwright.sync_api import Page, expect
+
+from tests.browser.conftest import log_in
+
+pytestmark = pytest.mark.browser
+
+SCREENSHOT = Path("/tmp/lab.png")
+PICK_STATION = """() => {
+  const options = [...document.querySelectorAll('#station option')];
+  const idle = options.filter((o) => o.dataset.status === 'idle');
+  const s01 = idle.find((o) => o.dataset.name === 'S01');
+  return (s01 || idle[0] || options[0]).value;
+}"""
+LIVE_SAMPLES = """() => Number(document.getElementById('sample-count').textContent) > 0
+  && document.getElementById('run-status').dataset.status === 'running'"""
+
+
+def test_student_runs_the_pulse_live_and_downloads_the_csv(page: Page) -> None:
+    log_in(page, "student1", "student", expect_path="/lab")
+    page.wait_for_function("document.querySelectorAll('#station option').length > 1")
+    for field, value in {"amplitude": "20", "width_s": "2.5", "period_s": "5",
+                         "duration_s": "10", "ts_ms": "10"}.items():
+        expect(page.locator(f"#{field}")).to_have_value(value)
+    page.select_option("#station", page.evaluate(PICK_STATION))
+
+    page.locator("#start").click()
+    status = page.locator("#run-status")
+    expect(status).to_have_attribute("data-status", re.compile("queued|assigned|running"))
+    expect(page.locator("#cancel")).to_be_visible()
+    page.wait_for_function(LIVE_SAMPLES, timeout=20_000)  # the plot fills while running
+    live_count = int(page.locator("#sample-count").inner_text())
+    expect(page.locator("#plot canvas")).to_have_count(1)
+
+    expect(status).to_have_attribute("data-status", "completed", timeout=30_000)
+    expect(page.locator("#sample-count")).to_have_text("1000")
+    assert live_count < 1000
+    expect(page.locator("#cancel")).to_be_hidden()
+    expect(page.locator("#start")).to_be_enabled()
+    download_link = page.locator("#download-csv")
+    expect(download_link).to_be_visible()
+    with page.expect_download() as info:
+        download_link.click()
+    csv_text = Path(info.value.path()).read_text()
+    header, *rows = csv_text.strip().splitlines()
+    assert header == "t_s,r,y_deg,u"
+    assert len(rows) == 1000
+    final_y = float(rows[-1].split(",")[2])
+    assert final_y > 700, f"final angle {final_y}° (the model gives about 792°)"
+
+    run_id = page.locator("#run-id").inner_text().lstrip("#")
+    expect(page.locator(f'#runs tr[data-run-id="{run_id}"]')).to_contain_text("Completed")
+    page.screenshot(path=str(SCREENSHOT), full_page=True)
+
+
+def test_bad_input_is_shown_next_to_its_field(page: Page) -> None:
+    log_in(page, "student2", "student", expect_path="/lab")
+    page.get_by_label(re.compile("^Sample period")).fill("0")
+    page.locator("#start").click()
+    error = page.locator('[id="ts_ms-error"]')
+    expect(error).to_be_visible()
+    expect(error).not_to_be_empty()
+    expect(page.locator("#ts_ms")).to_have_attribute("aria-invalid", "true")
+    expect(page.locator("#run-status")).to_have_attribute("data-status", "none")
+
+
+def test_wrong_password_shows_an_error(page: Page) -> None:
+    page.goto("/login")
+    page.get_by_label("Username").fill("student1")
+    page.get_by_label("Password").fill("wrong")
+    page.locator("#login").click()
+    expect(page.locator("#login-error")).to_contain_text("Wrong username or password")
+
+
+def test_student_gets_403_on_the_instructor_page(page: Page) -> None:
+    log_in(page, "student3", "student", expect_path="/lab")
+    expect(page.locator("#nav-instructor")).to_have_count(0)
+    response = page.goto("/instructor")
+    assert response is not None
+    assert response.status == 403
+    expect(page.locator("#forbidden h1")).to_contain_text("403")
+
+
+def test_instructor_sees_all_15_stations(page: Page) -> None:
+    log_in(page, "instructor", "instructor", expect_path="/instructor")
+    rows = page.locator("#stations tbody tr")
+    expect(rows).to_have_count(15)
+    expect(rows.first).to_contain_text("S01")
+    expect(page.locator("#station-summary")).to_contain_text("15 online")
+    expect(page.locator("#ws-state")).to_have_attribute("data-state", "live")

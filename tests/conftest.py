@@ -1,0 +1,115 @@
+"""Fixtures: migrated databases (SQLite always, PostgreSQL when configured), apps, live servers."""
+
+from __future__ import annotations
+
+from collections.abc import Iterator
+
+import pytest
+from fastapi import FastAPI
+from fastapi.testclient import TestClient
+from sqlalchemy.orm import Session
+
+from app.core.db import make_engine, make_sessionmaker, transaction
+from app.core.settings import Settings
+from app.demo import rotate_station_tokens, seed
+from app.main import create_app
+from hardware.station.agent import StationConfig
+from tests.support import databases
+from tests.support.factories import Lab, make_lab
+from tests.support.live import Agents, LiveServer, serve, settings_for, wait_online
+
+
+@pytest.fixture(scope="session")
+def sqlite_factory(tmp_path_factory: pytest.TempPathFactory) -> databases.SqliteFactory:
+    """Migrates one SQLite template for the session."""
+    return databases.SqliteFactory(tmp_path_factory.mktemp("db"))
+
+
+@pytest.fixture(scope="session")
+def postgres_factory() -> Iterator[databases.PostgresFactory | None]:
+    """Migrates one PostgreSQL template for the session, when configured."""
+    yield from databases.postgres_factory()
+
+
+@pytest.fixture(params=["sqlite", "postgres"])
+def db_url(
+    request: pytest.FixtureRequest,
+    sqlite_factory: databases.SqliteFactory,
+    postgres_factory: databases.PostgresFactory | None,
+) -> str:
+    """A fresh migrated database, on SQLite and (when configured) on PostgreSQL."""
+    if request.param == "sqlite":
+        return sqlite_factory.new()
+    if postgres_factory is None:
+        pytest.skip(f"PostgreSQL not configured ({databases.POSTGRES_ENV})")
+    return postgres_factory.new()
+
+
+@pytest.fixture
+def sqlite_url(sqlite_factory: databases.SqliteFactory) -> str:
+    """A fresh migrated SQLite database (for tests whose subject is not the database)."""
+    return sqlite_factory.new()
+
+
+@pytest.fixture
+def settings(db_url: str) -> Settings:
+    """Test settings on the parametrized database."""
+    return settings_for(db_url)
+
+
+@pytest.fixture
+def app(settings: Settings) -> FastAPI:
+    """An application for ``settings``."""
+    return create_app(settings)
+
+
+@pytest.fixture
+def lab(app: FastAPI) -> Lab:
+    """A small lab in the app's database."""
+    with app.state.sessions() as db:
+        return make_lab(db)
+
+
+@pytest.fixture
+def db(app: FastAPI) -> Iterator[Session]:
+    """A session on the app's database."""
+    with app.state.sessions() as session:
+        yield session
+
+
+@pytest.fixture
+def client(app: FastAPI, lab: Lab) -> Iterator[TestClient]:
+    """An HTTP client for the app (lifespan running: dispatcher on)."""
+    with TestClient(app) as test_client:
+        yield test_client
+
+
+def api_token(client: TestClient, username: str, password: str) -> dict[str, str]:
+    """Authorization headers with a fresh API token for ``username``."""
+    reply = client.post("/api/v1/auth/token", json={"username": username, "password": password})
+    assert reply.status_code == 201, reply.text
+    return {"Authorization": f"Bearer {reply.json()['token']}"}
+
+
+@pytest.fixture(scope="session")
+def live_server_fixture_db(sqlite_factory: databases.SqliteFactory) -> str:
+    """The demo's database for the session's live server."""
+    return sqlite_factory.new()
+
+
+@pytest.fixture(scope="session")
+def live_server(live_server_fixture_db: str) -> Iterator[LiveServer]:
+    """The demo, as ``make run`` serves it: seeded, 15 real-time simulated agents connected."""
+    engine = make_engine(live_server_fixture_db)
+    with transaction(make_sessionmaker(engine)) as session:
+        seed(session)
+        tokens = rotate_station_tokens(session)
+    engine.dispose()
+    with serve(settings_for(live_server_fixture_db)) as server:
+        agents = Agents(server.ws_url, [StationConfig(token=t, name=n) for n, t in tokens.items()])
+        wait_online(server, len(tokens))
+        try:
+            yield server
+        finally:
+            agents.stop()
+

@@ -1,0 +1,1 @@
+"""Tests of the hardware library: runtime, simulator, device and agent."""

@@ -1,0 +1,90 @@
+"""Test databases: a migrated SQLite file always, PostgreSQL when NXTLAB_TEST_POSTGRES_URL is set.
+
+Each test that asks for ``db_url`` gets its own freshly migrated database, so tests that commit
+(the API, the dispatcher, agents) never see each other's rows.
+"""
+
+from __future__ import annotations
+
+import os
+import shutil
+import uuid
+from collections.abc import Iterator
+from pathlib import Path
+
+import pytest
+from sqlalchemy import create_engine, text
+from sqlalchemy.engine import make_url
+
+from app.core.migrate import upgrade
+
+POSTGRES_ENV = "NXTLAB_TEST_POSTGRES_URL"
+
+
+def postgres_admin_url() -> str | None:
+    """The PostgreSQL URL given to the suite, or None; in CI its absence is a failure."""
+    url = os.environ.get(POSTGRES_ENV)
+    if not url and os.environ.get("CI"):
+        pytest.fail(f"CI is set but {POSTGRES_ENV} is not: PostgreSQL tests cannot run")
+    return url
+
+
+def _admin_exec(admin_url: str, statement: str) -> None:
+    engine = create_engine(admin_url, isolation_level="AUTOCOMMIT")
+    with engine.connect() as conn:
+        conn.execute(text(statement))
+    engine.dispose()
+
+
+class PostgresFactory:
+    """Creates databases from a migrated template (``CREATE DATABASE … TEMPLATE``)."""
+
+    def __init__(self, admin_url: str) -> None:
+        self.admin_url = admin_url
+        self.template = f"nxtlab_tpl_{uuid.uuid4().hex[:8]}"
+        self.created: list[str] = []
+        _admin_exec(admin_url, f'CREATE DATABASE "{self.template}"')
+        upgrade(self._url_for(self.template))
+
+    def _url_for(self, name: str) -> str:
+        return make_url(self.admin_url).set(database=name).render_as_string(hide_password=False)
+
+    def new(self) -> str:
+        """A fresh migrated database's URL."""
+        name = f"nxtlab_t_{uuid.uuid4().hex[:10]}"
+        _admin_exec(self.admin_url, f'CREATE DATABASE "{name}" TEMPLATE "{self.template}"')
+        self.created.append(name)
+        return self._url_for(name)
+
+    def drop_all(self) -> None:
+        """Drop every database this factory made."""
+        for name in [*self.created, self.template]:
+            _admin_exec(self.admin_url, f'DROP DATABASE IF EXISTS "{name}" WITH (FORCE)')
+
+
+class SqliteFactory:
+    """Copies a migrated SQLite file for each test."""
+
+    def __init__(self, folder: Path) -> None:
+        self.folder = folder
+        self.template = folder / "template.db"
+        upgrade(f"sqlite:///{self.template}")
+
+    def new(self) -> str:
+        """A fresh migrated database's URL."""
+        path = self.folder / f"{uuid.uuid4().hex[:10]}.db"
+        shutil.copyfile(self.template, path)
+        return f"sqlite:///{path}"
+
+
+def postgres_factory() -> Iterator[PostgresFactory | None]:
+    """Session-scoped generator behind the ``postgres_factory`` fixture."""
+    admin = postgres_admin_url()
+    if admin is None:
+        yield None
+        return
+    factory = PostgresFactory(admin)
+    try:
+        yield factory
+    finally:
+        factory.drop_all()
