@@ -112,4 +112,3 @@ def live_server(live_server_fixture_db: str) -> Iterator[LiveServer]:
             yield server
         finally:
             agents.stop()
-

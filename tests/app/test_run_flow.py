@@ -5,6 +5,7 @@ from __future__ import annotations
 import asyncio
 import csv
 import io
+import itertools
 import json
 import time
 from collections.abc import Iterator
@@ -81,13 +82,11 @@ def test_script_runs_the_paper_pulse_and_gets_the_model_angle(
         assert created.status_code == 201, created.text
         run_id = created.json()["id"]
         received = asyncio.run(_watch(server, headers, run_id))
-        data = httpx.get(f"{server.base_url}/api/v1/runs/{run_id}/data?format=csv",
-                         headers=headers)
+        data = httpx.get(f"{server.base_url}/api/v1/runs/{run_id}/data?format=csv", headers=headers)
     finally:
         agents.stop()
     assert received[0]["type"] == "run"
-    assert received[-1] == {"type": "end", "status": "completed", "reason": None,
-                            "n_samples": 1000}
+    assert received[-1] == {"type": "end", "status": "completed", "reason": None, "n_samples": 1000}
     live = [decode_frame(m) for m in received if isinstance(m, bytes)]
     assert len(live) > 100, "the live stream arrived in one lump, not live"
     rows = list(csv.reader(io.StringIO(data.text)))
@@ -128,10 +127,11 @@ def test_run_is_interrupted_with_its_data_when_the_agent_vanishes(
 
 
 def test_a_station_never_runs_two_runs_at_once(lab_server: tuple[LiveServer, Lab]) -> None:
-    """Twelve concurrent submissions on two stations: every run completes once, never overlapping."""
+    """Twelve concurrent submissions on two stations: each completes once, never overlapping."""
     server, lab = lab_server
-    stations = [StationConfig(token=t, name=n, realtime=False) for n, t in
-                lab.station_tokens.items()]
+    stations = [
+        StationConfig(token=t, name=n, realtime=False) for n, t in lab.station_tokens.items()
+    ]
     agents = Agents(server.ws_url, stations)
     try:
         wait_online(server, 2)
@@ -155,7 +155,7 @@ def test_a_station_never_runs_two_runs_at_once(lab_server: tuple[LiveServer, Lab
     assert set(by_station) == set(lab.station_ids.values())
     for spans in by_station.values():
         spans.sort()
-        for (_, end), (start, _) in zip(spans, spans[1:], strict=False):
+        for (_, end), (start, _) in itertools.pairwise(spans):
             assert start >= end, f"overlapping runs on one station: {spans}"
 
 

@@ -11,7 +11,6 @@ from pathlib import Path
 from typing import Any
 
 import pytest
-from playwright.sync_api import Page, expect
 
 from tests.support.live import LiveServer
 
@@ -52,13 +51,3 @@ def _server_first(live_server: LiveServer) -> LiveServer:
 def base_url(live_server: LiveServer) -> str:
     """Relative ``page.goto("/lab")`` resolves against the live server."""
     return live_server.base_url
-
-
-def log_in(page: Page, username: str, password: str, *, expect_path: str) -> None:
-    """Log in through the form and wait for the redirect to ``expect_path``."""
-    page.goto("/login")
-    page.get_by_label("Username").fill(username)
-    page.get_by_label("Password").fill(password)
-    page.locator("#login").click()
-    page.wait_for_url(f"**{expect_path}")
-    expect(page.locator("#user-name")).to_have_text(username)

@@ -3,16 +3,28 @@
 from __future__ import annotations
 
 import re
+import tempfile
 from pathlib import Path
 
 import pytest
 from playwright.sync_api import Page, expect
 
-from tests.browser.conftest import log_in
+from hardware.station.frames import encode_frame
 
 pytestmark = pytest.mark.browser
 
-SCREENSHOT = Path("/tmp/lab.png")
+
+def log_in(page: Page, username: str, password: str, *, expect_path: str) -> None:
+    """Log in through the form and wait for the redirect to ``expect_path``."""
+    page.goto("/login")
+    page.get_by_label("Username").fill(username)
+    page.get_by_label("Password").fill(password)
+    page.locator("#login").click()
+    page.wait_for_url(f"**{expect_path}")
+    expect(page.locator("#user-name")).to_have_text(username)
+
+
+SCREENSHOT = Path(tempfile.gettempdir()) / "lab.png"  # looked at by a person after a run
 PICK_STATION = """() => {
   const options = [...document.querySelectorAll('#station option')];
   const idle = options.filter((o) => o.dataset.status === 'idle');
@@ -26,8 +38,13 @@ LIVE_SAMPLES = """() => Number(document.getElementById('sample-count').textConte
 def test_student_runs_the_pulse_live_and_downloads_the_csv(page: Page) -> None:
     log_in(page, "student1", "student", expect_path="/lab")
     page.wait_for_function("document.querySelectorAll('#station option').length > 1")
-    for field, value in {"amplitude": "20", "width_s": "2.5", "period_s": "5",
-                         "duration_s": "10", "ts_ms": "10"}.items():
+    for field, value in {
+        "amplitude": "20",
+        "width_s": "2.5",
+        "period_s": "5",
+        "duration_s": "10",
+        "ts_ms": "10",
+    }.items():
         expect(page.locator(f"#{field}")).to_have_value(value)
     page.select_option("#station", page.evaluate(PICK_STATION))
 
@@ -95,3 +112,22 @@ def test_instructor_sees_all_15_stations(page: Page) -> None:
     expect(rows.first).to_contain_text("S01")
     expect(page.locator("#station-summary")).to_contain_text("15 online")
     expect(page.locator("#ws-state")).to_have_attribute("data-state", "live")
+
+
+DECODE = """async (bytes) => {
+  const { decodeFrame } = await import('/static/js/frames.js');
+  const f = decodeFrame(new Uint8Array(bytes).buffer);
+  return { ...f, columns: f.columns.map((c) => Array.from(c)) };
+}"""
+
+
+@pytest.mark.parametrize("is_log", [False, True], ids=["live-f32", "log-f64"])
+def test_frame_decoder_matches_the_python_encoder(page: Page, is_log: bool) -> None:
+    columns = [[0.0, 0.01, 0.02], [20.0, 20.0, 0.0], [0.5, 1.25, -3.75], [20.0, 20.0, 0.0]]
+    payload = encode_frame(run_id=7, seq=3, first_index=120, columns=columns, is_log=is_log)
+    page.goto("/login")
+    frame = page.evaluate(DECODE, list(payload))
+    assert (frame["runId"], frame["seq"], frame["firstIndex"], frame["n"]) == (7, 3, 120, 3)
+    assert frame["isLog"] is is_log
+    for got, want in zip(frame["columns"], columns, strict=True):
+        assert got == pytest.approx(want, rel=1e-6)

@@ -30,13 +30,17 @@ class Lab:
 def make_lab(db: Session, *, n_stations: int = 2) -> Lab:
     """instructor/instructor; alice+bob in team A, carol+dave in team B; stations S01…"""
     users.create(db, username="instructor", password="instructor", role=Role.INSTRUCTOR)
-    people = {n: users.create(db, username=n, password="pw-" + n) for n in
-              ("alice", "bob", "carol", "dave")}
+    people = {
+        n: users.create(db, username=n, password="pw-" + n)
+        for n in ("alice", "bob", "carol", "dave")
+    }
     course = courses.create_course(db, code="T", title="Test course")
-    courses.create_team(db, course=course, name="A", group=None,
-                        members=[people["alice"], people["bob"]])
-    courses.create_team(db, course=course, name="B", group=None,
-                        members=[people["carol"], people["dave"]])
+    courses.create_team(
+        db, course=course, name="A", group=None, members=[people["alice"], people["bob"]]
+    )
+    courses.create_team(
+        db, course=course, name="B", group=None, members=[people["carol"], people["dave"]]
+    )
     tokens, ids = {}, {}
     for i in range(1, n_stations + 1):
         station, token = stations.create(db, name=f"S{i:02d}")

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import asyncio
+import concurrent.futures
 import contextlib
 import socket
 import threading
@@ -50,9 +51,11 @@ class LiveServer:
 def settings_for(database_url: str, **overrides: object) -> Settings:
     """Settings for a test server on ``database_url``."""
     values: dict[str, object] = {
-        "environment": "test", "database_url": database_url,
+        "environment": "test",
+        "database_url": database_url,
         "secret_key": "test-secret-key-that-is-long-enough-0123456789",
-        "dispatch_interval_s": 0.2, "agent_heartbeat_s": 0.5,
+        "dispatch_interval_s": 0.2,
+        "agent_heartbeat_s": 0.5,
     }
     values.update(overrides)
     return Settings(**values)  # type: ignore[arg-type]
@@ -64,8 +67,13 @@ def serve(settings: Settings) -> Iterator[LiveServer]:
     port = free_port()
     app = create_app(settings)
     config = uvicorn.Config(
-        app, host="127.0.0.1", port=port, log_level="warning",
-        ws="websockets-sansio", ws_per_message_deflate=False, lifespan="on",
+        app,
+        host="127.0.0.1",
+        port=port,
+        log_level="warning",
+        ws="websockets-sansio",
+        ws_per_message_deflate=False,
+        lifespan="on",
     )
     server = uvicorn.Server(config)
     thread = threading.Thread(target=server.run, name=f"uvicorn-{port}", daemon=True)
@@ -88,7 +96,7 @@ class Agents:
     def __init__(self, ws_url: str, stations: list[StationConfig]) -> None:
         self._loop = asyncio.new_event_loop()
         self._stop = asyncio.Event()
-        self._task: asyncio.Future[None] | None = None
+        self._task: concurrent.futures.Future[None] | None = None
         self._thread = threading.Thread(target=self._loop.run_forever, daemon=True)
         self._thread.start()
         self._start(ws_url, stations)
@@ -115,9 +123,10 @@ class Agents:
             with contextlib.suppress(BaseException):  # kill() ends it with CancelledError
                 self._task.result(timeout=15)
         asyncio.run_coroutine_threadsafe(_cancel_leftovers(), self._loop).result(timeout=10)
+        shutdown = asyncio.run_coroutine_threadsafe(self._loop.shutdown_asyncgens(), self._loop)
+        shutdown.result(timeout=5)
         self._loop.call_soon_threadsafe(self._loop.stop)
         self._thread.join(timeout=5)
-        self._loop.run_until_complete(self._loop.shutdown_asyncgens())
         self._loop.close()
 
 

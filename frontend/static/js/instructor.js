@@ -56,7 +56,7 @@ function render(list) {
     lastSeen.textContent = ago(s.last_seen_at);
     tr.append(
       cell(s.name, "name"),
-      cell(s.simulated ? `${s.kind} (simulated)` : s.kind),
+      cell(s.kind === "sim" ? "simulated" : `${s.kind}${s.simulated ? " (simulated)" : ""}`),
       cell(badge),
       cell(s.battery_mv == null ? "–" : String(s.battery_mv), "num"),
       cell(s.current_run_id == null ? "–" : `#${s.current_run_id}`),

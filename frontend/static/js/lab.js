@@ -203,8 +203,10 @@ function statusDetail(run) {
     return parts.join(", ");
   }
   if (run.status === "assigned") return "starting";
-  if (run.status === "running") return "live";
-  if (run.status !== "completed" && run.status_reason) return run.status_reason;
+  if (run.status === "running") return run.station_id != null ? `live on ${stationName(run.station_id)}` : "live";
+  if (run.status !== "completed" && run.status_reason !== run.status && run.status_reason) {
+    return run.status_reason;
+  }
   return "";
 }
 
@@ -249,6 +251,10 @@ function watch(run) {
   watched.stream = new RunStream(run.id, {
     onHello: (hello) => {
       plot.reset(hello);
+      if (hello.station_id != null) {
+        watched.run = { ...watched.run, station_id: hello.station_id, simulated: hello.simulated };
+        showStation(watched.run);
+      }
       if (!FINISHED.has(hello.status) && hello.status !== watched.status) {
         watched.status = hello.status;
         setStatus(hello.status, statusDetail({ ...watched.run, status: hello.status }));
@@ -294,7 +300,8 @@ async function finish(message) {
   clearInterval(watched.poll);
   watched.status = message.status;
   setActive(false);
-  const reason = message.reason && message.status !== "completed" ? message.reason : "";
+  const reason = message.reason && message.status !== "completed" && message.reason !== message.status
+    ? message.reason : "";
   setStatus(message.status, reason);
   try {
     const full = await api(dataUrl(watched.id, "json"));
