@@ -76,15 +76,19 @@ def _db_upgrade(_args: argparse.Namespace) -> int:
     return 0
 
 
-def _seed(_args: argparse.Namespace) -> int:
+def _seed(args: argparse.Namespace) -> int:
     from app.core.db import make_engine, make_sessionmaker, transaction
-    from app.demo import seed
+    from app.demo import rotate_station_tokens, seed, write_stations_file
 
     engine = make_engine(get_settings().database_url)
     with transaction(make_sessionmaker(engine)) as db:
         created = seed(db)
+        tokens = rotate_station_tokens(db) if args.stations_file else {}
     engine.dispose()
     print("demo course created" if created else "demo course already present")
+    if args.stations_file:
+        write_stations_file(Path(args.stations_file), tokens)
+        print(f"new agent tokens for {len(tokens)} demo stations in {args.stations_file}")
     return 0
 
 
@@ -114,7 +118,9 @@ def build_parser() -> argparse.ArgumentParser:
     db = sub.add_parser("db", help="database commands")
     db_sub = db.add_subparsers(dest="db_command", required=True)
     db_sub.add_parser("upgrade", help="apply migrations").set_defaults(func=_db_upgrade)
-    sub.add_parser("seed", help="create the demo course if missing").set_defaults(func=_seed)
+    seed = sub.add_parser("seed", help="create the demo course if missing")
+    seed.add_argument("--stations-file", help="also write new demo station tokens here (0600)")
+    seed.set_defaults(func=_seed)
     demo = sub.add_parser("demo", help="migrate, seed, serve and run 15 simulated stations")
     demo.add_argument("--host", default="127.0.0.1")
     demo.add_argument("--port", type=int, default=8000)

@@ -2,6 +2,10 @@
 
 from __future__ import annotations
 
+import json
+import os
+from pathlib import Path
+
 from sqlalchemy import select
 from sqlalchemy.orm import Session
 
@@ -65,3 +69,11 @@ def rotate_station_tokens(db: Session) -> dict[str, str]:
     names = [station_name(i) for i in range(1, N_STATIONS + 1)]
     found = db.scalars(select(Station).where(Station.name.in_(names)).order_by(Station.name))
     return {s.name: stations.rotate_token(db, station=s) for s in found}
+
+
+def write_stations_file(path: Path, tokens: dict[str, str]) -> None:
+    """Write ``[{name, token}]`` for ``nxtlab agent --stations-file``, readable by the owner only."""
+    entries = [{"name": name, "token": token} for name, token in sorted(tokens.items())]
+    fd = os.open(path, os.O_WRONLY | os.O_CREAT | os.O_TRUNC, 0o600)
+    with os.fdopen(fd, "w") as handle:
+        json.dump(entries, handle, indent=1)

@@ -2,8 +2,8 @@
 
 from __future__ import annotations
 
-import json
 import os
+import signal
 import subprocess
 import sys
 import tempfile
@@ -12,7 +12,7 @@ from pathlib import Path
 from app.core.db import make_engine, make_sessionmaker, transaction
 from app.core.migrate import upgrade
 from app.core.settings import Settings
-from app.demo import DEMO_LOGINS, rotate_station_tokens, seed
+from app.demo import DEMO_LOGINS, rotate_station_tokens, seed, write_stations_file
 
 
 def _prepare(settings: Settings) -> dict[str, str]:
@@ -25,12 +25,11 @@ def _prepare(settings: Settings) -> dict[str, str]:
     return tokens
 
 
-def _write_stations_file(tokens: dict[str, str]) -> Path:
-    # The skeleton's stations all run the paper's nominal motor; per-station spread comes later.
-    entries = [{"name": name, "token": token} for name, token in sorted(tokens.items())]
+def _stations_file(tokens: dict[str, str]) -> Path:
     fd, path = tempfile.mkstemp(prefix="nxtlab-demo-stations-", suffix=".json")
-    with os.fdopen(fd, "w") as handle:
-        json.dump(entries, handle)
+    os.close(fd)
+    # The skeleton's stations all run the paper's nominal motor; per-station spread comes later.
+    write_stations_file(Path(path), tokens)
     return Path(path)
 
 
@@ -42,6 +41,10 @@ def _banner(host: str, port: int, n_stations: int) -> str:
     )
 
 
+def _raise_interrupt(_signum: int, _frame: object) -> None:
+    raise KeyboardInterrupt
+
+
 def _child(*args: str) -> subprocess.Popen[bytes]:
     """``python -m app.cli ARGS`` with this interpreter, as a child process."""
     return subprocess.Popen([sys.executable, "-m", "app.cli", *args])  # noqa: S603 - our own CLI
@@ -50,12 +53,13 @@ def _child(*args: str) -> subprocess.Popen[bytes]:
 def run_demo(settings: Settings, *, host: str, port: int) -> int:
     """Run the demo until Ctrl-C; the agents run in a child process over the real websocket."""
     tokens = _prepare(settings)
-    stations_file = _write_stations_file(tokens)
+    stations_file = _stations_file(tokens)
     server = _child("serve", "--host", host, "--port", str(port), "--log-level", "warning")
     agents = _child(
         "agent", "--server", f"ws://{host}:{port}", "--stations-file", str(stations_file)
     )
     print(_banner(host, port, len(tokens)), flush=True)
+    signal.signal(signal.SIGTERM, _raise_interrupt)
     try:
         return server.wait()
     except KeyboardInterrupt:

@@ -2,7 +2,10 @@
 
 from __future__ import annotations
 
+from typing import Any
+
 from fastapi import FastAPI, Request
+from fastapi.exceptions import RequestValidationError
 from fastapi.responses import JSONResponse
 
 from hardware.control.errors import SpecError
@@ -77,6 +80,24 @@ async def _handle_domain_error(_request: Request, err: Exception) -> JSONRespons
     return JSONResponse(_body(err), status_code=err.status_code, headers=headers)
 
 
+def _safe_error(error: Any) -> dict[str, Any]:
+    safe: dict[str, Any] = {
+        "loc": list(error.get("loc", ())),
+        "msg": str(error.get("msg", "")),
+        "type": str(error.get("type", "invalid")),
+    }
+    if "ctx" in error:
+        safe["ctx"] = {key: str(value) for key, value in error["ctx"].items()}
+    return safe
+
+
+async def _handle_validation_error(_request: Request, err: Exception) -> JSONResponse:
+    # The rejected input is left out: it may hold NaN or infinity, which JSON cannot carry.
+    assert isinstance(err, RequestValidationError)
+    return JSONResponse({"detail": [_safe_error(e) for e in err.errors()]}, status_code=422)
+
+
 def install_error_handlers(app: FastAPI) -> None:
-    """Register the translation of ``DomainError`` to JSON responses."""
+    """Register the translation of ``DomainError`` and validation errors to JSON responses."""
     app.add_exception_handler(DomainError, _handle_domain_error)
+    app.add_exception_handler(RequestValidationError, _handle_validation_error)

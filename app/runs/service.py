@@ -14,7 +14,7 @@ from app.core.settings import Settings
 from app.courses.service import team_ids_for
 from app.runs.models import Run, RunData, RunStatus
 from app.runs.schemas import RunCreate, RunRead
-from app.stations import service as stations
+from app.stations.models import Station
 from app.users.models import User
 from hardware.control.errors import SpecError
 from hardware.control.spec import LtiController, spec_from_dict
@@ -60,7 +60,9 @@ def _team_for_new_run(db: Session, *, user: User, team_id: int | None) -> int | 
 def create(db: Session, *, user: User, body: RunCreate, settings: Settings) -> Run:
     """Validate and queue a run; raises ``InvalidInput`` naming the bad field."""
     if body.station_id is not None:
-        station = stations.get(db, station_id=body.station_id)
+        station = db.get(Station, body.station_id)
+        if station is None:
+            raise InvalidInput(f"no station with id {body.station_id}", field="station_id")
         if station.in_maintenance:
             raise Conflict(f"station {station.name} is in maintenance", field="station_id")
     spec = _compiled_spec(body, settings)

@@ -1,0 +1,68 @@
+"""Settings come from NXTLAB_* variables and .env, and refuse a default secret outside development."""
+
+from __future__ import annotations
+
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+from pydantic import ValidationError
+
+from app.core.settings import DEFAULT_SECRET, Settings
+
+
+def test_environment_variables_override_defaults(monkeypatch: pytest.MonkeyPatch) -> None:
+    """``NXTLAB_DATABASE_URL`` and friends configure the server."""
+    monkeypatch.setenv("NXTLAB_DATABASE_URL", "postgresql+psycopg://u@db/nxtlab")
+    monkeypatch.setenv("NXTLAB_MAX_DURATION_S", "30")
+    settings = Settings()
+    assert settings.database_url == "postgresql+psycopg://u@db/nxtlab"
+    assert settings.max_duration_s == 30.0
+
+
+def test_default_database_is_a_sqlite_file_under_var(monkeypatch: pytest.MonkeyPatch) -> None:
+    """With nothing configured the server uses ``var/nxtlab.db``."""
+    monkeypatch.delenv("NXTLAB_DATABASE_URL", raising=False)
+    settings = Settings(_env_file=None)  # type: ignore[call-arg]
+    assert settings.database_url == "sqlite:///var/nxtlab.db"
+    assert settings.is_sqlite
+
+
+def test_dotenv_file_is_read(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    """A ``.env`` file in the working directory is honoured."""
+    (tmp_path / ".env").write_text("NXTLAB_PORT=9123\n")
+    monkeypatch.chdir(tmp_path)
+    monkeypatch.delenv("NXTLAB_PORT", raising=False)
+    assert Settings().port == 9123
+
+
+@pytest.mark.parametrize("environment", ["production", "test"])
+def test_default_secret_is_refused_outside_development(environment: str) -> None:
+    """A server outside development will not start with the published default secret."""
+    with pytest.raises(ValidationError, match="NXTLAB_SECRET_KEY"):
+        Settings(environment=environment, secret_key=DEFAULT_SECRET)  # type: ignore[arg-type]
+    with pytest.raises(ValidationError, match="32 characters"):
+        Settings(environment=environment, secret_key="short")  # type: ignore[arg-type]
+
+
+def test_development_accepts_the_default_secret() -> None:
+    """``make run`` works without configuration."""
+    assert Settings(environment="development").secret_key == DEFAULT_SECRET
+
+
+def test_importing_the_app_builds_no_settings_or_engine() -> None:
+    """``app.main`` can be imported without reading settings or opening a database."""
+    code = (
+        "import app.main, app.cli\n"
+        "from app.core.settings import get_settings\n"
+        "assert get_settings.cache_info().currsize == 0\n"
+        "import sqlalchemy.pool\n"
+        "import gc\n"
+        "from sqlalchemy import Engine\n"
+        "assert not [o for o in gc.get_objects() if isinstance(o, Engine)]\n"
+    )
+    result = subprocess.run(
+        [sys.executable, "-c", code], capture_output=True, text=True, check=False
+    )
+    assert result.returncode == 0, result.stderr
