@@ -72,7 +72,7 @@ def rotate_station_tokens(db: Session) -> dict[str, str]:
 
 
 def write_stations_file(path: Path, tokens: dict[str, str]) -> None:
-    """Write ``[{name, token}]`` for ``nxtlab agent --stations-file``, readable by the owner only."""
+    """Write ``[{name, token}]`` for ``nxtlab agent --stations-file`` (owner-only file)."""
     entries = [{"name": name, "token": token} for name, token in sorted(tokens.items())]
     fd = os.open(path, os.O_WRONLY | os.O_CREAT | os.O_TRUNC, 0o600)
     with os.fdopen(fd, "w") as handle:

@@ -66,8 +66,8 @@ def test_non_finite_numbers_are_refused(client: TestClient, raw: str) -> None:
     """JSON extensions for NaN and infinity never reach a station."""
     headers = {**api_token(client, "alice", "pw-alice"), "Content-Type": "application/json"}
     text = (
-        '{"ts_ms": 10, "duration_s": %s, "reference": {"kind": "step", "amplitude": 20},'
-        ' "controller": {"kind": "open_loop"}}' % raw
+        f'{{"ts_ms": 10, "duration_s": {raw}, "reference": {{"kind": "step", "amplitude": 20}},'
+        ' "controller": {"kind": "open_loop"}}'
     )
     reply = client.post("/api/v1/runs", content=text, headers=headers)
     assert reply.status_code == 422

@@ -1,4 +1,4 @@
-"""Settings come from NXTLAB_* variables and .env, and refuse a default secret outside development."""
+"""Settings come from NXTLAB_* variables and .env; a default secret only works in development."""
 
 from __future__ import annotations
 
@@ -24,7 +24,7 @@ def test_environment_variables_override_defaults(monkeypatch: pytest.MonkeyPatch
 def test_default_database_is_a_sqlite_file_under_var(monkeypatch: pytest.MonkeyPatch) -> None:
     """With nothing configured the server uses ``var/nxtlab.db``."""
     monkeypatch.delenv("NXTLAB_DATABASE_URL", raising=False)
-    settings = Settings(_env_file=None)  # type: ignore[call-arg]
+    settings = Settings(_env_file=None)
     assert settings.database_url == "sqlite:///var/nxtlab.db"
     assert settings.is_sqlite
 
@@ -41,9 +41,9 @@ def test_dotenv_file_is_read(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) ->
 def test_default_secret_is_refused_outside_development(environment: str) -> None:
     """A server outside development will not start with the published default secret."""
     with pytest.raises(ValidationError, match="NXTLAB_SECRET_KEY"):
-        Settings(environment=environment, secret_key=DEFAULT_SECRET)  # type: ignore[arg-type]
+        Settings(environment=environment, secret_key=DEFAULT_SECRET)
     with pytest.raises(ValidationError, match="32 characters"):
-        Settings(environment=environment, secret_key="short")  # type: ignore[arg-type]
+        Settings(environment=environment, secret_key="short")
 
 
 def test_development_accepts_the_default_secret() -> None:

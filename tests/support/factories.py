@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Any
 
 from sqlalchemy.orm import Session
 
@@ -11,7 +12,7 @@ from app.stations import service as stations
 from app.users import service as users
 from app.users.models import Role
 
-PULSE_RUN = {
+PULSE_RUN: dict[str, Any] = {
     "ts_ms": 10,
     "duration_s": 10.0,
     "reference": {"kind": "pulse", "amplitude": 20, "width_s": 2.5, "period_s": 5.0},
