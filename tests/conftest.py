@@ -112,3 +112,9 @@ def live_server(live_server_fixture_db: str) -> Iterator[LiveServer]:
             yield server
         finally:
             agents.stop()
+
+
+def pytest_collection_modifyitems(items: list[pytest.Item]) -> None:
+    """Run the browser tests last: Playwright's sync API leaves an event loop running in the
+    main thread for the rest of the session, and other tests call ``asyncio.run``."""
+    items.sort(key=lambda item: item.get_closest_marker("browser") is not None)

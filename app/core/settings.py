@@ -33,6 +33,7 @@ class Settings(BaseSettings):
     min_ts_ms: int = 1
     max_ts_ms: int = 1000
     run_grace_s: float = 30.0
+    assign_timeout_s: float = 15.0
     viewer_queue_frames: int = 256
     dispatch_interval_s: float = 1.0
     start_dispatcher: bool = True

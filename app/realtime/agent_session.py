@@ -47,6 +47,11 @@ class AgentSession:
             connection_id=self.conn.connection_id,
             device=device,
         )
+        current, pending = hello.get("current_run_id"), hello.get("pending_results")
+        self.conn.run_id = current if isinstance(current, int) else None
+        await self.dispatcher.reconcile(
+            self.conn, pending={p for p in pending or [] if isinstance(p, int)}
+        )
         await self.conn.send(
             {
                 "type": "welcome",

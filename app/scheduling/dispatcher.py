@@ -29,7 +29,6 @@ from app.stations.models import Station
 from hardware.station import messages
 
 log = logging.getLogger(__name__)
-ASSIGN_TIMEOUT_S = 15.0
 QUEUE_SCAN = 500
 
 
@@ -71,6 +70,7 @@ class Dispatcher:
         self._wake = asyncio.Event()
         self._task: asyncio.Task[None] | None = None
         self._sends: set[asyncio.Task[bool]] = set()
+        self._stopping = False
 
     def start(self) -> None:
         """Start the background loop (idempotent)."""
@@ -78,11 +78,15 @@ class Dispatcher:
             self._task = asyncio.create_task(self._loop(), name="dispatcher")
 
     async def stop(self) -> None:
-        """Stop the background loop."""
+        """Stop the background loop after its current pass.
+
+        Not a cancel: a pass cancelled mid-way would leave its worker thread using a database
+        connection while the engine is being disposed.
+        """
         if self._task is not None:
-            self._task.cancel()
-            with contextlib.suppress(asyncio.CancelledError):
-                await self._task
+            self._stopping = True
+            self._wake.set()
+            await self._task
             self._task = None
 
     def wake(self) -> None:
@@ -94,6 +98,8 @@ class Dispatcher:
             with contextlib.suppress(TimeoutError):
                 await asyncio.wait_for(self._wake.wait(), self.settings.dispatch_interval_s)
             self._wake.clear()
+            if self._stopping:
+                return
             try:
                 await self.dispatch_once()
                 await self.watchdog_once()
@@ -182,6 +188,24 @@ class Dispatcher:
                 self.hub.end(run_id, end_message(run))
         self.wake()
 
+    async def reconcile(self, conn: AgentConnection, *, pending: set[int]) -> None:
+        """After a hello: a run the station held that its agent neither runs nor has a result
+        for was lost with it (the agent restarted): requeue it if it never started, else
+        interrupt it."""
+        held = await run_in_threadpool(self._held_run, conn.station_id)
+        if held is None or held == conn.run_id or held in pending:
+            return
+        reason = "the station restarted and lost the run"
+        await run_in_threadpool(self._requeue, held, reason)
+        run = await run_in_threadpool(self.interrupt_live, held, reason)
+        if run is not None and run.status != RunStatus.QUEUED:
+            self.hub.end(held, end_message(run))
+
+    def _held_run(self, station_id: int) -> int | None:
+        with self.sessions() as db:
+            station = db.get(Station, station_id)
+            return station.current_run_id if station else None
+
     async def watchdog_once(self) -> None:
         """Requeue runs assigned too long ago; interrupt runs far past their duration."""
         stale_assigned, overdue = await run_in_threadpool(self._find_stuck)
@@ -209,7 +233,7 @@ class Dispatcher:
         with self.sessions() as db:
             assigned = db.scalars(select(Run).where(Run.status == RunStatus.ASSIGNED)).all()
             running = db.scalars(select(Run).where(Run.status == RunStatus.RUNNING)).all()
-        limit = timedelta(seconds=ASSIGN_TIMEOUT_S)
+        limit = timedelta(seconds=self.settings.assign_timeout_s)
         stale = [r.id for r in assigned if r.assigned_at and now - r.assigned_at > limit]
         overdue = [
             r.id

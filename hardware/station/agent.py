@@ -177,6 +177,7 @@ class StationAgent:
             "device": info.to_dict(),
             "capabilities": info.capabilities.to_dict(),
             "pending_results": sorted(self.pending),
+            "current_run_id": self._run.run_id if self._run else None,
         }
 
     async def _reader(self, ws: ClientConnection) -> None:

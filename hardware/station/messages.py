@@ -10,7 +10,8 @@ Agent → server::
      "device": {"kind": "sim" | "nxt", "simulated": bool, "name": str,
                 "firmware": str | null, "battery_mv": int | null},
      "capabilities": {"max_order": int, "min_ts_ms": int, "references": [...]},
-     "pending_results": [run_id, ...]}          # results kept for a server that went away
+     "pending_results": [run_id, ...],          # results kept for a server that went away
+     "current_run_id": int | null}              # the run still executing after a reconnect
     {"type": "heartbeat", "run_id": int | null, "battery_mv": int | null}
     {"type": "run.started", "run_id": int}
     <binary live frames, see frames.py>

@@ -62,9 +62,9 @@ def settings_for(database_url: str, **overrides: object) -> Settings:
 
 
 @contextmanager
-def serve(settings: Settings) -> Iterator[LiveServer]:
-    """Serve ``create_app(settings)`` on a free port until the block ends."""
-    port = free_port()
+def serve(settings: Settings, port: int | None = None) -> Iterator[LiveServer]:
+    """Serve ``create_app(settings)`` on ``port`` (default: a free one) until the block ends."""
+    port = port or free_port()
     app = create_app(settings)
     config = uvicorn.Config(
         app,

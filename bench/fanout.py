@@ -1,0 +1,281 @@
+"""Live fan-out benchmark: N fake agents stream frames, V viewers watch, the server is measured.
+
+Run from the repository root::
+
+    .venv/bin/python bench/fanout.py [--viewers 150] [--stations 15] [--rate-hz 1000]
+                                     [--batch-ms 20] [--seconds 20] [--stalled 1]
+
+It migrates a fresh SQLite database in a temporary folder, creates an instructor and the
+stations through the services, starts ``python -m app.cli serve`` on 127.0.0.1, submits one run
+per station through ``POST /api/v1/runs``, and starts two load-generator processes: the fake
+agents (protocol v1 on ``/ws/agent``) and the viewers (``/ws/runs/{id}``). Phase 1 measures with
+every viewer healthy, phase 2 after adding ``--stalled`` viewers that stop reading their socket.
+See ``bench/README.md`` for what each printed figure means. Missed targets never fail the exit
+code; only a benchmark that could not run does.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import shutil
+import signal
+import sys
+import tempfile
+import time
+import traceback
+from pathlib import Path
+from typing import Any
+
+BENCH = Path(__file__).resolve().parent
+for _path in (str(BENCH.parent), str(BENCH)):
+    if _path not in sys.path:
+        sys.path.insert(0, _path)
+
+RUN_MARGIN_S = 90.0  # connect, warm-up and drain time on top of the two phases
+
+
+def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
+    """The command line (``--role`` and ``--config`` are for the load-generator children)."""
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    parser.add_argument("--viewers", type=int, default=150, help="healthy viewers, all runs")
+    parser.add_argument("--stations", type=int, default=15, help="fake agents, one run each")
+    parser.add_argument("--rate-hz", type=float, default=1000.0, help="samples/s per station")
+    parser.add_argument("--batch-ms", type=float, default=20.0, help="samples per frame, in ms")
+    parser.add_argument("--seconds", type=float, default=20.0, help="length of each phase")
+    parser.add_argument("--stalled", type=int, default=1, help="stalled viewers in phase 2")
+    parser.add_argument(
+        "--stalled-mss",
+        type=int,
+        default=536,
+        help="TCP MSS the stalled viewers announce (0: the kernel's); see bench/README.md",
+    )
+    parser.add_argument("--warmup-s", type=float, default=3.0, help="settling before a phase")
+    parser.add_argument(
+        "--save", type=Path, help="folder to keep the raw records in (agents.npz, viewers.npz)"
+    )
+    parser.add_argument("--role", choices=["agents", "viewers"], help=argparse.SUPPRESS)
+    parser.add_argument("--config", type=Path, help=argparse.SUPPRESS)
+    args = parser.parse_args(argv)
+    if not 1 <= args.stations <= 200 or not 1 <= args.viewers <= 2000:
+        parser.error("use 1..200 stations and 1..2000 viewers")
+    if not 0 <= args.stalled <= 50 or not 1 <= args.seconds <= 300:
+        parser.error("use 0..50 stalled viewers and 1..300 s per phase")
+    if not 1 <= args.rate_hz <= 1000 or not 1 <= args.batch_ms <= 1000:
+        parser.error("use 1..1000 Hz and 1..1000 ms batches")
+    return args
+
+
+def run_spec(args: argparse.Namespace, station_id: int) -> dict[str, Any]:
+    """A run that outlasts the benchmark, sampled at the benchmark's rate."""
+    ts_ms = max(1, round(1000 / args.rate_hz))
+    duration_s = 2 * (args.warmup_s + args.seconds) + RUN_MARGIN_S
+    if duration_s * 1000 / ts_ms > 200_000:
+        raise SystemExit("fanout: the runs would exceed 200 000 samples: use fewer --seconds")
+    return {
+        "station_id": station_id,
+        "label": "bench/fanout.py",
+        "ts_ms": ts_ms,
+        "duration_s": duration_s,
+        "reference": {"kind": "sine", "amplitude": 20.0, "freq_hz": 0.5},
+        "controller": {"kind": "open_loop"},
+    }
+
+
+def submit_runs(
+    base_url: str, args: argparse.Namespace, password: str, stations: list[int]
+) -> tuple[str, list[int]]:
+    """An API token for the instructor, and one run per station; returns (token, run ids)."""
+    import httpx
+    from fanout_setup import INSTRUCTOR
+
+    with httpx.Client(base_url=base_url, timeout=30) as http:
+        got = http.post(
+            "/api/v1/auth/token",
+            json={"username": INSTRUCTOR, "password": password, "name": "fanout"},
+        )
+        got.raise_for_status()
+        token = got.json()["token"]
+        headers = {"Authorization": f"Bearer {token}"}
+        run_ids = []
+        for station_id in stations:
+            made = http.post("/api/v1/runs", json=run_spec(args, station_id), headers=headers)
+            made.raise_for_status()
+            run_ids.append(int(made.json()["id"]))
+    return token, run_ids
+
+
+def wait_running(base_url: str, token: str, run_ids: list[int], timeout_s: float) -> None:
+    """Until every run reports ``running`` through the API."""
+    import httpx
+
+    deadline = time.monotonic() + timeout_s
+    headers = {"Authorization": f"Bearer {token}"}
+    with httpx.Client(base_url=base_url, timeout=10, headers=headers) as http:
+        while time.monotonic() < deadline:
+            states = [http.get(f"/api/v1/runs/{rid}").json()["status"] for rid in run_ids]
+            if all(state == "running" for state in states):
+                return
+            time.sleep(0.3)
+    raise TimeoutError(f"runs not all running after {timeout_s:g} s: {states}")
+
+
+def benchmark(args: argparse.Namespace, work: Path) -> str:
+    """Set up, run both phases, and return the report."""
+    import numpy as np
+    import psutil
+    from fanout_report import Joined, Result, render
+    from fanout_setup import (
+        HOST,
+        Child,
+        Sampler,
+        free_port,
+        make_lab,
+        start_server,
+        stop_process,
+        tcp_queues,
+        wait_for_server,
+    )
+
+    database_url = f"sqlite:///{work / 'bench.db'}"
+    lab = make_lab(database_url, args.stations)
+    port = free_port()
+    base_url, ws_url = f"http://{HOST}:{port}", f"ws://{HOST}:{port}"
+    env = {
+        "NXTLAB_DATABASE_URL": database_url,
+        "NXTLAB_ENVIRONMENT": "development",
+        "NXTLAB_MAX_DURATION_S": str(run_spec(args, 0)["duration_s"]),
+    }
+    children: list[Child] = []
+    sampler: Sampler | None = None
+    with (work / "server.log").open("w") as server_log, (work / "load.log").open("w") as load_log:
+        server = start_server(port, env, server_log)
+        try:
+            wait_for_server(server, base_url, timeout_s=30)
+            sampler = Sampler(server.pid)
+            sampler.start()
+            common = {"ws_url": ws_url, "port": port, "rate_hz": args.rate_hz}
+            agents = Child(
+                "agents",
+                {
+                    **common,
+                    "batch_ms": args.batch_ms,
+                    "tokens": [t for _, t in lab.stations],
+                    "n_agents": args.stations,
+                    "out": str(work / "agents.npz"),
+                },
+                work,
+                load_log,
+            )
+            children.append(agents)
+            connected = agents.expect("connected", timeout_s=60)
+            if connected["errors"]:
+                raise RuntimeError(f"agents failed: {connected['errors']}")
+            # Runs submitted once every agent has its welcome, as when students submit to
+            # stations that are online (see the report about run.assign before welcome).
+            token, run_ids = submit_runs(base_url, args, lab.password, [s for s, _ in lab.stations])
+            ready = agents.expect("ready", timeout_s=60)
+            live_since = time.time()
+            if ready["errors"]:
+                raise RuntimeError(f"agents failed: {ready['errors']}")
+            assign_first = int(ready["assign_first"])
+            wait_running(base_url, token, run_ids, timeout_s=20)
+            viewers = Child(
+                "viewers",
+                {
+                    **common,
+                    "token": token,
+                    "assign": [run_ids[i % len(run_ids)] for i in range(args.viewers)],
+                    "stalled": args.stalled,
+                    "stalled_mss": args.stalled_mss,
+                    "stalled_run": run_ids[0],
+                    "out": str(work / "viewers.npz"),
+                },
+                work,
+                load_log,
+            )
+            children.append(viewers)
+            viewers.expect("ready", timeout_s=90)
+            sampler.watch("agents", agents.pid)
+            sampler.watch("viewers", viewers.pid)
+            print(f"fanout: {args.viewers} viewers connected; phase 1 ({args.seconds:g} s)…")
+            time.sleep(args.warmup_s)
+            healthy = sampler.measure(args.seconds)
+            viewers.send("stall")
+            stall_ports = viewers.expect("stalled", timeout_s=30)["ports"]
+            print(f"fanout: {args.stalled} stalled viewer(s) added; phase 2 ({args.seconds:g} s)…")
+            time.sleep(args.warmup_s)
+            stalled = sampler.measure(args.seconds)
+            queues = tcp_queues(port, stall_ports)
+            agents.send("stop")
+            agents.expect("done", timeout_s=30)
+            time.sleep(1.5)  # the server ends the runs and flushes the viewers
+            viewers.send("stop")
+            viewers.expect("done", timeout_s=30)
+            peak = sampler.peak_rss_mb(since=live_since)
+            rss = {"idle": sampler.first_rss_mb, "setup": sampler.peak_rss_mb(until=live_since)}
+        finally:
+            if sampler is not None:
+                sampler.stop()
+            for child in reversed(children):
+                child.stop()
+            stop_process(server)
+    cfg = {
+        **vars(args),
+        "stalled_run": run_ids[0],
+        "port": port,
+        "server_pid": server.pid,
+        "cpus": psutil.cpu_count() or os.cpu_count() or 1,
+        "assign_first": assign_first,
+        "stalled_queues": queues,
+        "rss_mb": rss,
+    }
+    cfg.pop("config")
+    cfg.pop("save")
+    if args.save is not None:
+        args.save.mkdir(parents=True, exist_ok=True)
+        for name in ("agents.npz", "viewers.npz"):
+            shutil.copy(work / name, args.save / name)
+        windows = {"phase1": [healthy.started_at, healthy.ended_at]}
+        windows["phase2"] = [stalled.started_at, stalled.ended_at]
+        (args.save / "windows.json").write_text(json.dumps({**windows, "cfg": cfg}, default=str))
+    with np.load(work / "agents.npz") as sent, np.load(work / "viewers.npz") as got:
+        joined = Joined(dict(sent), dict(got))
+    return render(Result(cfg, joined, (healthy, stalled), peak))
+
+
+def _tail(path: Path, lines: int = 30) -> str:
+    if not path.exists():
+        return ""
+    return "\n".join(path.read_text(errors="replace").splitlines()[-lines:])
+
+
+def _terminated(signum: int, _frame: object) -> None:
+    raise SystemExit(128 + signum)
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Run the benchmark, or a load-generator role when ``--role`` is given."""
+    args = parse_args(argv)
+    if args.role:
+        from fanout_load import run_role
+
+        return run_role(args.role, args.config)
+    # SIGTERM unwinds like Ctrl-C, so the server and the children are stopped in ``finally``.
+    signal.signal(signal.SIGTERM, _terminated)
+    with tempfile.TemporaryDirectory(prefix="nxtlab-fanout-") as tmp:
+        work = Path(tmp)
+        try:
+            report = benchmark(args, work)
+        except Exception:
+            traceback.print_exc()
+            for name in ("server.log", "load.log"):
+                print(f"--- last lines of {name} ---\n{_tail(work / name)}", file=sys.stderr)
+            return 1
+    print(report)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

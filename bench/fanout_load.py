@@ -1,0 +1,411 @@
+"""Load generator roles of ``bench/fanout.py``: fake station agents, and viewers.
+
+Each role runs in its own process (``fanout.py --role agents|viewers --config FILE``), driven by
+the orchestrator through one-word commands on stdin; it answers JSON lines on stdout
+(``{"event": "ready", ...}``) and writes what it recorded to an ``.npz`` file at the end.
+
+Agents speak protocol v1 (``hardware.station.messages``) over ``/ws/agent`` with the websockets
+asyncio client (compression off): hello, welcome (``connected`` once every agent has it; the
+orchestrator submits the runs only then), wait for ``run.assign``, ``run.started``, then
+live float32 frames paced on the monotonic clock, plus heartbeats. Each frame's send time is
+recorded on the wall clock (``time.time()``) keyed by (run id, seq): frames keep their format.
+
+Viewers use the websockets sans-I/O client inside an ``asyncio.Protocol``, so a frame's receipt
+time is taken in ``data_received``, before any queueing in the client. A stalled viewer sets a
+small receive buffer, completes the handshake, then stops reading its socket: TCP backpressure
+reaches the server, whose write buffer fills and whose sender for that viewer blocks.
+"""
+
+from __future__ import annotations
+
+import asyncio
+import contextlib
+import json
+import math
+import socket
+import struct
+import sys
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from websockets.asyncio.client import ClientConnection, connect
+from websockets.client import ClientProtocol
+from websockets.frames import Frame, Opcode
+from websockets.http11 import Response
+from websockets.uri import parse_uri
+
+from hardware.station import frames, messages
+
+SEQ_AT = struct.Struct("<II")  # run id and seq, at offset 4 of a frame header
+CONNECT_TIMEOUT_S = 30.0
+STALLED_RCVBUF = 4096
+
+
+def emit(event: str, **fields: Any) -> None:
+    """One JSON status line for the orchestrator."""
+    print(json.dumps({"event": event, **fields}), flush=True)
+
+
+async def _stdin() -> asyncio.StreamReader:
+    loop = asyncio.get_running_loop()
+    reader = asyncio.StreamReader()
+    await loop.connect_read_pipe(lambda: asyncio.StreamReaderProtocol(reader), sys.stdin)
+    return reader
+
+
+async def _command(reader: asyncio.StreamReader) -> str:
+    """The next command; end of input counts as ``stop``."""
+    line = await reader.readline()
+    return line.decode().strip() or "stop"
+
+
+# --------------------------------------------------------------------------- agents
+
+
+@dataclass
+class AgentLog:
+    """What one fake agent sent: per frame its seq, wall-clock send time, pacing lag."""
+
+    run_id: int = -1
+    seqs: list[int] = field(default_factory=list)
+    sent_at: list[float] = field(default_factory=list)
+    lag_s: list[float] = field(default_factory=list)
+    heartbeats: int = 0
+    assign_before_welcome: bool = False
+    error: str | None = None
+
+
+class FakeAgent:
+    """One station's agent: accepts its run, then streams live frames until stopped."""
+
+    def __init__(self, cfg: dict[str, Any], index: int, token: str) -> None:
+        self.cfg, self.index, self.token = cfg, index, token
+        self.n = max(1, round(cfg["rate_hz"] * cfg["batch_ms"] / 1000))
+        self.period_s = self.n / cfg["rate_hz"]
+        self.log = AgentLog()
+        self.welcomed = asyncio.Event()
+        self.streaming = asyncio.Event()
+
+    async def run(self, stop: asyncio.Event) -> None:
+        """Connect, accept the run, stream until ``stop``; errors end up in ``log.error``."""
+        headers = {"Authorization": f"Bearer {self.token}"}
+        url = self.cfg["ws_url"] + "/ws/agent"
+        try:
+            async with connect(
+                url, additional_headers=headers, compression=None, max_size=None, open_timeout=10
+            ) as ws:
+                await self._session(ws, stop)
+        except Exception as err:
+            self.log.error = f"{type(err).__name__}: {err}"
+            self.welcomed.set()
+            self.streaming.set()
+
+    async def _session(self, ws: ClientConnection, stop: asyncio.Event) -> None:
+        await ws.send(messages.encode(_hello()))
+        welcome, run_id = await asyncio.wait_for(self._handshake(ws), 2 * CONNECT_TIMEOUT_S)
+        self.log.run_id = run_id
+        await ws.send(messages.encode({"type": "run.started", "run_id": run_id}))
+        tasks = [
+            asyncio.create_task(self._reader(ws)),
+            asyncio.create_task(self._heartbeats(ws, float(welcome["heartbeat_s"]), run_id)),
+            asyncio.create_task(self._stream(ws, run_id)),
+        ]
+        try:
+            await stop.wait()
+        finally:
+            for task in tasks:
+                task.cancel()
+            await asyncio.gather(*tasks, return_exceptions=True)
+
+    async def _handshake(self, ws: ClientConnection) -> tuple[messages.Message, int]:
+        """The welcome and the run.assign, in whatever order they come.
+
+        Protocol v1 says welcome first; an assign that overtakes it is counted, not fatal.
+        """
+        welcome: messages.Message | None = None
+        run_id: int | None = None
+        while welcome is None or run_id is None:
+            message = messages.decode(await ws.recv())
+            if message["type"] == "welcome":
+                welcome = message
+                self.welcomed.set()
+            elif message["type"] == "run.assign" and run_id is None:
+                run_id = int(message["run_id"])
+                self.log.assign_before_welcome = welcome is None
+        return welcome, run_id
+
+    async def _reader(self, ws: ClientConnection) -> None:
+        async for raw in ws:
+            message = messages.decode(raw)
+            if message["type"] in ("run.cancel", "error"):
+                self.log.error = f"server said {message}"
+
+    async def _heartbeats(self, ws: ClientConnection, every_s: float, run_id: int) -> None:
+        while True:
+            await asyncio.sleep(every_s)
+            await ws.send(
+                messages.encode({"type": "heartbeat", "run_id": run_id, "battery_mv": 8000})
+            )
+            self.log.heartbeats += 1
+
+    async def _stream(self, ws: ClientConnection, run_id: int) -> None:
+        """Frame k holds samples k·n … k·n+n-1 and is due when its last sample exists."""
+        rate = float(self.cfg["rate_hz"])
+        offset = self.index / self.cfg["n_agents"] * self.period_s  # stations are not in phase
+        start = time.monotonic() + offset
+        self.streaming.set()
+        seq = 0
+        while True:
+            due = start + (seq + 1) * self.period_s
+            delay = due - time.monotonic()
+            if delay > 0:
+                await asyncio.sleep(delay)
+            payload = frames.encode_frame(
+                run_id=run_id,
+                seq=seq,
+                first_index=seq * self.n,
+                columns=_samples(seq, self.n, rate),
+            )
+            lag = time.monotonic() - due
+            sent_at = time.time()
+            await ws.send(payload)
+            self.log.seqs.append(seq)
+            self.log.sent_at.append(sent_at)
+            self.log.lag_s.append(lag)
+            seq += 1
+
+
+def _hello() -> messages.Message:
+    return {
+        "type": "hello",
+        "protocol": messages.PROTOCOL_VERSION,
+        "agent": "nxtlab-bench-fanout/0.1",
+        "device": {
+            "kind": "sim",
+            "simulated": True,
+            "name": "bench",
+            "firmware": None,
+            "battery_mv": 8000,
+        },
+        "capabilities": {"max_order": 8, "min_ts_ms": 1, "references": ["sine"]},
+        "pending_results": [],
+        "current_run_id": None,
+    }
+
+
+def _samples(seq: int, n: int, rate_hz: float) -> np.ndarray:
+    """Columns t_s, r, y_deg, u for one batch: a sine reference and a lagging response."""
+    t_s = (seq * n + np.arange(n)) / rate_hz
+    r = 20.0 * np.sin(2 * math.pi * 0.5 * t_s)
+    return np.vstack([t_s, r, 5.0 * np.sin(2 * math.pi * 0.5 * t_s - 0.8), r])
+
+
+async def run_agents(cfg: dict[str, Any]) -> None:
+    """The agents role: ``ready`` once every agent streams, then wait for ``stop``."""
+    commands = await _stdin()
+    stop = asyncio.Event()
+    agents = [FakeAgent(cfg, i, token) for i, token in enumerate(cfg["tokens"])]
+    tasks = [asyncio.create_task(agent.run(stop)) for agent in agents]
+    await asyncio.wait_for(asyncio.gather(*(a.welcomed.wait() for a in agents)), CONNECT_TIMEOUT_S)
+    emit("connected", errors=[a.log.error for a in agents if a.log.error][:3])
+    await asyncio.wait_for(asyncio.gather(*(a.streaming.wait() for a in agents)), CONNECT_TIMEOUT_S)
+    errors = [a.log.error for a in agents if a.log.error]
+    early = sum(a.log.assign_before_welcome for a in agents)
+    emit("ready", streaming=len(agents) - len(errors), errors=errors[:3], assign_first=early)
+    while await _command(commands) != "stop":
+        pass
+    stop.set()
+    await asyncio.wait_for(asyncio.gather(*tasks), 10)
+    _save_agents(Path(cfg["out"]), [a.log for a in agents])
+    emit("done", errors=[a.log.error for a in agents if a.log.error][:3])
+
+
+def _save_agents(path: Path, logs: list[AgentLog]) -> None:
+    np.savez(
+        path,
+        run_id=np.concatenate([np.full(len(lg.seqs), lg.run_id, dtype=np.int64) for lg in logs]),
+        seq=np.concatenate([np.asarray(lg.seqs, dtype=np.int64) for lg in logs]),
+        sent_at=np.concatenate([np.asarray(lg.sent_at, dtype=np.float64) for lg in logs]),
+        lag_s=np.concatenate([np.asarray(lg.lag_s, dtype=np.float64) for lg in logs]),
+        heartbeats=np.asarray([lg.heartbeats for lg in logs]),
+    )
+
+
+# --------------------------------------------------------------------------- viewers
+
+
+class ViewerProtocol(asyncio.Protocol):
+    """A ``/ws/runs/{id}`` viewer on the websockets sans-I/O client; records (seq, receipt time).
+
+    With ``stall`` it stops reading its socket once the handshake is done, until ``drain()``.
+    """
+
+    def __init__(self, url: str, token: str, run_id: int, *, stall: bool = False) -> None:
+        self.run_id, self.stall = run_id, stall
+        self.ws = ClientProtocol(parse_uri(url), max_size=None)
+        self.request = self.ws.connect()
+        self.request.headers["Authorization"] = f"Bearer {token}"
+        self.transport: asyncio.Transport | None = None
+        loop = asyncio.get_running_loop()
+        self.accepted: asyncio.Future[None] = loop.create_future()  # the 101 response
+        self.opened: asyncio.Future[None] = loop.create_future()  # the hello: subscribed
+        self.lost: asyncio.Future[None] = loop.create_future()
+        self.lost_at = 0.0
+        self.local_port = 0
+        self.seqs: list[int] = []
+        self.times: list[float] = []
+        self.texts: list[str] = []
+        self.wrong_run = 0
+        self.last_data = 0.0
+        self.close_code: int | None = None
+
+    def connection_made(self, transport: asyncio.BaseTransport) -> None:
+        assert isinstance(transport, asyncio.Transport)
+        self.transport = transport
+        self.ws.send_request(self.request)
+        self._flush()
+
+    def data_received(self, data: bytes) -> None:
+        now = time.time()
+        self.last_data = now
+        self.ws.receive_data(data)
+        for event in self.ws.events_received():
+            if isinstance(event, Frame):
+                self._on_frame(event, now)
+            elif isinstance(event, Response):
+                self._on_response(event)
+        self._flush()
+
+    def _on_frame(self, frame: Frame, now: float) -> None:
+        if frame.opcode is Opcode.BINARY:
+            run_id, seq = SEQ_AT.unpack_from(frame.data, 4)
+            if run_id != self.run_id:
+                self.wrong_run += 1
+            self.seqs.append(seq)
+            self.times.append(now)
+        elif frame.opcode is Opcode.TEXT:
+            self.texts.append(bytes(frame.data).decode())
+            if not self.opened.done():
+                self.opened.set_result(None)
+        elif frame.opcode is Opcode.CLOSE and self.ws.close_rcvd is not None:
+            self.close_code = self.ws.close_rcvd.code
+
+    def _on_response(self, response: Response) -> None:
+        if self.ws.handshake_exc is not None:
+            error = RuntimeError(f"handshake refused: HTTP {response.status_code}")
+            for future in (self.accepted, self.opened):
+                if not future.done():
+                    future.set_exception(error)
+            return
+        if not self.accepted.done():
+            self.accepted.set_result(None)
+        if self.stall and self.transport is not None:
+            self.transport.pause_reading()
+
+    def _flush(self) -> None:
+        assert self.transport is not None
+        for chunk in self.ws.data_to_send():
+            if chunk:
+                self.transport.write(chunk)
+            elif self.transport.can_write_eof():
+                self.transport.write_eof()
+
+    def connection_lost(self, exc: Exception | None) -> None:
+        self.lost_at = time.time()
+        for future in (self.accepted, self.opened):
+            if not future.done():
+                future.set_exception(ConnectionError(f"connection lost: {exc}"))
+        if not self.lost.done():
+            self.lost.set_result(None)
+
+    async def drain(self, idle_s: float, limit_s: float) -> None:
+        """Read again until the server closes, ``idle_s`` passes without data, or ``limit_s``."""
+        if self.transport is None:
+            return
+        self.transport.resume_reading()
+        self.last_data = time.time()
+        deadline = time.time() + limit_s
+        while not self.lost.done() and time.time() < deadline:
+            if time.time() - self.last_data > idle_s:
+                break
+            await asyncio.sleep(0.05)
+
+    def close(self) -> None:
+        """Drop the connection (the benchmark is over)."""
+        if self.transport is not None:
+            self.transport.abort()
+
+
+async def _open_viewer(
+    cfg: dict[str, Any], run_id: int, *, stall: bool = False, gate: asyncio.Semaphore
+) -> ViewerProtocol:
+    loop = asyncio.get_running_loop()
+    url = f"{cfg['ws_url']}/ws/runs/{run_id}"
+    proto = ViewerProtocol(url, cfg["token"], run_id, stall=stall)
+    sock = socket.socket(socket.AF_INET, socket.SOCK_STREAM)
+    if stall:  # a small window, so backpressure reaches the server after a few kB
+        sock.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, STALLED_RCVBUF)
+        if cfg["stalled_mss"]:  # keeps the server's send-buffer autotuning small, see README
+            sock.setsockopt(socket.IPPROTO_TCP, socket.TCP_MAXSEG, int(cfg["stalled_mss"]))
+    sock.setsockopt(socket.IPPROTO_TCP, socket.TCP_NODELAY, 1)
+    sock.setblocking(False)
+    async with gate:
+        await loop.sock_connect(sock, ("127.0.0.1", int(cfg["port"])))
+        await loop.create_connection(lambda: proto, sock=sock)
+        proto.local_port = int(sock.getsockname()[1])
+        await asyncio.wait_for(proto.accepted if stall else proto.opened, CONNECT_TIMEOUT_S)
+    return proto
+
+
+async def run_viewers(cfg: dict[str, Any]) -> None:
+    """The viewers role: ``ready`` once all are subscribed; ``stall`` adds stalled ones."""
+    commands = await _stdin()
+    gate = asyncio.Semaphore(16)
+    healthy = await asyncio.gather(*(_open_viewer(cfg, rid, gate=gate) for rid in cfg["assign"]))
+    emit("ready", viewers=len(healthy))
+    stalled: list[ViewerProtocol] = []
+    while (command := await _command(commands)) != "stop":
+        if command == "stall":
+            stalled = [
+                await _open_viewer(cfg, cfg["stalled_run"], stall=True, gate=gate)
+                for _ in range(cfg["stalled"])
+            ]
+            await asyncio.sleep(0.5)
+            emit("stalled", ports=[v.local_port for v in stalled])
+    stopped_at = time.time()
+    await asyncio.gather(*(v.drain(idle_s=1.0, limit_s=8.0) for v in stalled))
+    _save_viewers(Path(cfg["out"]), healthy, stalled, stopped_at)
+    for viewer in [*healthy, *stalled]:
+        viewer.close()
+    emit("done")
+
+
+def _save_viewers(
+    path: Path, healthy: list[ViewerProtocol], stalled: list[ViewerProtocol], stopped_at: float
+) -> None:
+    def pack(group: list[ViewerProtocol], prefix: str) -> dict[str, np.ndarray]:
+        return {
+            f"{prefix}_viewer": np.asarray(
+                [i for i, v in enumerate(group) for _ in v.seqs], dtype=np.int64
+            ),
+            f"{prefix}_seq": np.asarray([s for v in group for s in v.seqs], dtype=np.int64),
+            f"{prefix}_at": np.asarray([t for v in group for t in v.times], dtype=np.float64),
+            f"{prefix}_run": np.asarray([v.run_id for v in group], dtype=np.int64),
+            f"{prefix}_lost_at": np.asarray([v.lost_at for v in group], dtype=np.float64),
+            f"{prefix}_wrong_run": np.asarray([v.wrong_run for v in group], dtype=np.int64),
+            f"{prefix}_close": np.asarray([v.close_code or 0 for v in group], dtype=np.int64),
+        }
+
+    np.savez(path, stopped_at=stopped_at, **pack(healthy, "healthy"), **pack(stalled, "stalled"))
+
+
+def run_role(role: str, config_path: Path) -> int:
+    """Entry point of ``fanout.py --role``."""
+    cfg = json.loads(config_path.read_text())
+    main = run_agents if role == "agents" else run_viewers
+    with contextlib.suppress(KeyboardInterrupt):
+        asyncio.run(main(cfg))
+    return 0

@@ -1,0 +1,133 @@
+"""Stations that fail in the ways real ones do: silence, lost runs, a server restart mid-run."""
+
+from __future__ import annotations
+
+import asyncio
+import json
+import time
+from collections.abc import Iterator
+from typing import Any
+
+import httpx
+import pytest
+from websockets.asyncio.client import connect
+
+from app.core.db import make_engine, make_sessionmaker
+from hardware.station.agent import StationConfig
+from tests.support.factories import PULSE_RUN, Lab, make_lab
+from tests.support.live import Agents, LiveServer, free_port, serve, settings_for, wait_online
+
+
+@pytest.fixture
+def lab_db(db_url: str) -> Iterator[tuple[str, Lab]]:
+    """A fresh database with a small lab."""
+    engine = make_engine(db_url)
+    with make_sessionmaker(engine)() as db:
+        lab = make_lab(db)
+    engine.dispose()
+    yield db_url, lab
+
+
+def _headers(base: str) -> dict[str, str]:
+    reply = httpx.post(
+        f"{base}/api/v1/auth/token", json={"username": "alice", "password": "pw-alice"}
+    )
+    return {"Authorization": f"Bearer {reply.json()['token']}"}
+
+
+def _run(base: str, headers: dict[str, str], run_id: int) -> dict[str, Any]:
+    reply: dict[str, Any] = httpx.get(f"{base}/api/v1/runs/{run_id}", headers=headers).json()
+    return reply
+
+
+def _wait(
+    base: str, headers: dict[str, str], run_id: int, wanted: set[str], timeout_s: float
+) -> dict[str, Any]:
+    deadline = time.monotonic() + timeout_s
+    run = _run(base, headers, run_id)
+    while run["status"] not in wanted and time.monotonic() < deadline:
+        time.sleep(0.05)
+        run = _run(base, headers, run_id)
+    assert run["status"] in wanted, run
+    return run
+
+
+async def _silent_agent(server: LiveServer, token: str, *, start: bool, hold_s: float) -> None:
+    """An agent that takes a run and then says nothing more, its socket left open."""
+    headers = {"Authorization": f"Bearer {token}"}
+    async with connect(f"{server.ws_url}/ws/agent", additional_headers=headers) as ws:
+        await ws.send(
+            json.dumps(
+                {"type": "hello", "protocol": 1, "device": {"kind": "sim"}, "pending_results": []}
+            )
+        )
+        assert json.loads(await ws.recv())["type"] == "welcome"
+        while (message := json.loads(await ws.recv()))["type"] != "run.assign":
+            pass
+        if start:
+            await ws.send(json.dumps({"type": "run.started", "run_id": message["run_id"]}))
+        await asyncio.sleep(hold_s)
+
+
+def test_a_station_that_falls_silent_mid_run_leaves_it_interrupted(
+    lab_db: tuple[str, Lab],
+) -> None:
+    """No heartbeat for agent_timeout_s: the station goes offline and its run is interrupted."""
+    db_url, lab = lab_db
+    with serve(settings_for(db_url, agent_timeout_s=1.0)) as server:
+        headers = _headers(server.base_url)
+        run_id = httpx.post(
+            f"{server.base_url}/api/v1/runs", json=PULSE_RUN, headers=headers
+        ).json()["id"]
+        asyncio.run(_silent_agent(server, lab.station_tokens["S01"], start=True, hold_s=3.0))
+        run = _wait(server.base_url, headers, run_id, {"interrupted"}, 5)
+    assert run["status_reason"] == "station disconnected during the run"
+
+
+def test_a_run_the_station_never_starts_goes_back_to_the_queue(lab_db: tuple[str, Lab]) -> None:
+    """An assignment that is not started within assign_timeout_s is requeued, not stuck."""
+    db_url, lab = lab_db
+    with serve(settings_for(db_url, assign_timeout_s=0.5, agent_timeout_s=30)) as server:
+        headers = _headers(server.base_url)
+        run_id = httpx.post(
+            f"{server.base_url}/api/v1/runs", json=PULSE_RUN, headers=headers
+        ).json()["id"]
+        asyncio.run(_silent_agent(server, lab.station_tokens["S01"], start=False, hold_s=2.0))
+        run = _run(server.base_url, headers, run_id)
+    assert run["status"] == "queued"
+    assert run["status_reason"] in {
+        "station did not start the run",
+        "station disconnected before start",
+    }
+
+
+def test_a_result_finished_while_the_server_was_down_is_delivered_later(
+    lab_db: tuple[str, Lab],
+) -> None:
+    """The server restarts mid-run; the agent finishes, reconnects and delivers the full log."""
+    db_url, lab = lab_db
+    port = free_port()
+    body = {**PULSE_RUN, "duration_s": 3.0}
+    with serve(settings_for(db_url), port=port) as server:
+        agents = Agents(
+            server.ws_url,
+            [StationConfig(token=lab.station_tokens["S01"], name="S01", backoff_max_s=0.5)],
+        )
+        wait_online(server, 1)
+        headers = _headers(server.base_url)
+        run_id = httpx.post(f"{server.base_url}/api/v1/runs", json=body, headers=headers).json()[
+            "id"
+        ]
+        _wait(server.base_url, headers, run_id, {"running"}, 5)
+    time.sleep(3.5)  # the run ends while no server is listening
+    try:
+        with serve(settings_for(db_url), port=port) as server:
+            run = _wait(server.base_url, headers, run_id, {"completed"}, 15)
+            data = httpx.get(
+                f"{server.base_url}/api/v1/runs/{run_id}/data?format=json", headers=headers
+            ).json()
+    finally:
+        agents.stop()
+    assert data["complete"] is True
+    assert data["n_samples"] == 300
+    assert data["data"]["y_deg"][-1] > 390
