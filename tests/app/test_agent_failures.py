@@ -5,7 +5,6 @@ from __future__ import annotations
 import asyncio
 import json
 import time
-from collections.abc import Iterator
 from typing import Any
 
 import httpx
@@ -19,13 +18,13 @@ from tests.support.live import Agents, LiveServer, free_port, serve, settings_fo
 
 
 @pytest.fixture
-def lab_db(db_url: str) -> Iterator[tuple[str, Lab]]:
+def lab_db(db_url: str) -> tuple[str, Lab]:
     """A fresh database with a small lab."""
     engine = make_engine(db_url)
     with make_sessionmaker(engine)() as db:
         lab = make_lab(db)
     engine.dispose()
-    yield db_url, lab
+    return db_url, lab
 
 
 def _headers(base: str) -> dict[str, str]:
@@ -122,7 +121,7 @@ def test_a_result_finished_while_the_server_was_down_is_delivered_later(
     time.sleep(3.5)  # the run ends while no server is listening
     try:
         with serve(settings_for(db_url), port=port) as server:
-            run = _wait(server.base_url, headers, run_id, {"completed"}, 15)
+            _wait(server.base_url, headers, run_id, {"completed"}, 15)
             data = httpx.get(
                 f"{server.base_url}/api/v1/runs/{run_id}/data?format=json", headers=headers
             ).json()
