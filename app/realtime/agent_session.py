@@ -127,11 +127,12 @@ class AgentSession:
 
     async def _on_bytes(self, payload: bytes) -> None:
         try:
-            frame_header = frames.HEADER.unpack_from(payload)
-        except Exception:
+            header = frames.peek_header(payload)
+        except frames.FrameError as err:
+            await self.conn.send({"type": "error", "code": "bad_frame", "message": str(err)})
             return
-        run_id, flags = frame_header[3], frame_header[1]
-        if flags & frames.FLAG_LOG:
+        run_id = header.run_id
+        if header.is_log:
             await self._on_log(run_id, payload)
         elif run_id == self.conn.run_id:
             self.hub.publish(run_id, payload)

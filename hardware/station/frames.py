@@ -80,8 +80,29 @@ def encode_frame(
     return HEADER.pack(FORMAT_VERSION, flags, n_cols, run_id, seq, first_index, n_samples) + body
 
 
-def decode_frame(payload: bytes) -> Frame:
-    """Unpack one frame; raises ``FrameError`` when the header and the length disagree."""
+@dataclass(frozen=True, slots=True)
+class FrameHeader:
+    """A checked frame header (the body is not decoded)."""
+
+    flags: int
+    n_columns: int
+    run_id: int
+    seq: int
+    first_index: int
+    n_samples: int
+
+    @property
+    def is_log(self) -> bool:
+        """True for a run's complete log."""
+        return bool(self.flags & FLAG_LOG)
+
+
+def peek_header(payload: bytes) -> FrameHeader:
+    """Check a frame's header against its length without decoding the samples.
+
+    Raises ``FrameError`` for a short frame, an unknown version, too many columns or a length
+    that does not match the header: cheap enough to run on every relayed live frame.
+    """
     if len(payload) < HEADER_SIZE:
         raise FrameError(f"frame of {len(payload)} bytes is shorter than its header")
     version, flags, n_cols, run_id, seq, first, n = HEADER.unpack_from(payload)
@@ -92,7 +113,15 @@ def decode_frame(payload: bytes) -> Frame:
     width = 8 if flags & FLAG_F64 else 4
     if len(payload) != HEADER_SIZE + n_cols * n * width:
         raise FrameError("frame length does not match its header")
-    dtype = "<f8" if width == 8 else "<f4"
+    return FrameHeader(flags, n_cols, run_id, seq, first, n)
+
+
+def decode_frame(payload: bytes) -> Frame:
+    """Unpack one frame; raises ``FrameError`` when the header and the length disagree."""
+    header = peek_header(payload)
+    n_cols, n, first = header.n_columns, header.n_samples, header.first_index
+    run_id, seq, flags = header.run_id, header.seq, header.flags
+    dtype = "<f8" if flags & FLAG_F64 else "<f4"
     flat = np.frombuffer(payload, dtype=dtype, offset=HEADER_SIZE)
     columns = flat.reshape(n_cols, n).astype(np.float64)
     return Frame(run_id, seq, first, columns, bool(flags & FLAG_LOG))
