@@ -23,6 +23,8 @@ DEMO_LOGINS = (
     *((f"student{i}", "student", Role.STUDENT) for i in range(1, 5)),
 )
 
+DEMO_TEAMS = (("A", "Team 1", ("student1", "student2")), ("B", "Team 2", ("student3", "student4")))
+
 
 def station_name(index: int) -> str:
     """Demo station names: S01 … S15."""
@@ -43,22 +45,10 @@ def seed(db: Session) -> bool:
         for name, pw, role in DEMO_LOGINS
     }
     course = courses.create_course(db, code=COURSE_CODE, title="Control Engineering 3 (demo)")
-    group_a = courses.create_group(db, course=course, name="A")
-    group_b = courses.create_group(db, course=course, name="B")
-    courses.create_team(
-        db,
-        course=course,
-        name="Team 1",
-        group=group_a,
-        members=[people["student1"], people["student2"]],
-    )
-    courses.create_team(
-        db,
-        course=course,
-        name="Team 2",
-        group=group_b,
-        members=[people["student3"], people["student4"]],
-    )
+    for group_name, team_name, members in DEMO_TEAMS:
+        group = courses.create_group(db, course=course, name=group_name)
+        team_members = [people[m] for m in members]
+        courses.create_team(db, course=course, name=team_name, group=group, members=team_members)
     for i in range(1, N_STATIONS + 1):
         stations.create(db, name=station_name(i), kind="sim")
     return True

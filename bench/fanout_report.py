@@ -110,7 +110,7 @@ class Result:
 
 
 def _row(label: str, a: str, b: str, target: str = "") -> str:
-    return f"  {label:<46}{a:>14}{b:>14}   {target}"
+    return f"  {label:<46}{a:>16}{b:>16}   {target}"
 
 
 def _pct(x: float) -> str:
