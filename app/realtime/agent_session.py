@@ -34,7 +34,13 @@ class AgentSession:
         self._stray_frames = 0
 
     async def open(self, *, name: str, hello: dict[str, Any]) -> None:
-        """Register the connection, record the device, send welcome."""
+        """Register the connection, record the device, send welcome.
+
+        The connection takes no run until its welcome is sent (``ready``): a ``run.assign``
+        must never overtake the welcome.
+        """
+        current, pending = hello.get("current_run_id"), hello.get("pending_results")
+        self.conn.run_id = current if isinstance(current, int) else None
         old = self.registry.add(self.conn)
         if old is not None:
             await old.close(code=messages.CLOSE_REPLACED)
@@ -47,8 +53,6 @@ class AgentSession:
             connection_id=self.conn.connection_id,
             device=device,
         )
-        current, pending = hello.get("current_run_id"), hello.get("pending_results")
-        self.conn.run_id = current if isinstance(current, int) else None
         await self.dispatcher.reconcile(
             self.conn, pending={p for p in pending or [] if isinstance(p, int)}
         )
@@ -60,6 +64,7 @@ class AgentSession:
                 "heartbeat_s": self.settings.agent_heartbeat_s,
             }
         )
+        self.conn.ready = True
         self.hub.stations_changed(messages.encode({"type": "stations.changed"}))
         self.dispatcher.wake()
 

@@ -23,7 +23,7 @@ class AgentConnection:
     connection_id: str
     websocket: WebSocket
     run_id: int | None = None
-    pending_result: dict[str, object] | None = None
+    ready: bool = False
     lock: asyncio.Lock = field(default_factory=asyncio.Lock)
 
     async def send(self, message: messages.Message) -> bool:
@@ -50,20 +50,17 @@ class AgentRegistry:
 
     def __init__(self) -> None:
         self._by_station: dict[int, AgentConnection] = {}
-        self.changed = asyncio.Event()
 
     def add(self, conn: AgentConnection) -> AgentConnection | None:
         """Register ``conn``; returns the connection it replaces, if any."""
         old = self._by_station.get(conn.station_id)
         self._by_station[conn.station_id] = conn
-        self.changed.set()
         return old
 
     def remove(self, conn: AgentConnection) -> bool:
         """Forget ``conn`` if it is still the station's current one."""
         if self._by_station.get(conn.station_id) is conn:
             del self._by_station[conn.station_id]
-            self.changed.set()
             return True
         return False
 
@@ -76,5 +73,5 @@ class AgentRegistry:
         return set(self._by_station)
 
     def idle_station_ids(self) -> set[int]:
-        """Connected stations whose agent holds no run."""
-        return {sid for sid, conn in self._by_station.items() if conn.run_id is None}
+        """Welcomed stations whose agent holds no run."""
+        return {sid for sid, conn in self._by_station.items() if conn.ready and conn.run_id is None}

@@ -130,3 +130,20 @@ def test_a_result_finished_while_the_server_was_down_is_delivered_later(
     assert data["complete"] is True
     assert data["n_samples"] == 300
     assert data["data"]["y_deg"][-1] > 390
+
+
+def test_the_welcome_always_comes_before_the_first_assignment(lab_db: tuple[str, Lab]) -> None:
+    """With runs already queued, a connecting agent still hears welcome first, then run.assign."""
+    db_url, lab = lab_db
+    with serve(settings_for(db_url)) as server:
+        headers = _headers(server.base_url)
+        for _ in range(3):
+            httpx.post(f"{server.base_url}/api/v1/runs", json=PULSE_RUN, headers=headers)
+
+        async def first_two() -> list[str]:
+            auth = {"Authorization": f"Bearer {lab.station_tokens['S01']}"}
+            async with connect(f"{server.ws_url}/ws/agent", additional_headers=auth) as ws:
+                await ws.send(json.dumps({"type": "hello", "protocol": 1, "pending_results": []}))
+                return [json.loads(await ws.recv())["type"] for _ in range(2)]
+
+        assert asyncio.run(first_two()) == ["welcome", "run.assign"]
