@@ -21,6 +21,7 @@ def _serve(args: argparse.Namespace) -> int:
     import uvicorn
 
     from app.main import create_app
+    from app.realtime import wsproto
 
     settings = get_settings()
     app = create_app(settings)
@@ -30,7 +31,7 @@ def _serve(args: argparse.Namespace) -> int:
         host=args.host or settings.host,
         port=args.port or settings.port,
         log_level=args.log_level,
-        ws="websockets-sansio",
+        ws=wsproto.PROTOCOL,
         ws_per_message_deflate=False,
     )
     return 0

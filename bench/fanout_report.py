@@ -155,7 +155,7 @@ def _header(cfg: dict[str, Any]) -> list[str]:
         f"  {cfg['viewers']} healthy viewers ({per_run:g} per run on average); phase 2 adds"
         f" {cfg['stalled']} stalled viewer(s) on run {cfg['stalled_run']}",
         f"  {cfg['seconds']:g} s per phase after {cfg['warmup_s']:g} s warm-up; server pid"
-        f" {cfg['server_pid']} on 127.0.0.1:{cfg['port']} (websockets-sansio, no deflate);"
+        f" {cfg['server_pid']} on 127.0.0.1:{cfg['port']} (sansio + prepared fan-out, no deflate);"
         f" {cfg['cpus']} CPUs",
         "  latency: agent's send of a frame (its last sample exists then) → viewer's receipt,"
         " time.time() in both processes;",

@@ -1,8 +1,10 @@
 """Fan-out of live frames to viewers: bounded queues, drop-oldest, one sender task each.
 
-The producer (an agent connection) never awaits a viewer's socket: ``publish`` appends the
-frame's bytes, encoded once, to every viewer's deque and wakes its sender. A stalled viewer only
-loses its own oldest frames; nobody else waits for it.
+The producer (an agent connection) never awaits a viewer's socket. ``publish`` frames the
+message once; a viewer with a ``PreparedWriter`` (see ``wsproto``) whose transport accepts data
+gets those bytes written at once. Otherwise the payload goes to the viewer's bounded deque and
+its sender task drains it with ordinary sends, which wait while the socket is backed up. A
+stalled viewer only loses its own oldest frames; nobody else waits for it.
 """
 
 from __future__ import annotations
@@ -13,6 +15,9 @@ import logging
 from collections import deque
 from collections.abc import Awaitable, Callable
 from dataclasses import dataclass, field
+from typing import Protocol
+
+from app.realtime.wsproto import prepare
 
 log = logging.getLogger(__name__)
 
@@ -20,11 +25,29 @@ Payload = bytes | str
 Sender = Callable[[Payload], Awaitable[None]]
 
 
+class PreparedWriter(Protocol):
+    """Writes an already framed message straight to a connection (see ``wsproto``)."""
+
+    def ready(self) -> bool:
+        """True when a write would go out now."""
+
+    def write(self, wire: bytes) -> bool:
+        """Write ``wire`` if ready; False otherwise."""
+
+
 class Viewer:
     """One websocket subscriber with its own bounded queue and sender task."""
 
-    def __init__(self, send: Sender, *, max_frames: int, backlog: list[Payload] | None = None):
+    def __init__(
+        self,
+        send: Sender,
+        *,
+        max_frames: int,
+        backlog: list[Payload] | None = None,
+        writer: PreparedWriter | None = None,
+    ):
         self._send = send
+        self.writer = writer
         self._backlog: deque[Payload] = deque(backlog or [])
         self._queue: deque[Payload] = deque(maxlen=max_frames)
         self._wake = asyncio.Event()
@@ -34,8 +57,12 @@ class Viewer:
         if self._backlog:
             self._wake.set()
 
-    def push(self, payload: Payload) -> None:
-        """Queue a payload; when the queue is full the oldest frame is dropped."""
+    def push(self, payload: Payload, wire: bytes | None = None) -> None:
+        """Send ``payload`` now if the socket takes it (``wire``: its prepared bytes), else
+        queue it; when the queue is full the oldest frame is dropped."""
+        idle = not self._queue and not self._backlog and not self._closed
+        if wire is not None and idle and self.writer is not None and self.writer.write(wire):
+            return
         if len(self._queue) == self._queue.maxlen:
             self.dropped += 1
         self._queue.append(payload)
@@ -91,18 +118,30 @@ class Hub:
         """Record a live frame and hand the same bytes to every viewer of the run."""
         chan = self.channel(run_id)
         chan.frames.append(frame)
-        for viewer in chan.viewers:
-            viewer.push(frame)
+        self._fan_out(chan.viewers, frame)
+
+    @staticmethod
+    def _fan_out(viewers: set[Viewer], payload: Payload) -> None:
+        wire = prepare(payload) if any(v.writer for v in viewers) else None
+        for viewer in viewers:
+            viewer.push(payload, wire)
 
     def notify(self, run_id: int, message: str) -> None:
         """Send a text message (status change) to the run's viewers."""
-        for viewer in self.channel(run_id).viewers:
-            viewer.push(message)
+        self._fan_out(self.channel(run_id).viewers, message)
 
-    def subscribe(self, run_id: int, send: Sender, *, prologue: list[Payload]) -> Viewer:
+    def subscribe(
+        self,
+        run_id: int,
+        send: Sender,
+        *,
+        prologue: list[Payload],
+        writer: PreparedWriter | None = None,
+    ) -> Viewer:
         """A new viewer that first receives ``prologue`` and every frame so far, then live ones."""
         chan = self.channel(run_id)
-        viewer = Viewer(send, max_frames=self.max_frames, backlog=[*prologue, *chan.frames])
+        backlog = [*prologue, *chan.frames]
+        viewer = Viewer(send, max_frames=self.max_frames, backlog=backlog, writer=writer)
         chan.viewers.add(viewer)
         return viewer
 
@@ -147,5 +186,4 @@ class Hub:
 
     def stations_changed(self, message: str) -> None:
         """Broadcast a station status message."""
-        for viewer in self._station_viewers:
-            viewer.push(message)
+        self._fan_out(self._station_viewers, message)

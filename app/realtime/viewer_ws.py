@@ -10,6 +10,7 @@ from sqlalchemy.orm import Session, sessionmaker
 from starlette.concurrency import run_in_threadpool
 from starlette.websockets import WebSocketDisconnect, WebSocketState
 
+from app.realtime import wsproto
 from app.realtime.hub import Payload, Viewer
 from app.runs import service as runs
 from app.runs import storage
@@ -105,7 +106,10 @@ async def run_socket(websocket: WebSocket, run_id: int) -> None:
     await websocket.accept()
     run, data = await run_in_threadpool(_load, state.sessions, websocket, run_id)
     if run is not None and run.status not in FINISHED:
-        viewer = state.hub.subscribe(run_id, lambda p: _send(websocket, p), prologue=[_hello(run)])
+        writer = websocket.scope.get("extensions", {}).get(wsproto.EXTENSION)
+        viewer = state.hub.subscribe(
+            run_id, lambda p: _send(websocket, p), prologue=[_hello(run)], writer=writer
+        )
         # The run may have ended between the load and the subscription: check once more.
         run, data = await run_in_threadpool(_load, state.sessions, websocket, run_id)
         if run is not None and run.status not in FINISHED:

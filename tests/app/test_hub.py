@@ -58,3 +58,50 @@ def test_a_late_joiner_first_gets_what_the_run_produced_so_far() -> None:
 
     received = asyncio.run(scenario())
     assert received == ["hello", *(bytes([i]) for i in range(11)), "end"]
+
+
+class _Socket:
+    """Speaks the PreparedWriter interface; ``paused`` models a transport above its high-water
+    mark. Both paths append to the same wire log, so order across them is checked."""
+
+    def __init__(self) -> None:
+        self.paused = False
+        self.wire: list[tuple[str, Payload]] = []
+
+    def ready(self) -> bool:
+        return not self.paused
+
+    def write(self, wire: bytes) -> bool:
+        if self.paused:
+            return False
+        self.wire.append(("prepared", wire))
+        return True
+
+    async def send(self, payload: Payload) -> None:
+        while self.paused:
+            await asyncio.sleep(0.001)
+        self.wire.append(("asgi", payload))
+
+
+def test_prepared_writes_fall_back_to_the_queue_while_the_socket_is_backed_up() -> None:
+    """Frames go out pre-framed while the socket takes them, queue in order while it is paused,
+    and every frame arrives exactly once in sequence."""
+    from app.realtime.wsproto import prepare
+
+    async def scenario() -> list[tuple[str, Payload]]:
+        hub, sock = Hub(max_frames=100), _Socket()
+        viewer = hub.subscribe(3, sock.send, prologue=[], writer=sock)
+        for i in range(30):
+            sock.paused = 10 <= i < 20
+            hub.publish(3, bytes([i]))
+            await asyncio.sleep(0.005 if i == 19 else 0)
+        sock.paused = False
+        hub.end(3, "end")
+        await asyncio.wait_for(viewer.wait(), 2)
+        return sock.wire
+
+    wire = asyncio.run(scenario())
+    unwrapped = [p if kind == "asgi" else p[2:] for kind, p in wire]  # 2-byte frame header
+    assert unwrapped == [*(bytes([i]) for i in range(30)), "end"]
+    assert wire[0] == ("prepared", prepare(bytes([0])))
+    assert {kind for kind, _ in wire[10:20]} == {"asgi"}

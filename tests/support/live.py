@@ -17,6 +17,7 @@ from fastapi import FastAPI
 
 from app.core.settings import Settings
 from app.main import create_app
+from app.realtime import wsproto
 from hardware.station.agent import StationConfig, run_agents
 
 
@@ -71,7 +72,7 @@ def serve(settings: Settings, port: int | None = None) -> Iterator[LiveServer]:
         host="127.0.0.1",
         port=port,
         log_level="warning",
-        ws="websockets-sansio",
+        ws=wsproto.PROTOCOL,
         ws_per_message_deflate=False,
         lifespan="on",
     )
