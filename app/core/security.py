@@ -5,25 +5,32 @@ from __future__ import annotations
 import hashlib
 import hmac
 import secrets
+import threading
 
 from argon2 import PasswordHasher
 from argon2.exceptions import InvalidHashError, VerificationError
 
 _hasher = PasswordHasher()
+# Each argon2 hash holds 64 MiB while it runs: a class logging in at once must not multiply that
+# by the worker-thread count.
+_HASH_SLOTS = threading.BoundedSemaphore(4)
 _DUMMY_HASH = _hasher.hash("timing-equaliser")
 
 
 def hash_password(password: str) -> str:
     """An argon2id hash of ``password``."""
-    return _hasher.hash(password)
+    with _HASH_SLOTS:
+        return _hasher.hash(password)
 
 
 def verify_password(password_hash: str | None, password: str) -> bool:
     """True when ``password`` matches; takes as long for an unknown user (``None``)."""
     try:
-        return _hasher.verify(password_hash or _DUMMY_HASH, password) and password_hash is not None
+        with _HASH_SLOTS:
+            ok = _hasher.verify(password_hash or _DUMMY_HASH, password)
     except (VerificationError, InvalidHashError):
         return False
+    return ok and password_hash is not None
 
 
 def new_token(prefix: str) -> tuple[str, str]:

@@ -3,7 +3,9 @@
 from __future__ import annotations
 
 import asyncio
+import contextlib
 import logging
+import time
 from typing import Any
 
 from sqlalchemy.orm import Session, sessionmaker
@@ -32,6 +34,8 @@ class AgentSession:
         self.settings = state.settings
         self._result_meta: dict[str, Any] | None = None
         self._stray_frames = 0
+        self._last_seen_write = time.monotonic()
+        self._battery_mv: object = None
 
     async def open(self, *, name: str, hello: dict[str, Any]) -> None:
         """Register the connection, record the device, send welcome.
@@ -70,18 +74,17 @@ class AgentSession:
 
     async def serve(self) -> None:
         """Receive until the agent disconnects or falls silent for ``agent_timeout_s``."""
-        ws = self.conn.websocket
-        while True:
-            try:
-                event = await asyncio.wait_for(ws.receive(), self.settings.agent_timeout_s)
-            except (TimeoutError, WebSocketDisconnect, RuntimeError):
-                return
-            if event["type"] == "websocket.disconnect":
-                return
-            if event.get("bytes") is not None:
-                await self._on_bytes(event["bytes"])
-            elif event.get("text") is not None:
-                await self._on_text(event["text"])
+        ws, timeout_s = self.conn.websocket, self.settings.agent_timeout_s
+        loop = asyncio.get_running_loop()
+        # One timeout re-armed per message: cheaper than a wait_for task per frame.
+        with contextlib.suppress(TimeoutError, WebSocketDisconnect, RuntimeError):
+            async with asyncio.timeout(timeout_s) as silence:
+                while (event := await ws.receive())["type"] != "websocket.disconnect":
+                    silence.reschedule(loop.time() + timeout_s)
+                    if event.get("bytes") is not None:
+                        await self._on_bytes(event["bytes"])
+                    elif event.get("text") is not None:
+                        await self._on_text(event["text"])
 
     async def close(self) -> None:
         """Forget the connection; requeue or interrupt the run it held."""
@@ -103,19 +106,28 @@ class AgentSession:
             return
         kind = message["type"]
         if kind == "heartbeat":
-            await run_in_threadpool(
-                agent_db.heartbeat,
-                self.sessions,
-                station_id=self.conn.station_id,
-                connection_id=self.conn.connection_id,
-                battery_mv=message.get("battery_mv"),
-            )
+            await self._on_heartbeat(message.get("battery_mv"))
         elif kind == "run.started":
             await self._on_started(message.get("run_id"))
         elif kind == "run.result":
             self._result_meta = message
         elif kind == "error":
             log.warning("station %s reports: %s", self.conn.station_id, message)
+
+    async def _on_heartbeat(self, battery_mv: object) -> None:
+        # last_seen only needs to be fresher than agent_timeout_s: skip most writes.
+        now = time.monotonic()
+        stale = now - self._last_seen_write >= self.settings.agent_timeout_s / 4
+        if not stale and battery_mv == self._battery_mv:
+            return
+        self._last_seen_write, self._battery_mv = now, battery_mv
+        await run_in_threadpool(
+            agent_db.heartbeat,
+            self.sessions,
+            station_id=self.conn.station_id,
+            connection_id=self.conn.connection_id,
+            battery_mv=battery_mv,
+        )
 
     async def _on_started(self, run_id: object) -> None:
         if not isinstance(run_id, int) or run_id != self.conn.run_id:

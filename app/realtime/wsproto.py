@@ -21,6 +21,7 @@ from websockets.frames import Frame, Opcode
 
 EXTENSION = "nxtlab.prepared_send"
 PROTOCOL = "app.realtime.wsproto:PreparedSendProtocol"
+PAUSE_AT = 8
 
 
 def prepare(payload: bytes | str) -> bytes:
@@ -61,6 +62,22 @@ class PreparedWriter:
 
 class PreparedSendProtocol(WebSocketsSansIOProtocol):
     """``WebSocketsSansIOProtocol`` that offers ``PreparedWriter`` as an ASGI extension."""
+
+    def send_receive_event_to_app(self) -> None:
+        """Queue a received message for the app, pausing reads only once it falls behind.
+
+        The parent pauses the transport after every message and resumes it on the app's next
+        ``receive()``: two ``epoll_ctl`` calls per agent frame. Here reading pauses only when
+        ``PAUSE_AT`` messages are waiting, which still bounds what a fast sender can queue.
+        """
+        if self.read_paused or self.queue.qsize() + 1 >= PAUSE_AT:
+            super().send_receive_event_to_app()
+            return
+        self.read_paused = True  # so the parent does not pause; the transport keeps reading
+        try:
+            super().send_receive_event_to_app()
+        finally:
+            self.read_paused = False
 
     def handle_connect(self, event: Any) -> None:
         """Handle the handshake request as usual, then add the extension to the scope."""

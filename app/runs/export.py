@@ -6,7 +6,6 @@ import io
 from typing import Any
 
 import numpy as np
-import scipy.io
 
 from app.runs.models import Run
 from hardware.station.frames import FloatArray
@@ -37,6 +36,8 @@ def to_json(run: Run, names: list[str], columns: FloatArray, complete: bool) -> 
 
 def to_mat(run: Run, names: list[str], columns: FloatArray) -> bytes:
     """A MATLAB v5 .mat file with one variable per column plus ``ts`` and ``run_id``."""
+    import scipy.io  # about 20 MB resident: loaded on the first .mat export only
+
     buffer = io.BytesIO()
     variables: dict[str, Any] = {name: columns[i].reshape(-1, 1) for i, name in enumerate(names)}
     variables.update(ts=run.ts_ms / 1000.0, run_id=run.id, simulated=bool(run.simulated))
