@@ -78,7 +78,7 @@ class _Socket:
         return True
 
     async def send(self, payload: Payload) -> None:
-        while self.paused:
+        while self.paused:  # noqa: ASYNC110 - a transport's pause has no event to wait on here
             await asyncio.sleep(0.001)
         self.wire.append(("asgi", payload))
 

@@ -15,6 +15,7 @@ from typing import Any
 import httpx
 import numpy as np
 import pytest
+import scipy.io
 from websockets.asyncio.client import connect
 from websockets.exceptions import ConnectionClosed
 
@@ -83,6 +84,7 @@ def test_script_runs_the_paper_pulse_and_gets_the_model_angle(
         run_id = created.json()["id"]
         received = asyncio.run(_watch(server, headers, run_id))
         data = httpx.get(f"{server.base_url}/api/v1/runs/{run_id}/data?format=csv", headers=headers)
+        mat = httpx.get(f"{server.base_url}/api/v1/runs/{run_id}/data?format=mat", headers=headers)
     finally:
         agents.stop()
     assert received[0]["type"] == "run"
@@ -98,6 +100,9 @@ def test_script_runs_the_paper_pulse_and_gets_the_model_angle(
     motor = MotorParams()
     expected = 2 * motor.k_deg_s * (20 - motor.dead_zone) * 2.5
     assert abs(table[-1, 2] - expected) < 0.01 * expected
+    matlab = scipy.io.loadmat(io.BytesIO(mat.content))
+    np.testing.assert_array_equal(matlab["y_deg"][:, 0], table[:, 2])
+    assert float(matlab["ts"][0, 0]) == 0.01
     first = live[0].first_index
     live_y = np.concatenate([f.columns[2] for f in live])
     np.testing.assert_array_equal(live_y, table[first : first + live_y.size, 2])
