@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import asyncio
+import contextlib
 import json
 import time
 from typing import Any
@@ -13,6 +14,7 @@ from websockets.asyncio.client import connect
 
 from app.core.db import make_engine, make_sessionmaker
 from hardware.station.agent import StationConfig
+from hardware.station.frames import encode_frame
 from tests.support.factories import PULSE_RUN, Lab, make_lab
 from tests.support.live import Agents, LiveServer, free_port, serve, settings_for, wait_online
 
@@ -147,3 +149,47 @@ def test_the_welcome_always_comes_before_the_first_assignment(lab_db: tuple[str,
                 return [json.loads(await ws.recv())["type"] for _ in range(2)]
 
         assert asyncio.run(first_two()) == ["welcome", "run.assign"]
+
+
+def test_frames_for_a_run_the_station_does_not_hold_reach_nobody(
+    lab_db: tuple[str, Lab],
+) -> None:
+    """Frames for another run, or with a lying length, are dropped; viewers see only the real
+    run's frames, and the agent is told about the malformed one."""
+    db_url, lab = lab_db
+    with serve(settings_for(db_url)) as server:
+        headers = _headers(server.base_url)
+        run_id = httpx.post(
+            f"{server.base_url}/api/v1/runs", json=PULSE_RUN, headers=headers
+        ).json()["id"]
+        good = encode_frame(
+            run_id=run_id, seq=0, first_index=0, columns=[[0.0], [20.0], [0.0], [20.0]]
+        )
+        stray = encode_frame(
+            run_id=run_id + 1, seq=0, first_index=0, columns=[[0.0], [1.0], [1.0], [1.0]]
+        )
+
+        async def scenario() -> tuple[list[Any], str]:
+            auth = {"Authorization": f"Bearer {lab.station_tokens['S01']}"}
+            async with connect(f"{server.ws_url}/ws/agent", additional_headers=auth) as agent:
+                await agent.send(json.dumps({"type": "hello", "protocol": 1}))
+                assert json.loads(await agent.recv())["type"] == "welcome"
+                assert json.loads(await agent.recv())["type"] == "run.assign"
+                await agent.send(json.dumps({"type": "run.started", "run_id": run_id}))
+                _wait(server.base_url, headers, run_id, {"running"}, 5)
+                async with connect(
+                    f"{server.ws_url}/ws/runs/{run_id}", additional_headers=headers
+                ) as viewer:
+                    assert json.loads(await viewer.recv())["type"] == "run"
+                    await agent.send(stray)
+                    await agent.send(good[:-4])
+                    complaint = json.loads(await agent.recv())
+                    await agent.send(good)
+                    received = [await viewer.recv()]
+                    with contextlib.suppress(TimeoutError):
+                        received.append(await asyncio.wait_for(viewer.recv(), 0.5))
+            return received, complaint["code"]
+
+        received, complaint = asyncio.run(scenario())
+    assert received == [good]
+    assert complaint == "bad_frame"
