@@ -1,0 +1,1 @@
+"""Tests of the NXT driver: LCP codec, Brick, transports."""
