@@ -54,6 +54,8 @@ class Pulse:
         if t_s < self.delay_s:
             return self.offset
         phase = math.fmod(t_s - self.delay_s, self.period_s)
+        if phase > self.period_s - 1e-9:  # fmod lands just below a period's start
+            phase = 0.0
         # Sample instants land on k·Ts exactly in decimal but not in binary floating point.
         on = phase < self.width_s - 1e-9
         return self.offset + (self.amplitude if on else 0.0)
