@@ -18,7 +18,7 @@ from dataclasses import dataclass
 from types import MappingProxyType
 from typing import Final, TypeVar
 
-from hardware.nxt import lcp
+from hardware.nxt import lcp, replies, telegrams
 from hardware.nxt.errors import (
     BrickFileNotFoundError,
     MailboxEmptyError,
@@ -113,15 +113,15 @@ class Brick:
 
     def start_program(self, name: str) -> None:
         """Start ``name`` (e.g. ``genctl.rxe``); motors reset. BrickFileNotFoundError, …"""
-        self._ack(lcp.start_program(name))
+        self._ack(telegrams.start_program(name))
 
     def stop_program(self) -> None:
         """Stop the running program (motors reset); NoActiveProgramError if none runs."""
-        self._ack(lcp.stop_program())
+        self._ack(telegrams.stop_program())
 
     def play_tone(self, freq_hz: int, duration_ms: int, *, require_reply: bool = False) -> None:
         """Beep at ``freq_hz`` [Hz] for ``duration_ms`` [ms] (each 0..65535)."""
-        self._dispatch(lcp.play_tone(freq_hz, duration_ms, reply=require_reply))
+        self._dispatch(telegrams.play_tone(freq_hz, duration_ms, reply=require_reply))
 
     def set_output_state(
         self,
@@ -138,67 +138,69 @@ class Brick:
         """Drive ``port`` (0–2, 0xFF all) at ``power_pct`` (−100..100); defaults: open loop.
 
         Sent without a reply unless ``require_reply``; ParameterError before sending when a
-        value is out of range (see :func:`hardware.nxt.lcp.set_output_state`).
+        value is out of range (see :func:`hardware.nxt.telegrams.set_output_state`).
         """
         fields = (port, power_pct, mode, regulation, turn_ratio, run_state, tacho_limit_deg)
-        self._dispatch(lcp.set_output_state(*fields, reply=require_reply))
+        self._dispatch(telegrams.set_output_state(*fields, reply=require_reply))
 
-    def get_output_state(self, port: int) -> lcp.OutputState:
+    def get_output_state(self, port: int) -> replies.OutputState:
         """State and counters [deg] of ``port`` 0–2."""
-        return self._request(lcp.get_output_state(port), lcp.parse_output_state)
+        return self._request(telegrams.get_output_state(port), replies.parse_output_state)
 
     def reset_motor_position(
         self, port: int, relative: bool = False, *, require_reply: bool = True
     ) -> None:
         """Reset ``port``'s block tacho count (``relative``) or its rotation count."""
-        self._dispatch(lcp.reset_motor_position(port, relative, reply=require_reply))
+        self._dispatch(telegrams.reset_motor_position(port, relative, reply=require_reply))
 
     def message_write(self, inbox: int, text: str, *, require_reply: bool = True) -> None:
         """Put ``text`` (≤ 58 ASCII chars) into ``inbox`` 0–9; NoActiveProgramError if idle."""
-        self._dispatch(lcp.message_write(inbox, text, reply=require_reply))
+        self._dispatch(telegrams.message_write(inbox, text, reply=require_reply))
 
     def message_read(
         self, remote_inbox: int, local_inbox: int = 0, remove: bool = True
     ) -> str | None:
         """Take the oldest message from queue ``remote_inbox`` 0–19; None when it is empty."""
-        telegram = lcp.message_read(remote_inbox, local_inbox, remove)
+        telegram = telegrams.message_read(remote_inbox, local_inbox, remove)
         try:
-            return self._request(telegram, lcp.parse_message_read).text
+            return self._request(telegram, replies.parse_message_read).text
         except MailboxEmptyError:
             return None
 
     def get_battery_level_mv(self) -> int:
         """Battery voltage [mV]."""
-        return self._request(lcp.get_battery_level(), lcp.parse_battery_level)
+        return self._request(telegrams.get_battery_level(), replies.parse_battery_level)
 
     def keep_alive(self) -> int:
         """Reset the brick's sleep timer; returns its sleep limit [ms]."""
-        return self._request(lcp.keep_alive(), lcp.parse_keep_alive)
+        return self._request(telegrams.keep_alive(), replies.parse_keep_alive)
 
     def get_current_program_name(self) -> str:
         """Name of the running program; NoActiveProgramError if none runs."""
-        return self._request(lcp.get_current_program_name(), lcp.parse_current_program_name)
+        return self._request(
+            telegrams.get_current_program_name(), replies.parse_current_program_name
+        )
 
-    def get_firmware_version(self) -> lcp.FirmwareVersion:
+    def get_firmware_version(self) -> replies.FirmwareVersion:
         """Protocol and firmware versions."""
-        return self._request(lcp.get_firmware_version(), lcp.parse_firmware_version)
+        return self._request(telegrams.get_firmware_version(), replies.parse_firmware_version)
 
-    def get_device_info(self) -> lcp.BrickInfo:
+    def get_device_info(self) -> replies.BrickInfo:
         """Name, Bluetooth address, signal strength and free flash [bytes]."""
-        return self._request(lcp.get_device_info(), lcp.parse_device_info)
+        return self._request(telegrams.get_device_info(), replies.parse_device_info)
 
-    def open_read(self, name: str) -> lcp.OpenedFile:
+    def open_read(self, name: str) -> replies.OpenedFile:
         """Open ``name`` for reading: handle and size [bytes]; BrickFileNotFoundError."""
-        return self._request(lcp.open_read(name), lcp.parse_open_read)
+        return self._request(telegrams.open_read(name), replies.parse_open_read)
 
     def open_write(self, name: str, size_bytes: int) -> int:
         """Create ``name`` of ``size_bytes``, open it, return the handle; BrickFileExistsError."""
-        return self._request(lcp.open_write(name, size_bytes), lcp.parse_open_write)
+        return self._request(telegrams.open_write(name, size_bytes), replies.parse_open_write)
 
     def read(self, handle: int, n_bytes: int) -> bytes:
         """Up to ``n_bytes`` from ``handle``; ParameterError if the reply would not fit the link."""
         lcp.check_range("n_bytes", n_bytes, 1, self.transport.max_telegram - lcp.READ_OVERHEAD)
-        got, data = self._request(lcp.read(handle, n_bytes), lcp.parse_read)
+        got, data = self._request(telegrams.read(handle, n_bytes), replies.parse_read)
         lcp.check_handle(handle, got)
         return data
 
@@ -206,25 +208,27 @@ class Brick:
         """Write ``data`` to ``handle``; returns the bytes written. ParameterError if too long."""
         limit = self.transport.max_telegram - lcp.WRITE_OVERHEAD
         lcp.check_range("len(data)", len(data), 1, limit)
-        got, written = self._request(lcp.write(handle, data), lcp.parse_write)
+        got, written = self._request(telegrams.write(handle, data), replies.parse_write)
         lcp.check_handle(handle, got)
         return written
 
     def close(self, handle: int) -> None:
         """Close the brick's file or search ``handle`` (the transport's owner closes the link)."""
-        lcp.check_handle(handle, self._request(lcp.close(handle), lcp.parse_close))
+        lcp.check_handle(handle, self._request(telegrams.close(handle), replies.parse_close))
 
     def delete(self, name: str) -> None:
         """Delete ``name``; BrickFileNotFoundError if it does not exist."""
-        self._request(lcp.delete(name), lcp.parse_delete)
+        self._request(telegrams.delete(name), replies.parse_delete)
 
-    def find_first(self, pattern: str) -> lcp.FileEntry:
+    def find_first(self, pattern: str) -> replies.FileEntry:
         """First file matching ``pattern`` (``*.rxe``); BrickFileNotFoundError if none."""
-        return self._request(lcp.find_first(pattern), lcp.parse_find)
+        return self._request(telegrams.find_first(pattern), replies.parse_find)
 
-    def find_next(self, handle: int) -> lcp.FileEntry:
+    def find_next(self, handle: int) -> replies.FileEntry:
         """Next file of the search ``handle``; BrickFileNotFoundError at the end."""
-        return self._request(lcp.find_next(handle), lambda r: lcp.parse_find(r, Opcode.FINDNEXT))
+        return self._request(
+            telegrams.find_next(handle), lambda r: replies.parse_find(r, Opcode.FINDNEXT)
+        )
 
     def upload(self, name: str, data: bytes) -> None:
         """Store ``data`` as ``name``: DELETE (if present), OPENWRITE, WRITE chunks, CLOSE."""
@@ -264,7 +268,7 @@ class Brick:
 
     def _ack(self, telegram: bytes) -> None:
         opcode = Opcode(telegram[1])
-        self._request(telegram, lambda reply: lcp.parse_ack(reply, opcode))
+        self._request(telegram, lambda reply: replies.parse_ack(reply, opcode))
 
     def _request(self, telegram: bytes, parse: Callable[[bytes], T]) -> T:
         opcode = Opcode(telegram[1])

@@ -24,10 +24,11 @@ from scipy import signal
 from hardware.control.references import Pulse, Ramp, Reference, Sine, Step
 from hardware.control.runtime import ControllerRuntime
 from hardware.control.spec import Limits, LtiController, RunSpec, spec_from_dict
+from hardware.nxt.runner import build, replies
 from hardware.nxt.runner import protocol as p
 
 F32 = np.float32
-NXC = p.SOURCE_PATH.read_text()
+NXC = build.SOURCE_PATH.read_text()
 
 
 # ---------------------------------------------------------------- the NXC program, in Python
@@ -410,7 +411,7 @@ def test_the_runner_compiles_with_nbc(tmp_path: Path) -> None:
         if os.environ.get("CI"):
             pytest.fail("nbc is not installed in CI (apt-get install nbc)")
         pytest.skip("nbc is not installed")
-    rxe = p.build_runner(tmp_path)
+    rxe = build.build_runner(tmp_path)
     assert rxe.name == p.RUNNER_FILENAME
     assert len(rxe.name) <= 19
     data = rxe.read_bytes()
@@ -420,8 +421,8 @@ def test_the_runner_compiles_with_nbc(tmp_path: Path) -> None:
 
 def test_a_missing_compiler_is_a_clear_error(tmp_path: Path) -> None:
     """build_runner names the missing compiler and the package to install."""
-    with pytest.raises(p.RunnerBuildError, match="apt-get install nbc"):
-        p.build_runner(tmp_path, nbc=str(tmp_path / "no-such-nbc"))
+    with pytest.raises(build.RunnerBuildError, match="apt-get install nbc"):
+        build.build_runner(tmp_path, nbc=str(tmp_path / "no-such-nbc"))
 
 
 def test_the_nxc_constants_match_the_python_side() -> None:
@@ -469,7 +470,7 @@ def check_round_trip(spec: RunSpec) -> None:
     assert upload(mirror, messages) == p.Reason.NONE
     sets = p.parameter_sets(spec)
     assert mirror.replies == [f"A{s.index}:{s.checksum}" for s in sets]
-    assert all(p.parse_ack(r).ok for r in mirror.replies)
+    assert all(replies.parse_ack(r).ok for r in mirror.replies)
     tables = p.spec_tables(spec)
     n_used = len(tables.floats)
     assert mirror.iv == list(tables.ints)
@@ -598,11 +599,13 @@ def test_a_corrupted_or_missing_message_is_detected() -> None:
         for s in sets:
             msgs = [*writes, s.messages[-1]] if s is target else s.messages
             upload(mirror, msgs)
-        ack = p.parse_ack(mirror.replies[target.index])
+        ack = replies.parse_ack(mirror.replies[target.index])
         assert not ack.ok, how
         assert upload(mirror, [p.go_message(len(sets))]) == p.Reason.BAD_SPEC, how
         upload(mirror, target.messages)  # the PC re-sends the set
-        assert p.parse_ack(mirror.replies[-1]) == p.Ack(target.index, target.checksum, ok=True)
+        assert replies.parse_ack(mirror.replies[-1]) == replies.Ack(
+            target.index, target.checksum, ok=True
+        )
         assert upload(mirror, [p.go_message(len(sets))]) == p.Reason.NONE, how
 
 
@@ -664,16 +667,16 @@ def test_specs_the_runner_cannot_hold_are_refused() -> None:
 
 def test_replies_parse_strictly() -> None:
     """Acks, NAKs and status decode; anything malformed is a ProtocolError with a reason."""
-    assert p.parse_ack("A3:4660") == p.Ack(3, 4660, ok=True)
-    assert p.parse_ack("N3:2 17") == p.Ack(3, 17, ok=False, count=2)
-    status = p.parse_status("V1:2 4 123 7")
-    assert status == p.Status(1, p.State.DONE, p.Reason.WATCHDOG, 123, 7)
+    assert replies.parse_ack("A3:4660") == replies.Ack(3, 4660, ok=True)
+    assert replies.parse_ack("N3:2 17") == replies.Ack(3, 17, ok=False, count=2)
+    status = replies.parse_status("V1:2 4 123 7")
+    assert status == replies.Status(1, p.State.DONE, p.Reason.WATCHDOG, 123, 7)
     for bad in ("A3", "A:1", "A3:1 2", "Ax:1", "N3:1", "Z3:1", "A3:-", "A3:99999999999"):
         with pytest.raises(p.ProtocolError):
-            p.parse_ack(bad)
+            replies.parse_ack(bad)
     for bad in ("V1:2 4 123", "V1:9 0 0 0", "V1:0 42 0 0", "V1:0  0 0 0"):
         with pytest.raises(p.ProtocolError):
-            p.parse_status(bad)
+            replies.parse_status(bad)
 
 
 def live_batches(samples: list[tuple[int, int]]) -> list[str]:
@@ -701,13 +704,13 @@ def test_live_batches_fit_and_parse() -> None:
     assert max(len(b) for b in batches) <= p.MAX_MESSAGE_CHARS
     decoded: list[tuple[int, int]] = []
     for text in batches:
-        batch = p.parse_batch(text)
+        batch = replies.parse_batch(text)
         assert batch.first_index == len(decoded)
         decoded += zip(batch.y_deg, batch.u, strict=True)
     assert decoded == samples
     for bad in ("B0:", "B0:1", "B0:1,2,3", "B0:1,200", "B:1,2", "B0:1,2 ", "C0:1,2"):
         with pytest.raises(p.ProtocolError):
-            p.parse_batch(bad)
+            replies.parse_batch(bad)
 
 
 def sample_log_bytes() -> bytes:
@@ -722,7 +725,7 @@ def sample_log_bytes() -> bytes:
 
 def test_a_sample_log_parses() -> None:
     """Header, samples and trailer decode to columns t_s, r, y_deg, u."""
-    log = p.parse_log(sample_log_bytes())
+    log = replies.parse_log(sample_log_bytes())
     assert (log.version, log.ts_ms, log.planned_samples) == (1, 10, 500)
     assert log.reason == p.Reason.MAX_ANGLE and log.max_late_ms == 126
     cols = log.columns()
@@ -731,7 +734,7 @@ def test_a_sample_log_parses() -> None:
     np.testing.assert_array_equal(cols[1:], [[20, 20, 0], [0, -3, 5], [20, 20, -7]])
     np.testing.assert_array_equal(log.late_ms, [0, 1, 126])
     samples = [(20.0, 0, 20, 0), (20.0, -3, 20, 1), (0.0, 5, -7, 126)]
-    assert p.encode_log(10, 500, samples, p.Reason.MAX_ANGLE) == sample_log_bytes()[:-40]
+    assert replies.encode_log(10, 500, samples, p.Reason.MAX_ANGLE) == sample_log_bytes()[:-40]
 
 
 def test_malformed_logs_are_refused() -> None:
@@ -746,6 +749,6 @@ def test_malformed_logs_are_refused() -> None:
     }
     for name, data in cases.items():
         with pytest.raises(p.ProtocolError):
-            p.parse_log(data)
+            replies.parse_log(data)
         assert name
-    assert p.log_size_bytes(1000) == 10_020
+    assert replies.log_size_bytes(1000) == 10_020

@@ -1,11 +1,12 @@
 """PC side of the on-brick runner's mailbox protocol (see PROTOCOL.md next to this module).
 
-Pure functions, no I/O except :func:`build_runner`, which runs the ``nbc`` compiler. The runner
-(``runner.nxc``) executes a :class:`~hardware.control.spec.RunSpec` on the brick; this module turns
-the spec into the runner's two parameter tables (12 integers, up to 109 IEEE single-precision
-floats), splits them into ≤ 58-character ASCII messages grouped in checksummed parameter sets, and
-decodes what the runner sends back: acknowledgements, status, live sample batches, and the log
-file.
+Pure functions, no I/O. The runner (``runner.nxc``) executes a
+:class:`~hardware.control.spec.RunSpec` on the brick; this module holds the protocol's constants
+and turns the spec into the runner's two parameter tables (12 integers, up to 109 IEEE
+single-precision floats), split into ≤ 58-character ASCII messages grouped in checksummed
+parameter sets. :mod:`hardware.nxt.runner.replies` decodes what the runner sends back
+(acknowledgements, status, live sample batches, and the log file); :mod:`hardware.nxt.runner.build`
+compiles the runner with ``nbc``.
 
 Numbers: every float travels as the exact float32 value nearest to the spec's float64, written
 ``m`` or ``mpE`` (the integer ``m`` times 2**E, |m| < 2**24), which the brick rebuilds exactly
@@ -16,13 +17,9 @@ rounding: relative error ≤ 2**-24 (about 6e-8); magnitudes below 2**-126 are s
 from __future__ import annotations
 
 import math
-import shutil
-import struct
-import subprocess
 from collections.abc import Sequence
 from dataclasses import dataclass
 from enum import IntEnum
-from pathlib import Path
 
 import numpy as np
 
@@ -35,7 +32,6 @@ RUNNER_FILENAME = f"nxtlab_r{RUNNER_VERSION}.rxe"
 """Name of the compiled runner on the brick (15.3 name): a new version gets a new name."""
 LOG_FILENAME = "nxtlab.log"
 """The runner's log file on the brick, rewritten by every run."""
-SOURCE_PATH = Path(__file__).with_name("runner.nxc")
 
 MAX_MESSAGE_CHARS = 58
 PARAM_INBOX = 0
@@ -79,10 +75,6 @@ I_TS, I_N, I_UMAX, I_MAXANG, I_ORDER, I_HB, I_PORT, I_KIND, I_DMS, I_P1, I_P2, I
 
 class ProtocolError(ValueError):
     """A spec the runner cannot represent, or a malformed message or log; says why."""
-
-
-class RunnerBuildError(RuntimeError):
-    """The runner could not be compiled (nbc missing or a compile error)."""
 
 
 class State(IntEnum):
@@ -137,14 +129,15 @@ def encode_float(value: float) -> str:
 def decode_float(token: str) -> float:
     """Strict inverse of :func:`encode_float`; raises :class:`ProtocolError`."""
     mantissa, sep, exponent = token.partition("p")
-    m = _decode_int(mantissa, "mantissa")
-    e = _decode_int(exponent, "exponent") if sep else 0
+    m = decode_int(mantissa, "mantissa")
+    e = decode_int(exponent, "exponent") if sep else 0
     if abs(m) >= 2**24 or not -149 <= e <= 127:
         raise ProtocolError(f"number token {token!r} is out of range")
     return math.ldexp(float(m), e)
 
 
-def _decode_int(text: str, what: str) -> int:
+def decode_int(text: str, what: str) -> int:
+    """A strict decimal 32-bit integer; raises :class:`ProtocolError` naming ``what``."""
     digits = text[1:] if text.startswith("-") else text
     if not digits or not digits.isascii() or not digits.isdigit():
         raise ProtocolError(f"{what} {text!r} is not a decimal integer")
@@ -316,211 +309,3 @@ def encode_spec(
     """
     sets = parameter_sets(spec, port=port, watchdog_ms=watchdog_ms)
     return [m for s in sets for m in s.messages] + [go_message(len(sets))]
-
-
-# ---------------------------------------------------------------- replies
-
-
-@dataclass(frozen=True)
-class Ack:
-    """Reply to a set end: ``ok`` (``A<g>:<sum>``) or not (``N<g>:<count> <sum>``)."""
-
-    set_index: int
-    checksum: int
-    ok: bool
-    count: int | None = None
-
-
-@dataclass(frozen=True)
-class Status:
-    """``V<version>:<state> <reason> <samples> <max_late_ms>``."""
-
-    version: int
-    state: State
-    reason: Reason
-    samples: int
-    max_late_ms: int
-
-
-@dataclass(frozen=True)
-class Batch:
-    """Live samples ``B<first>:<y>,<u> ...``: angles [deg] and powers from sample ``first``."""
-
-    first_index: int
-    y_deg: tuple[int, ...]
-    u: tuple[int, ...]
-
-
-def _split(message: str, tag: str) -> tuple[int, str]:
-    if len(message) > MAX_MESSAGE_CHARS:
-        raise ProtocolError(f"message longer than {MAX_MESSAGE_CHARS} characters")
-    if not message.startswith(tag):
-        raise ProtocolError(f"expected a {tag!r} message, got {message[:8]!r}")
-    head, sep, body = message[1:].partition(":")
-    if not sep:
-        raise ProtocolError(f"{message[:12]!r}: missing ':'")
-    number = _decode_int(head, "index")
-    if number < 0:
-        raise ProtocolError(f"{message[:12]!r}: negative index")
-    return number, body
-
-
-def _ints(body: str, count: int, what: str) -> list[int]:
-    parts = body.split(" ")
-    if len(parts) != count:
-        raise ProtocolError(f"{what}: expected {count} fields, got {len(parts)}")
-    return [_decode_int(p, what) for p in parts]
-
-
-def parse_ack(message: str) -> Ack:
-    """Decode an acknowledgement (``A…``) or negative acknowledgement (``N…``)."""
-    if message.startswith("A"):
-        g, body = _split(message, "A")
-        (value,) = _ints(body, 1, "ack")
-        return Ack(g, value, ok=True)
-    g, body = _split(message, "N")
-    count, value = _ints(body, 2, "nak")
-    return Ack(g, value, ok=False, count=count)
-
-
-def parse_status(message: str) -> Status:
-    """Decode a status message ``V<version>:<state> <reason> <samples> <max_late_ms>``."""
-    version, body = _split(message, "V")
-    state, reason, samples, late = _ints(body, 4, "status")
-    try:
-        return Status(version, State(state), Reason(reason), samples, late)
-    except ValueError as err:
-        raise ProtocolError(f"status {message!r}: {err}") from err
-
-
-def parse_batch(message: str) -> Batch:
-    """Decode a live batch ``B<first>:<y>,<u> <y>,<u> ...`` (at least one sample)."""
-    first, body = _split(message, "B")
-    ys: list[int] = []
-    us: list[int] = []
-    for pair in body.split(" "):
-        y_text, sep, u_text = pair.partition(",")
-        if not sep:
-            raise ProtocolError(f"batch sample {pair!r} is not '<y>,<u>'")
-        u = _decode_int(u_text, "batch u")
-        if abs(u) > 100:
-            raise ProtocolError(f"batch u {u} is outside -100..100")
-        ys.append(_decode_int(y_text, "batch y"))
-        us.append(u)
-    return Batch(first, tuple(ys), tuple(us))
-
-
-# ---------------------------------------------------------------- log file
-
-
-@dataclass(frozen=True)
-class RunnerLog:
-    """The decoded log file: header fields, the samples as columns, and the trailer."""
-
-    version: int
-    ts_ms: int
-    planned_samples: int
-    r: FloatArray
-    y_deg: FloatArray
-    u: FloatArray
-    late_ms: FloatArray
-    max_late_ms: int
-    reason: Reason
-
-    @property
-    def t_s(self) -> FloatArray:
-        """Nominal sample times ``k·Ts`` [s] (``late_ms`` says how late each sample was read)."""
-        return np.arange(len(self.r), dtype=np.float64) * self.ts_ms / 1000.0
-
-    def columns(self) -> FloatArray:
-        """The (4, N) array ``t_s, r, y_deg, u`` (as ``runtime.samples_to_columns``)."""
-        return np.ascontiguousarray(np.vstack([self.t_s, self.r, self.y_deg, self.u]))
-
-
-_RECORD = struct.Struct("<fibb")
-_HEADER = struct.Struct("<3sBHi")
-_TRAILER = struct.Struct("<iibb")
-
-
-def log_size_bytes(n_samples: int) -> int:
-    """Size [bytes] of the log file the runner creates for ``n_samples`` samples."""
-    return (n_samples + 2) * LOG_RECORD_BYTES
-
-
-def parse_log(data: bytes) -> RunnerLog:
-    """Decode the runner's log file strictly; bytes after the trailer are ignored.
-
-    Layout (little-endian, 10-byte records): header ``"NXL" version:u8 ts_ms:u16 n:i32``;
-    per sample ``r:f32 y:i32 u:i8 late:i8``; trailer ``count:i32 max_late:i32 127:i8
-    reason:i8``. Raises :class:`ProtocolError` on a bad header, a missing trailer, a count that
-    does not match, or a power outside -100..100.
-    """
-    if len(data) < 2 * LOG_RECORD_BYTES:
-        raise ProtocolError("log file is shorter than a header and a trailer")
-    magic, version, ts_ms, planned = _HEADER.unpack_from(data, 0)
-    if magic != b"NXL":
-        raise ProtocolError("log file does not start with 'NXL'")
-    rows: list[tuple[float, int, int, int]] = []
-    offset = LOG_RECORD_BYTES
-    while True:
-        if offset + LOG_RECORD_BYTES > len(data):
-            raise ProtocolError(f"log file has no trailer after {len(rows)} samples")
-        r, y, u, late = _RECORD.unpack_from(data, offset)
-        if u == LOG_MARK:
-            count, max_late, _, reason = _TRAILER.unpack_from(data, offset)
-            break
-        if abs(u) > 100:
-            raise ProtocolError(f"log sample {len(rows)}: power {u} is outside -100..100")
-        rows.append((r, y, u, late))
-        offset += LOG_RECORD_BYTES
-    if count != len(rows) or count > planned:
-        raise ProtocolError(f"log trailer counts {count} samples, the file holds {len(rows)}")
-    try:
-        why = Reason(reason)
-    except ValueError as err:
-        raise ProtocolError(f"log trailer has an unknown reason code {reason}") from err
-    table = np.array(rows, dtype=np.float64).reshape(len(rows), 4).T
-    return RunnerLog(version, ts_ms, planned, table[0], table[1], table[2], table[3], max_late, why)
-
-
-def encode_log(
-    ts_ms: int,
-    planned: int,
-    samples: Sequence[tuple[float, int, int, int]],
-    reason: Reason,
-    *,
-    version: int = RUNNER_VERSION,
-) -> bytes:
-    """A log file as the runner writes it, from ``(r, y, u, late_ms)`` samples (for tests and
-    the virtual brick)."""
-    out = bytearray(_HEADER.pack(b"NXL", version, ts_ms, planned))
-    for r, y, u, late in samples:
-        out += _RECORD.pack(float(np.float32(r)), y, u, min(late, 126))
-    max_late = max((s[3] for s in samples), default=0)
-    out += _TRAILER.pack(len(samples), max_late, LOG_MARK, int(reason))
-    return bytes(out)
-
-
-# ---------------------------------------------------------------- build
-
-
-def build_runner(out_dir: Path, *, nbc: str | None = None) -> Path:
-    """Compile runner.nxc with nbc into ``out_dir/RUNNER_FILENAME`` and return that path.
-
-    ``nbc``: the compiler's name or path (default: ``nbc`` on the PATH).
-
-    Raises :class:`RunnerBuildError` when nbc is not installed (Debian package ``nbc``) or the
-    compilation fails (with the compiler's messages).
-    """
-    compiler = shutil.which(nbc or "nbc")
-    if compiler is None:
-        raise RunnerBuildError("nbc (NXC compiler) not found: install it with apt-get install nbc")
-    out_dir.mkdir(parents=True, exist_ok=True)
-    target = out_dir / RUNNER_FILENAME
-    target.unlink(missing_ok=True)
-    cmd = [compiler, "-sm-", "-Z2", f"-O={target}", str(SOURCE_PATH)]
-    result = subprocess.run(cmd, capture_output=True, text=True, timeout=120, check=False)  # noqa: S603
-    if result.returncode != 0 or not target.is_file():
-        messages = (result.stdout + result.stderr).strip()
-        raise RunnerBuildError(f"nbc failed to compile {SOURCE_PATH.name}:\n{messages}")
-    return target

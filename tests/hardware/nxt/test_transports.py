@@ -10,7 +10,7 @@ import threading
 import pytest
 import serial
 
-from hardware.nxt import lcp
+from hardware.nxt import telegrams
 from hardware.nxt.brick import Brick
 from hardware.nxt.errors import ParameterError, ProtocolError, ReplyTimeoutError, TransportError
 from hardware.transports.base import open_transport
@@ -29,7 +29,7 @@ def _loop() -> tuple[serial.Serial, SerialTransport]:
 
 
 def _battery_brick(telegram: bytes) -> bytes | None:
-    return BATTERY_REPLY if telegram == lcp.get_battery_level() else None
+    return BATTERY_REPLY if telegram == telegrams.get_battery_level() else None
 
 
 def test_serial_transport_frames_the_documented_bytes() -> None:
@@ -38,7 +38,7 @@ def test_serial_transport_frames_the_documented_bytes() -> None:
     with transport:
         transport.send_telegram(hexb(SET_A_75))
         assert port.read(14) == hexb("0c 00 " + SET_A_75)
-        transport.send_telegram(lcp.get_output_state(0))
+        transport.send_telegram(telegrams.get_output_state(0))
         assert port.read(5) == hexb("03 00 00 06 00")
 
 
@@ -96,7 +96,7 @@ def test_a_closed_serial_port_raises_transport_error() -> None:
     _, transport = _loop()
     transport.close()
     with pytest.raises(TransportError):
-        transport.send_telegram(lcp.get_battery_level())
+        transport.send_telegram(telegrams.get_battery_level())
     with pytest.raises(TransportError):
         transport.recv_telegram(0.01)
 
@@ -164,7 +164,7 @@ def test_usb_without_pyusb_explains_the_extra(monkeypatch: pytest.MonkeyPatch) -
 
 def test_brick_over_usb_uses_bulk_endpoints_and_64_byte_reads() -> None:
     """One telegram per transfer on OUT 0x01, replies read 64 bytes from IN 0x82."""
-    device = FakeUsbDevice({lcp.get_battery_level(): BATTERY_REPLY})
+    device = FakeUsbDevice({telegrams.get_battery_level(): BATTERY_REPLY})
     brick = Brick(UsbTransport(device), timeout_s=0.25)
     assert brick.get_battery_level_mv() == 7843
     assert device.written == [(ENDPOINT_OUT, hexb("00 0b"), 1000)]
