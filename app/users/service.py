@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from datetime import timedelta
+
 from sqlalchemy import select
 from sqlalchemy.orm import Session
 
@@ -10,6 +12,7 @@ from app.core.errors import Conflict, NotFound
 from app.core.security import hash_password, hash_token, new_token, verify_password
 from app.users.models import ApiToken, Role, User
 
+TOKEN_USE_RESOLUTION = timedelta(minutes=1)
 TOKEN_PREFIX = "nxt"  # noqa: S105 - a public prefix, not a secret
 
 
@@ -52,14 +55,20 @@ def create_api_token(db: Session, *, user: User, name: str = "") -> tuple[ApiTok
 
 
 def user_for_api_token(db: Session, *, token: str) -> User | None:
-    """The active owner of a valid, unrevoked token (its ``last_used_at`` updated), or None."""
+    """The active owner of a valid, unrevoked token, or None.
+
+    ``last_used_at`` is refreshed at most once a minute, so a script polling the API does not
+    turn every read into a database write.
+    """
     row = db.scalars(select(ApiToken).where(ApiToken.token_hash == hash_token(token))).first()
     if row is None or row.revoked_at is not None:
         return None
     user = db.get(User, row.user_id)
     if user is None or not user.is_active:
         return None
-    row.last_used_at = utcnow()
+    now = utcnow()
+    if row.last_used_at is None or now - row.last_used_at > TOKEN_USE_RESOLUTION:
+        row.last_used_at = now
     return user
 
 
