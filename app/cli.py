@@ -70,6 +70,18 @@ def _agent(args: argparse.Namespace) -> int:
     return 0
 
 
+def _vbrick(args: argparse.Namespace) -> int:
+    from hardware.sim.vbrick_server import BLUETOOTH, serve_forever
+
+    host, _, port = args.listen.rpartition(":")
+    if not host or not port.isdigit():
+        raise SystemExit("nxtlab vbrick: --listen must be HOST:PORT, e.g. 127.0.0.1:7001")
+    link = BLUETOOTH if args.bluetooth_latency else None
+    print(f"virtual NXT brick on tcp://{host}:{port} (Bluetooth framing)", flush=True)
+    serve_forever(host, int(port), seed=args.seed, link=link)
+    return 0
+
+
 def _db_upgrade(_args: argparse.Namespace) -> int:
     from app.core.migrate import upgrade
 
@@ -116,6 +128,15 @@ def build_parser() -> argparse.ArgumentParser:
     agent.add_argument("--device", default="sim", choices=["sim", "nxt"])
     agent.add_argument("--stations-file", help="JSON list of {token, name, seed}")
     agent.set_defaults(func=_agent)
+    vbrick = sub.add_parser("vbrick", help="a virtual NXT brick speaking LCP over TCP")
+    vbrick.add_argument("--listen", default="127.0.0.1:7001", help="HOST:PORT")
+    vbrick.add_argument("--seed", type=int, help="motor parameter spread (default: nominal)")
+    vbrick.add_argument(
+        "--bluetooth-latency",
+        action="store_true",
+        help="add Bluetooth-like latency, with occasional stalls",
+    )
+    vbrick.set_defaults(func=_vbrick)
     db = sub.add_parser("db", help="database commands")
     db_sub = db.add_subparsers(dest="db_command", required=True)
     db_sub.add_parser("upgrade", help="apply migrations").set_defaults(func=_db_upgrade)
