@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 import asyncio
+import dataclasses
 import json
 import logging
 import os
@@ -52,12 +53,25 @@ def _stations_from(args: argparse.Namespace) -> list[Any]:
     return [StationConfig(token=token, name=args.name, seed=args.seed)]
 
 
+def _nxt_station(station: Any, port: str | None) -> Any:
+    """The station driving a brick at ``port`` (tcp://…, /dev/rfcomm0, COM3, usb)."""
+    from hardware.nxt.device import NxtDevice
+
+    if not port:
+        raise SystemExit(
+            "nxtlab agent: --device nxt needs --port (tcp://…, /dev/rfcomm0, COM3, usb)"
+        )
+    return dataclasses.replace(
+        station, kind="nxt", device_factory=lambda: NxtDevice(port, name=station.name)
+    )
+
+
 def _agent(args: argparse.Namespace) -> int:
     from hardware.station.agent import run_agents
 
     stations = _stations_from(args)
-    if args.device != "sim":
-        raise SystemExit(f"nxtlab agent: device {args.device!r} is not available yet (use sim)")
+    if args.device == "nxt":
+        stations = [_nxt_station(s, args.port) for s in stations]
 
     async def main() -> None:
         stop = asyncio.Event()
@@ -127,6 +141,7 @@ def build_parser() -> argparse.ArgumentParser:
     agent.add_argument("--seed", type=int)
     agent.add_argument("--device", default="sim", choices=["sim", "nxt"])
     agent.add_argument("--stations-file", help="JSON list of {token, name, seed}")
+    agent.add_argument("--port", help="the brick's link for --device nxt: tcp://…, COM3, usb")
     agent.set_defaults(func=_agent)
     vbrick = sub.add_parser("vbrick", help="a virtual NXT brick speaking LCP over TCP")
     vbrick.add_argument("--listen", default="127.0.0.1:7001", help="HOST:PORT")

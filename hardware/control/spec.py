@@ -124,7 +124,16 @@ def _matrix(data: dict[str, Any], name: str, shape: tuple[int, int]) -> FloatArr
 
 
 def controller_from_dict(data: dict[str, Any]) -> LtiController:
-    """Parse and check a controller dict; raises ``SpecError`` naming the bad matrix."""
+    """Parse and check a controller dict; raises ``SpecError`` naming the bad matrix.
+
+    ``D`` is required (a missing one would silently mean u = 0) and only the matrices are
+    accepted: an API-level ``{"kind": "open_loop"}`` must be compiled first.
+    """
+    unknown = set(data) - {"A", "B", "C", "D", "E", "x0"}
+    if unknown:
+        raise SpecError(f"controller.{sorted(unknown)[0]}", "is not a compiled controller field")
+    if "D" not in data:
+        raise SpecError("controller.D", "is required")
     try:
         a = np.array(data.get("A", []), dtype=np.float64)
     except (TypeError, ValueError) as err:

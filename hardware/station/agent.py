@@ -119,6 +119,7 @@ class StationAgent:
         """One connection's life; returns the delay [s] before the next attempt."""
         code: int | None = None
         name = self.station.name
+        await self._identify_device()
         try:
             headers = {"Authorization": f"Bearer {self.station.token}"}
             async with connect(self.url, additional_headers=headers, **_CONNECT) as ws:
@@ -138,6 +139,17 @@ class StationAgent:
             logger.error("%s: rejected by the server (code %s): check the token", name, code)
             attempt = 64  # the operator may fix the token: keep trying, slowly
         return backoff_delay(attempt, self.station.backoff_initial_s, self.station.backoff_max_s)
+
+    async def _identify_device(self) -> None:
+        """Let a device that connects lazily (a real brick) identify itself before the hello,
+        so the server learns its name, firmware and battery; a failure is logged, not fatal."""
+        connect = getattr(self.device, "connect", None)
+        if connect is None or self._run is not None:
+            return
+        try:
+            await connect()
+        except (RuntimeError, OSError) as err:  # the device's own failure; runs report it too
+            logger.warning("%s: device not ready (%s)", self.station.name, err)
 
     async def _session(self, ws: ClientConnection, stop: asyncio.Event) -> int | None:
         """Handshake, then serve until the socket closes or ``stop``; returns the close code."""

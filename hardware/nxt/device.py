@@ -1,0 +1,274 @@
+"""NxtDevice: a real NXT brick (or the virtual one) as a station :class:`Device`.
+
+The brick runs the experiment itself: the on-brick runner (hardware/nxt/runner/PROTOCOL.md)
+executes the control loop at the spec's Ts on the brick's 1 ms clock, and the PC only uploads the
+parameters, keeps the heartbeat going, forwards the live batches and downloads the log. So any
+Ts ≥ 1 ms is fine whatever the link (Bluetooth round trips are 30–150 ms, nxt-hardware.md §6).
+
+Lifecycle (one owner per brick): the link is opened lazily by :meth:`NxtDevice.connect` or the
+first :meth:`NxtDevice.run`, which identify the brick (GETDEVICEINFO, GETFIRMWAREVERSION,
+GETBATTERYLEVEL) and make sure the current runner version is on it (FINDFIRST; if missing,
+compile it with nbc, cached, and upload it). A link that fails is closed and re-opened by the
+next run. All blocking LCP I/O runs in worker threads (``asyncio.to_thread``), never on the event
+loop. LCP and transport errors are translated at the boundary: inside they become
+:class:`NxtDeviceError` (``raise … from err``), and :meth:`NxtDevice.run` turns that into a
+``failed`` :class:`RunResult` with the reason. The motor is stopped in ``finally`` whatever
+happens.
+"""
+
+from __future__ import annotations
+
+import asyncio
+import contextlib
+import os
+import threading
+from pathlib import Path
+from typing import Final
+
+from hardware.control.spec import MAX_ORDER, RunSpec
+from hardware.nxt.brick import DEFAULT_TIMEOUT_S, Brick
+from hardware.nxt.device_session import RunnerSession, RunnerSessionError
+from hardware.nxt.errors import BrickFileNotFoundError, NxtError
+from hardware.nxt.runner import protocol as rp
+from hardware.nxt.runner.build import SOURCE_PATH, RunnerBuildError, build_runner
+from hardware.station.device import (
+    BatchCallback,
+    Capabilities,
+    DeviceInfo,
+    RunResult,
+    SampleBatch,
+)
+from hardware.transports.base import Transport, open_transport
+
+CAPABILITIES: Final = Capabilities(max_order=MAX_ORDER, min_ts_ms=1)
+"""The runner executes orders up to 8 at any Ts ≥ 1 ms: the loop runs on the brick."""
+
+
+class NxtDeviceError(RuntimeError):
+    """The brick could not be reached, identified or driven; the message says why."""
+
+
+def default_cache_dir() -> Path:
+    """Where the compiled runner is cached: ``$XDG_CACHE_HOME/nxtlab/runner`` (or ~/.cache)."""
+    base = os.environ.get("XDG_CACHE_HOME") or str(Path.home() / ".cache")
+    return Path(base) / "nxtlab" / "runner"
+
+
+def runner_image(cache_dir: Path | None = None) -> bytes:
+    """The runner's .rxe bytes, compiled with nbc into ``cache_dir`` unless a compiled file
+    there is at least as new as runner.nxc. Raises :class:`RunnerBuildError`."""
+    cache_dir = cache_dir or default_cache_dir()
+    cached = cache_dir / rp.RUNNER_FILENAME
+    if not cached.is_file() or cached.stat().st_mtime < SOURCE_PATH.stat().st_mtime:
+        cached = build_runner(cache_dir)
+    return cached.read_bytes()
+
+
+class NxtDevice:
+    """A brick at ``url`` (``tcp://…``, ``/dev/rfcomm0``, ``COM3``, ``usb``) implementing
+    :class:`~hardware.station.device.Device`.
+
+    ``name`` overrides the brick's own name in :meth:`info`; ``port`` is the motor output
+    (0..2 = A..C); ``timeout_s`` [s] is the LCP reply timeout; ``watchdog_ms`` [ms] the runner's
+    heartbeat bound; ``cache_dir`` holds the compiled runner; ``image`` replaces the compiled
+    runner (tests, or a prebuilt .rxe).
+    """
+
+    def __init__(
+        self,
+        url: str,
+        *,
+        name: str | None = None,
+        port: int = 0,
+        timeout_s: float = DEFAULT_TIMEOUT_S,
+        watchdog_ms: int = rp.DEFAULT_WATCHDOG_MS,
+        cache_dir: Path | None = None,
+        image: bytes | None = None,
+    ) -> None:
+        """Remember the settings; no I/O until :meth:`connect` or :meth:`run`."""
+        if not 0 <= port <= 2:
+            raise ValueError("port must be 0, 1 or 2 (A, B, C)")
+        self.url, self.port = url, port
+        self.timeout_s, self.watchdog_ms = timeout_s, watchdog_ms
+        self.cache_dir = cache_dir
+        self._name = name
+        self._image = image
+        self._info = DeviceInfo("nxt", False, name or url, capabilities=CAPABILITIES)
+        self._transport: Transport | None = None
+        self._brick: Brick | None = None
+        self._lock = asyncio.Lock()
+        self.uploads = 0
+        """How many times this device uploaded the runner (diagnostics)."""
+
+    # ------------------------------------------------------------------ Device protocol
+
+    def info(self) -> DeviceInfo:
+        """Kind ``nxt``, name, firmware ``x.yy`` and battery [mV] as last read (no I/O)."""
+        return self._info
+
+    @property
+    def connected(self) -> bool:
+        """True while a link to the brick is open (derived: a failed link is closed)."""
+        return self._brick is not None
+
+    async def connect(self) -> DeviceInfo:
+        """Open the link if needed, identify the brick and ensure the runner; NxtDeviceError."""
+        async with self._lock:
+            await asyncio.to_thread(self._ensure_connected)
+        return self._info
+
+    async def run(
+        self,
+        spec: RunSpec,
+        run_id: int,
+        on_batch: BatchCallback,
+        cancel_event: asyncio.Event,
+    ) -> RunResult:
+        """Execute ``spec`` on the brick's runner and return the downloaded log.
+
+        ``on_batch`` is called on the event loop with each live batch (best effort: indices
+        may have gaps when the brick's 5-deep live queue overflowed, never overlaps).
+        ``cancel_event`` aborts the run (outcome ``stopped``, reason ``cancelled``). Link or
+        protocol failures give outcome ``failed`` with the reason. The motor is at power 0
+        afterwards.
+        """
+        if spec.controller.order > CAPABILITIES.max_order:
+            return RunResult.failed(f"controller order above {CAPABILITIES.max_order}")
+        if spec.ts_ms < CAPABILITIES.min_ts_ms:
+            return RunResult.failed(f"Ts below {CAPABILITIES.min_ts_ms} ms")
+        loop = asyncio.get_running_loop()
+
+        def emit(batch: SampleBatch) -> None:
+            loop.call_soon_threadsafe(on_batch, batch)
+
+        cancel = threading.Event()
+        relay = asyncio.create_task(_relay(cancel_event, cancel), name=f"nxt-cancel-{run_id}")
+        try:
+            async with self._lock:
+                return await asyncio.to_thread(self._run_blocking, spec, emit, cancel)
+        except NxtDeviceError as err:
+            return RunResult.failed(str(err))
+        finally:
+            cancel.set()  # also when this task is cancelled: the worker aborts the run
+            relay.cancel()
+            with contextlib.suppress(asyncio.CancelledError):
+                await relay
+
+    async def safe_stop(self) -> None:
+        """Motor power 0 (no-reply) and STOPPROGRAM; a dead link or no program is ignored."""
+        brick = self._brick
+        if brick is not None:
+            await asyncio.to_thread(self._stop_motor, brick, True)
+
+    async def close(self) -> None:
+        """Stop the motor and close the link (the next run re-opens it)."""
+        await self.safe_stop()
+        async with self._lock:
+            await asyncio.to_thread(self._disconnect)
+
+    # ------------------------------------------------------------------ worker-thread side
+
+    def _run_blocking(
+        self, spec: RunSpec, emit: BatchCallback, cancel: threading.Event
+    ) -> RunResult:
+        try:
+            session = RunnerSession(
+                self._live_brick(),
+                spec,
+                port=self.port,
+                emit=emit,
+                cancel=cancel,
+                watchdog_ms=self.watchdog_ms,
+            )
+        except rp.ProtocolError as err:
+            return RunResult.failed(f"the runner cannot execute this spec: {err}")
+        try:
+            try:
+                result = session.execute()
+            finally:
+                self._stop_motor(session.brick, not session.clean)
+            self._refresh_battery(session.brick)
+            return result
+        except RunnerSessionError as err:
+            return RunResult.failed(f"runner protocol: {err}")
+        except rp.ProtocolError as err:
+            return RunResult.failed(f"malformed message or log from the runner: {err}")
+        except NxtError as err:
+            self._disconnect()
+            raise NxtDeviceError(f"link to the brick at {self.url} failed: {err}") from err
+
+    def _live_brick(self) -> Brick:
+        """The connected brick, re-connecting once if the old link no longer answers."""
+        if self._brick is not None:
+            try:
+                self._brick.keep_alive()  # also resets the brick's sleep timer
+            except NxtError:
+                self._disconnect()
+        self._ensure_connected()
+        assert self._brick is not None
+        return self._brick
+
+    def _ensure_connected(self) -> None:
+        if self._brick is not None:
+            return
+        try:
+            transport = open_transport(self.url)
+        except NxtError as err:
+            raise NxtDeviceError(f"cannot open {self.url}: {err}") from err
+        try:
+            brick = Brick(transport, timeout_s=self.timeout_s)
+            version = brick.get_firmware_version()
+            device = brick.get_device_info()
+            battery_mv = brick.get_battery_level_mv()
+            self._ensure_runner(brick)
+        except (NxtError, RunnerBuildError) as err:
+            transport.close()
+            raise NxtDeviceError(f"cannot set up the brick at {self.url}: {err}") from err
+        firmware = f"{version.firmware_major}.{version.firmware_minor:02d}"
+        self._info = DeviceInfo(
+            "nxt", False, self._name or device.name, firmware, battery_mv, CAPABILITIES
+        )
+        self._transport, self._brick = transport, brick
+
+    def _ensure_runner(self, brick: Brick) -> None:
+        """Upload the runner unless a file of the current version's name is on the brick."""
+        try:
+            entry = brick.find_first(rp.RUNNER_FILENAME)
+        except BrickFileNotFoundError:
+            present = False
+        else:
+            brick.close(entry.handle)
+            present = entry.name == rp.RUNNER_FILENAME and entry.size_bytes > 0
+        if not present:
+            if self._image is None:
+                self._image = runner_image(self.cache_dir)
+            brick.upload(rp.RUNNER_FILENAME, self._image)
+            self.uploads += 1
+
+    def _refresh_battery(self, brick: Brick) -> None:
+        with contextlib.suppress(NxtError):
+            mv = brick.get_battery_level_mv()
+            info = self._info
+            self._info = DeviceInfo(
+                info.kind, info.simulated, info.name, info.firmware, mv, info.capabilities
+            )
+
+    def _stop_motor(self, brick: Brick, stop_program: bool) -> None:
+        """Power 0 on the port, then STOPPROGRAM if asked; link errors are swallowed."""
+        with contextlib.suppress(NxtError):
+            brick.set_output_state(self.port, 0)
+        if stop_program:
+            with contextlib.suppress(NxtError):
+                brick.stop_program()
+
+    def _disconnect(self) -> None:
+        transport, self._transport, self._brick = self._transport, None, None
+        if transport is not None:
+            with contextlib.suppress(NxtError, OSError):
+                transport.close()
+
+
+async def _relay(source: asyncio.Event, target: threading.Event) -> None:
+    """Set the worker's ``target`` once the loop's ``source`` is set."""
+    await source.wait()
+    target.set()

@@ -1,0 +1,198 @@
+"""NxtDevice against the virtual brick over TCP: identify, upload, runs, cancel, link loss."""
+
+from __future__ import annotations
+
+import asyncio
+import itertools
+import threading
+from collections.abc import Callable, Iterator
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+import pytest
+from numpy.testing import assert_array_equal
+
+from hardware.control.references import Pulse, Step
+from hardware.control.spec import RunSpec
+from hardware.nxt import replies
+from hardware.nxt.device import NxtDevice, runner_image
+from hardware.nxt.runner import protocol as rp
+from hardware.sim.loop import simulate
+from hardware.sim.plant import NxtPlant
+from hardware.sim.vbrick import VirtualBrick
+from hardware.sim.vbrick_server import VirtualBrickServer
+from hardware.station.device import RunResult, SampleBatch
+
+SEED = 11
+PULSE = RunSpec(ts_ms=10, duration_s=1.5, reference=Pulse(20.0, 0.4, 0.8))
+LONG = RunSpec(ts_ms=10, duration_s=20.0, reference=Step(25.0))
+
+
+@pytest.fixture(scope="session")
+def cache_dir(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    """One nbc build of the runner for the whole session."""
+    path = tmp_path_factory.mktemp("runner")
+    runner_image(path)
+    return path
+
+
+@pytest.fixture
+def vbrick() -> VirtualBrick:
+    """A virtual brick with a seeded plant."""
+    return VirtualBrick(NxtPlant.from_seed(SEED))
+
+
+@pytest.fixture
+def server(vbrick: VirtualBrick) -> Iterator[VirtualBrickServer]:
+    """The brick served in real time on a free local port; all threads joined afterwards."""
+    with VirtualBrickServer(vbrick, realtime=True) as served:
+        yield served
+    assert not [t for t in threading.enumerate() if t.name.startswith(("vbrick", "asyncio"))]
+
+
+@pytest.fixture
+def device(server: VirtualBrickServer, cache_dir: Path) -> NxtDevice:
+    """A device for the served brick (each test closes it inside its event loop)."""
+    return NxtDevice(server.url, cache_dir=cache_dir, timeout_s=5.0)
+
+
+@dataclass
+class Outcome:
+    """What a run produced: the result and every live batch, in arrival order."""
+
+    result: RunResult
+    batches: list[SampleBatch] = field(default_factory=list)
+
+
+def _run(
+    device: NxtDevice,
+    spec: RunSpec,
+    *,
+    on_first_batch: Callable[[asyncio.Event], None] | None = None,
+    close: bool = True,
+) -> Outcome:
+    """Run ``spec`` in a fresh event loop; ``on_first_batch`` gets the cancel event."""
+
+    async def main() -> Outcome:
+        cancel = asyncio.Event()
+        batches: list[SampleBatch] = []
+
+        def on_batch(batch: SampleBatch) -> None:
+            batches.append(batch)
+            if len(batches) == 1 and on_first_batch is not None:
+                on_first_batch(cancel)
+
+        try:
+            result = await device.run(spec, 1, on_batch, cancel)
+        finally:
+            if close:
+                await device.close()
+        return Outcome(result, batches)
+
+    return asyncio.run(main())
+
+
+def _power(vbrick: VirtualBrick, port: int = 0) -> int:
+    reply = vbrick.handle(bytes((0x00, 0x06, port)))
+    assert reply is not None
+    return replies.parse_output_state(reply).power_pct
+
+
+def test_identify(device: NxtDevice, server: VirtualBrickServer) -> None:
+    """info(): kind nxt, not simulated, the brick's name, firmware x.yy, battery, capabilities."""
+    before = device.info()
+    assert (before.kind, before.simulated, before.name, before.firmware) == (
+        "nxt",
+        False,
+        server.url,
+        None,
+    )
+
+    async def main() -> None:
+        await device.connect()
+        await device.close()
+
+    asyncio.run(main())
+    info = device.info()
+    assert (info.kind, info.simulated, info.name) == ("nxt", False, "NXT")
+    assert (info.firmware, info.battery_mv) == ("1.29", 7500)
+    assert (info.capabilities.max_order, info.capabilities.min_ts_ms) == (8, 1)
+    assert NxtDevice(server.url, name="bench 3").info().name == "bench 3"
+
+
+def test_runner_uploaded_once(
+    server: VirtualBrickServer, vbrick: VirtualBrick, cache_dir: Path
+) -> None:
+    """A missing runner is compiled and uploaded; the next connection finds it and skips it."""
+    assert vbrick.fs.content(rp.RUNNER_FILENAME) is None
+    first, second = (NxtDevice(server.url, cache_dir=cache_dir) for _ in range(2))
+
+    async def main() -> None:
+        for device in (first, second):
+            await device.connect()
+            await device.close()
+
+    asyncio.run(main())
+    assert (first.uploads, second.uploads) == (1, 0)
+    assert vbrick.fs.content(rp.RUNNER_FILENAME) == (cache_dir / rp.RUNNER_FILENAME).read_bytes()
+
+
+def test_open_loop_pulse_equals_simulate(device: NxtDevice, vbrick: VirtualBrick) -> None:
+    """The downloaded log is simulate() on an identically seeded plant; live batches match it."""
+    outcome = _run(device, PULSE)
+    result = outcome.result
+    assert (result.outcome, result.reason, result.n_samples) == ("completed", None, 150)
+    expected = simulate(PULSE, NxtPlant.from_seed(SEED))
+    assert_array_equal(result.columns, expected.columns)
+    batches = outcome.batches
+    assert len(batches) > 1
+    assert batches[0].first_index == 0
+    for before, after in itertools.pairwise(batches):
+        assert after.first_index == before.first_index + before.n_samples
+    live = np.hstack([b.columns for b in batches])
+    assert_array_equal(live, result.columns[:, : live.shape[1]])
+    assert _power(vbrick) == 0
+
+
+def test_cancel_mid_run_stops_the_motor(device: NxtDevice, vbrick: VirtualBrick) -> None:
+    """Cancelling sends X: outcome stopped, reason cancelled, a short log, power 0 after."""
+    outcome = _run(device, LONG, on_first_batch=lambda cancel: cancel.set())
+    result = outcome.result
+    assert (result.outcome, result.reason) == ("stopped", "cancelled")
+    assert 0 < result.n_samples < LONG.n_samples
+    assert_array_equal(result.columns[0], np.arange(result.n_samples) * 0.01)
+    assert _power(vbrick) == 0
+
+
+def test_link_drop_mid_run_fails_and_the_next_run_reconnects(
+    device: NxtDevice, server: VirtualBrickServer, vbrick: VirtualBrick
+) -> None:
+    """A dropped link ends the run as failed with the reason; the next run re-opens the link."""
+    outcome = _run(
+        device, LONG, on_first_batch=lambda _: server.drop_connection_after(3), close=False
+    )
+    result = outcome.result
+    assert result.outcome == "failed"
+    assert result.reason is not None and "link to the brick" in result.reason
+    assert not device.connected
+    again = _run(device, PULSE)
+    assert again.result.outcome == "completed"
+    assert again.result.n_samples == PULSE.n_samples
+    assert server.connections == 2
+    assert _power(vbrick) == 0
+
+
+def test_closed_server_fails_the_run(device: NxtDevice, server: VirtualBrickServer) -> None:
+    """The brick vanishing mid-run gives a failed result, not a hang."""
+    outcome = _run(device, LONG, on_first_batch=lambda _: server.close())
+    assert outcome.result.outcome == "failed"
+    assert outcome.result.reason is not None
+
+
+def test_unreachable_brick_fails_cleanly(cache_dir: Path) -> None:
+    """Nothing listening: the run fails with the reason, safe_stop is a no-op."""
+    device = NxtDevice("tcp://127.0.0.1:9", cache_dir=cache_dir)
+    outcome = _run(device, PULSE)
+    assert outcome.result.outcome == "failed"
+    assert outcome.result.reason is not None and "cannot open" in outcome.result.reason
