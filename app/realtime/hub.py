@@ -99,7 +99,6 @@ class RunChannel:
 
     frames: list[bytes] = field(default_factory=list)
     viewers: set[Viewer] = field(default_factory=set)
-    ended: bool = False
 
 
 class Hub:
@@ -163,7 +162,6 @@ class Hub:
         chan = self._runs.pop(run_id, None)
         if chan is None:
             return
-        chan.ended = True
         for viewer in chan.viewers:
             viewer.push(message)
             viewer.close_after_flush()
