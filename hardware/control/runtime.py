@@ -22,7 +22,7 @@ from __future__ import annotations
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass
-from typing import Literal
+from typing import Any, Literal
 
 import numpy as np
 
@@ -156,3 +156,26 @@ def samples_to_columns(samples: Sequence[Sample]) -> FloatArray:
     rows = [(s.t_s, s.r, s.y_deg, float(s.u)) for s in samples]
     table = np.array(rows, dtype=np.float64).reshape(len(rows), N_LOG_COLUMNS)
     return np.ascontiguousarray(table.T)
+
+
+@dataclass(frozen=True)
+class RunResult:
+    """How a run ended and its complete log, columns ``t_s, r, y_deg, u`` (shape (C, N))."""
+
+    outcome: Outcome
+    reason: str | None
+    columns: FloatArray
+
+    @property
+    def n_samples(self) -> int:
+        """Number of logged samples."""
+        return int(self.columns.shape[1])
+
+    def summary(self) -> dict[str, Any]:
+        """``outcome``, ``reason`` and ``n_samples``, as in the ``run.result`` message."""
+        return {"outcome": self.outcome, "reason": self.reason, "n_samples": self.n_samples}
+
+    @classmethod
+    def failed(cls, reason: str) -> RunResult:
+        """A run that could not execute at all: outcome ``failed``, no samples."""
+        return cls("failed", reason, np.zeros((N_LOG_COLUMNS, 0)))

@@ -181,14 +181,11 @@ def check_handle(sent: int, got: int) -> None:
         raise ProtocolError(f"reply for handle {got}, expected {sent}")
 
 
-def filename_field(name: str, *, pattern: bool = False) -> bytes:
-    """``name`` as the 20-byte ASCIIZ 15.3 field, zero padded.
-
-    A name is 1–15 printable ASCII characters, a dot and a 1–3 character extension; ``*``
-    wildcards are allowed only when ``pattern`` (FINDFIRST). Raises ParameterError otherwise.
-    """
+def is_valid_filename(name: str, *, pattern: bool = False) -> bool:
+    """True for a brick file name: 1–15 printable ASCII characters, a dot and a 1–3 character
+    extension; ``*`` wildcards only when ``pattern`` (FINDFIRST)."""
     base, dot, ext = name.partition(".")
-    valid = (
+    return (
         name.isascii()
         and name.isprintable()
         and dot == "."
@@ -197,6 +194,11 @@ def filename_field(name: str, *, pattern: bool = False) -> bytes:
         and "." not in ext
         and (pattern or "*" not in name)
     )
-    if not valid:
+
+
+def filename_field(name: str, *, pattern: bool = False) -> bytes:
+    """``name`` as the 20-byte ASCIIZ 15.3 field, zero padded; ParameterError unless
+    :func:`is_valid_filename`."""
+    if not is_valid_filename(name, pattern=pattern):
         raise ParameterError(f"file name must be ASCII 15.3 (like 'genctl.rxe'), got {name!r}")
     return name.encode("ascii").ljust(FILENAME_FIELD_BYTES, b"\0")

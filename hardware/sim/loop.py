@@ -9,11 +9,10 @@ end. This is what the server's prediction and bulk simulation use.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
 from typing import Protocol
 
-from hardware.control.runtime import ControllerRuntime, Outcome, samples_to_columns
-from hardware.control.spec import FloatArray, RunSpec
+from hardware.control.runtime import ControllerRuntime, RunResult, samples_to_columns
+from hardware.control.spec import RunSpec
 
 
 class Plant(Protocol):
@@ -37,21 +36,7 @@ class Plant(Protocol):
         ...
 
 
-@dataclass(frozen=True)
-class SimResult:
-    """A simulated run: ``outcome``, ``reason`` and the (4, N) ``columns`` t_s, r, y_deg, u."""
-
-    outcome: Outcome
-    reason: str | None
-    columns: FloatArray
-
-    @property
-    def n_samples(self) -> int:
-        """Number of logged samples N."""
-        return int(self.columns.shape[1])
-
-
-def simulate(spec: RunSpec, plant: Plant) -> SimResult:
+def simulate(spec: RunSpec, plant: Plant) -> RunResult:
     """Run ``spec`` (already validated) on ``plant`` as fast as possible; station semantics.
 
     The plant is reset first and left at power 0. A run ends early, like on a station, when the
@@ -69,6 +54,6 @@ def simulate(spec: RunSpec, plant: Plant) -> SimResult:
             advance(u, ts_ms)
     finally:
         plant.stop()
-    return SimResult(
+    return RunResult(
         runtime.outcome or "stopped", runtime.reason, samples_to_columns(runtime.samples)
     )

@@ -14,6 +14,7 @@ from dataclasses import dataclass, field
 from typing import Final
 
 from hardware.nxt import errors
+from hardware.nxt.lcp import is_valid_filename
 
 DEFAULT_FLASH_BYTES: Final = 122_880
 """Free user flash [bytes] of a freshly formatted brick (the order of a real one's)."""
@@ -21,20 +22,6 @@ MAX_HANDLES: Final = 16
 MAX_FILES: Final = 63
 MAX_NAME_CHARS: Final = 19
 OK: Final = 0x00
-
-
-def valid_name(name: str, *, pattern: bool = False) -> bool:
-    """True for an ASCII 15.3 file name (``*`` wildcards allowed only when ``pattern``)."""
-    base, dot, ext = name.partition(".")
-    return (
-        name.isascii()
-        and name.isprintable()
-        and dot == "."
-        and 1 <= len(base) <= 15
-        and 1 <= len(ext) <= 3
-        and "." not in ext
-        and (pattern or "*" not in name)
-    )
 
 
 @dataclass
@@ -87,7 +74,7 @@ class FlashFileSystem:
 
     def open_write(self, name: str, size: int) -> tuple[int, int]:
         """Create ``name`` of ``size`` bytes: ``(status, handle)``."""
-        if not valid_name(name):
+        if not is_valid_filename(name):
             return errors.IllegalFileNameError.code, 0
         if name in self._files:
             return errors.BrickFileExistsError.code, 0
@@ -150,7 +137,7 @@ class FlashFileSystem:
 
     def find_first(self, pattern: str) -> tuple[int, int, str, int]:
         """Start a search for ``pattern`` (``*.rxe``, ``*.*``): ``(status, handle, name, size)``."""
-        if not valid_name(pattern, pattern=True):
+        if not is_valid_filename(pattern, pattern=True):
             return errors.IllegalFileNameError.code, 0, "", 0
         matches = [n for n in self._files if fnmatch.fnmatchcase(n.lower(), pattern.lower())]
         if not matches:

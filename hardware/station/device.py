@@ -13,10 +13,8 @@ from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import Any, Literal, Protocol
 
-import numpy as np
-
 from hardware.control.references import Pulse, Ramp, Sine, Step
-from hardware.control.runtime import N_LOG_COLUMNS, Outcome
+from hardware.control.runtime import RunResult as RunResult
 from hardware.control.spec import MAX_ORDER, FloatArray, RunSpec
 
 DeviceKind = Literal["sim", "nxt"]
@@ -76,29 +74,6 @@ class SampleBatch:
     def n_samples(self) -> int:
         """Number of samples in the batch."""
         return int(self.columns.shape[1])
-
-
-@dataclass(frozen=True)
-class RunResult:
-    """How a run ended and its complete log, columns ``t_s, r, y_deg, u`` (shape (C, N))."""
-
-    outcome: Outcome
-    reason: str | None
-    columns: FloatArray
-
-    @property
-    def n_samples(self) -> int:
-        """Number of logged samples."""
-        return int(self.columns.shape[1])
-
-    def summary(self) -> dict[str, Any]:
-        """``outcome``, ``reason`` and ``n_samples``, as in the ``run.result`` message."""
-        return {"outcome": self.outcome, "reason": self.reason, "n_samples": self.n_samples}
-
-    @classmethod
-    def failed(cls, reason: str) -> RunResult:
-        """A run that could not execute at all: outcome ``failed``, no samples."""
-        return cls("failed", reason, np.zeros((N_LOG_COLUMNS, 0)))
 
 
 BatchCallback = Callable[[SampleBatch], None]

@@ -15,6 +15,7 @@ from websockets.asyncio.client import connect
 from app.core.db import make_engine, make_sessionmaker
 from hardware.station.agent import StationConfig
 from hardware.station.frames import encode_frame
+from tests.support.api import bearer, read_run, wait_for_run
 from tests.support.factories import PULSE_RUN, Lab, make_lab
 from tests.support.live import Agents, LiveServer, free_port, serve, settings_for, wait_online
 
@@ -27,30 +28,6 @@ def lab_db(db_url: str) -> tuple[str, Lab]:
         lab = make_lab(db)
     engine.dispose()
     return db_url, lab
-
-
-def _headers(base: str) -> dict[str, str]:
-    reply = httpx.post(
-        f"{base}/api/v1/auth/token", json={"username": "alice", "password": "pw-alice"}
-    )
-    return {"Authorization": f"Bearer {reply.json()['token']}"}
-
-
-def _run(base: str, headers: dict[str, str], run_id: int) -> dict[str, Any]:
-    reply: dict[str, Any] = httpx.get(f"{base}/api/v1/runs/{run_id}", headers=headers).json()
-    return reply
-
-
-def _wait(
-    base: str, headers: dict[str, str], run_id: int, wanted: set[str], timeout_s: float
-) -> dict[str, Any]:
-    deadline = time.monotonic() + timeout_s
-    run = _run(base, headers, run_id)
-    while run["status"] not in wanted and time.monotonic() < deadline:
-        time.sleep(0.05)
-        run = _run(base, headers, run_id)
-    assert run["status"] in wanted, run
-    return run
 
 
 async def _silent_agent(server: LiveServer, token: str, *, start: bool, hold_s: float) -> None:
@@ -76,12 +53,12 @@ def test_a_station_that_falls_silent_mid_run_leaves_it_interrupted(
     """No heartbeat for agent_timeout_s: the station goes offline and its run is interrupted."""
     db_url, lab = lab_db
     with serve(settings_for(db_url, agent_timeout_s=1.0)) as server:
-        headers = _headers(server.base_url)
+        headers = bearer(server.base_url, "alice", "pw-alice")
         run_id = httpx.post(
             f"{server.base_url}/api/v1/runs", json=PULSE_RUN, headers=headers
         ).json()["id"]
         asyncio.run(_silent_agent(server, lab.station_tokens["S01"], start=True, hold_s=3.0))
-        run = _wait(server.base_url, headers, run_id, {"interrupted"}, 5)
+        run = wait_for_run(server.base_url, headers, run_id, {"interrupted"}, 5)
     assert run["status_reason"] == "station disconnected during the run"
 
 
@@ -89,12 +66,12 @@ def test_a_run_the_station_never_starts_goes_back_to_the_queue(lab_db: tuple[str
     """An assignment that is not started within assign_timeout_s is requeued, not stuck."""
     db_url, lab = lab_db
     with serve(settings_for(db_url, assign_timeout_s=0.5, agent_timeout_s=30)) as server:
-        headers = _headers(server.base_url)
+        headers = bearer(server.base_url, "alice", "pw-alice")
         run_id = httpx.post(
             f"{server.base_url}/api/v1/runs", json=PULSE_RUN, headers=headers
         ).json()["id"]
         asyncio.run(_silent_agent(server, lab.station_tokens["S01"], start=False, hold_s=2.0))
-        run = _run(server.base_url, headers, run_id)
+        run = read_run(server.base_url, headers, run_id)
     assert run["status"] == "queued"
     assert run["status_reason"] in {
         "station did not start the run",
@@ -115,15 +92,15 @@ def test_a_result_finished_while_the_server_was_down_is_delivered_later(
             [StationConfig(token=lab.station_tokens["S01"], name="S01", backoff_max_s=0.5)],
         )
         wait_online(server, 1)
-        headers = _headers(server.base_url)
+        headers = bearer(server.base_url, "alice", "pw-alice")
         run_id = httpx.post(f"{server.base_url}/api/v1/runs", json=body, headers=headers).json()[
             "id"
         ]
-        _wait(server.base_url, headers, run_id, {"running"}, 5)
+        wait_for_run(server.base_url, headers, run_id, {"running"}, 5)
     time.sleep(3.5)  # the run ends while no server is listening
     try:
         with serve(settings_for(db_url), port=port) as server:
-            _wait(server.base_url, headers, run_id, {"completed"}, 15)
+            wait_for_run(server.base_url, headers, run_id, {"completed"}, 15)
             data = httpx.get(
                 f"{server.base_url}/api/v1/runs/{run_id}/data?format=json", headers=headers
             ).json()
@@ -138,7 +115,7 @@ def test_the_welcome_always_comes_before_the_first_assignment(lab_db: tuple[str,
     """With runs already queued, a connecting agent still hears welcome first, then run.assign."""
     db_url, lab = lab_db
     with serve(settings_for(db_url)) as server:
-        headers = _headers(server.base_url)
+        headers = bearer(server.base_url, "alice", "pw-alice")
         for _ in range(3):
             httpx.post(f"{server.base_url}/api/v1/runs", json=PULSE_RUN, headers=headers)
 
@@ -158,7 +135,7 @@ def test_frames_for_a_run_the_station_does_not_hold_reach_nobody(
     run's frames, and the agent is told about the malformed one."""
     db_url, lab = lab_db
     with serve(settings_for(db_url)) as server:
-        headers = _headers(server.base_url)
+        headers = bearer(server.base_url, "alice", "pw-alice")
         run_id = httpx.post(
             f"{server.base_url}/api/v1/runs", json=PULSE_RUN, headers=headers
         ).json()["id"]
@@ -176,7 +153,7 @@ def test_frames_for_a_run_the_station_does_not_hold_reach_nobody(
                 assert json.loads(await agent.recv())["type"] == "welcome"
                 assert json.loads(await agent.recv())["type"] == "run.assign"
                 await agent.send(json.dumps({"type": "run.started", "run_id": run_id}))
-                _wait(server.base_url, headers, run_id, {"running"}, 5)
+                wait_for_run(server.base_url, headers, run_id, {"running"}, 5)
                 async with connect(
                     f"{server.ws_url}/ws/runs/{run_id}", additional_headers=headers
                 ) as viewer:

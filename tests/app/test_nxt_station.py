@@ -8,7 +8,6 @@ import shutil
 import signal
 import subprocess
 import sys
-import time
 from pathlib import Path
 
 import httpx
@@ -23,6 +22,7 @@ from hardware.sim.loop import simulate
 from hardware.sim.plant import NxtPlant
 from hardware.sim.vbrick import VirtualBrick
 from hardware.sim.vbrick_server import VirtualBrickServer
+from tests.support.api import bearer, wait_for_run
 from tests.support.factories import PULSE_RUN, make_lab
 from tests.support.live import serve, settings_for, wait_online
 
@@ -75,19 +75,11 @@ def test_a_run_on_an_nxt_station_completes_with_the_bricks_log(
         )
         try:
             wait_online(server, 1)
-            auth = httpx.post(
-                f"{server.base_url}/api/v1/auth/token",
-                json={"username": "alice", "password": "pw-alice"},
-            ).json()
-            headers = {"Authorization": f"Bearer {auth['token']}"}
+            headers = bearer(server.base_url, "alice", "pw-alice")
             run_id = httpx.post(
                 f"{server.base_url}/api/v1/runs", json=body, headers=headers
             ).json()["id"]
-            deadline = time.monotonic() + 60
-            run = httpx.get(f"{server.base_url}/api/v1/runs/{run_id}", headers=headers).json()
-            while run["status"] not in ("completed", "failed") and time.monotonic() < deadline:
-                time.sleep(0.2)
-                run = httpx.get(f"{server.base_url}/api/v1/runs/{run_id}", headers=headers).json()
+            run = wait_for_run(server.base_url, headers, run_id, {"completed", "failed"}, 60)
             data = httpx.get(
                 f"{server.base_url}/api/v1/runs/{run_id}/data?format=json", headers=headers
             ).json()

@@ -23,6 +23,7 @@ from app.core.db import make_engine, make_sessionmaker
 from hardware.sim.motor import MotorParams
 from hardware.station.agent import StationConfig
 from hardware.station.frames import decode_frame
+from tests.support.api import bearer, wait_for_run
 from tests.support.factories import PULSE_RUN, Lab, make_lab
 from tests.support.live import Agents, LiveServer, serve, settings_for, wait_online
 
@@ -36,27 +37,6 @@ def lab_server(db_url: str) -> Iterator[tuple[LiveServer, Lab]]:
     engine.dispose()
     with serve(settings_for(db_url)) as server:
         yield server, lab
-
-
-def _token(server: LiveServer, username: str, password: str) -> dict[str, str]:
-    body = {"username": username, "password": password}
-    reply = httpx.post(f"{server.base_url}/api/v1/auth/token", json=body)
-    assert reply.status_code == 201, reply.text
-    return {"Authorization": f"Bearer {reply.json()['token']}"}
-
-
-def _wait_status(
-    server: LiveServer, headers: dict[str, str], run_id: int, wanted: set[str], timeout_s: float
-) -> dict[str, Any]:
-    deadline = time.monotonic() + timeout_s
-    while time.monotonic() < deadline:
-        run: dict[str, Any] = httpx.get(
-            f"{server.base_url}/api/v1/runs/{run_id}", headers=headers
-        ).json()
-        if run["status"] in wanted:
-            return run
-        time.sleep(0.05)
-    raise AssertionError(f"run {run_id} never reached {wanted}: {run}")
 
 
 async def _watch(server: LiveServer, headers: dict[str, str], run_id: int) -> list[Any]:
@@ -78,7 +58,7 @@ def test_script_runs_the_paper_pulse_and_gets_the_model_angle(
     agents = Agents(server.ws_url, [StationConfig(token=lab.station_tokens["S01"], name="S01")])
     try:
         wait_online(server, 1)
-        headers = _token(server, "alice", "pw-alice")
+        headers = bearer(server.base_url, "alice", "pw-alice")
         created = httpx.post(f"{server.base_url}/api/v1/runs", json=PULSE_RUN, headers=headers)
         assert created.status_code == 201, created.text
         run_id = created.json()["id"]
@@ -115,13 +95,13 @@ def test_run_is_interrupted_with_its_data_when_the_agent_vanishes(
     server, lab = lab_server
     agents = Agents(server.ws_url, [StationConfig(token=lab.station_tokens["S01"], name="S01")])
     wait_online(server, 1)
-    headers = _token(server, "alice", "pw-alice")
+    headers = bearer(server.base_url, "alice", "pw-alice")
     body = {**PULSE_RUN, "duration_s": 5.0}
     run_id = httpx.post(f"{server.base_url}/api/v1/runs", json=body, headers=headers).json()["id"]
-    _wait_status(server, headers, run_id, {"running"}, 10)
+    wait_for_run(server.base_url, headers, run_id, {"running"}, 10)
     time.sleep(1.0)
     agents.kill()
-    run = _wait_status(server, headers, run_id, {"interrupted"}, 15)
+    run = wait_for_run(server.base_url, headers, run_id, {"interrupted"}, 15)
     assert "disconnected" in run["status_reason"]
     data = httpx.get(f"{server.base_url}/api/v1/runs/{run_id}/data?format=json", headers=headers)
     stored = data.json()
@@ -140,7 +120,7 @@ def test_a_station_never_runs_two_runs_at_once(lab_server: tuple[LiveServer, Lab
     agents = Agents(server.ws_url, stations)
     try:
         wait_online(server, 2)
-        headers = _token(server, "alice", "pw-alice")
+        headers = bearer(server.base_url, "alice", "pw-alice")
         body = {**PULSE_RUN, "duration_s": 1.0}
 
         def submit(_: int) -> int:
@@ -150,7 +130,7 @@ def test_a_station_never_runs_two_runs_at_once(lab_server: tuple[LiveServer, Lab
 
         with ThreadPoolExecutor(8) as pool:
             ids = list(pool.map(submit, range(12)))
-        runs = [_wait_status(server, headers, i, {"completed"}, 30) for i in ids]
+        runs = [wait_for_run(server.base_url, headers, i, {"completed"}, 30) for i in ids]
     finally:
         agents.stop()
     assert {r["n_samples"] for r in runs} == {100}
