@@ -11,7 +11,7 @@ import os
 import signal
 import sys
 from pathlib import Path
-from typing import Any
+from typing import Any, Literal
 
 from app.core.settings import get_settings
 
@@ -38,40 +38,50 @@ def _serve(args: argparse.Namespace) -> int:
     return 0
 
 
-def _stations_from(args: argparse.Namespace) -> list[Any]:
+def _stations_from(args: argparse.Namespace) -> list[tuple[Any, str | None]]:
+    """``(StationConfig, brick link or None)`` per station, from the file or the flags."""
     from hardware.station.agent import StationConfig
 
     if args.stations_file:
         entries = json.loads(Path(args.stations_file).read_text())
         return [
-            StationConfig(token=e["token"], name=e.get("name", "sim"), seed=e.get("seed"))
+            (
+                StationConfig(token=e["token"], name=e.get("name", "sim"), seed=e.get("seed")),
+                e.get("port") or args.port,
+            )
             for e in entries
         ]
     token = args.token or os.environ.get("NXTLAB_STATION_TOKEN")
     if not token:
         raise SystemExit("nxtlab agent: give --token, NXTLAB_STATION_TOKEN or --stations-file")
-    return [StationConfig(token=token, name=args.name, seed=args.seed)]
+    return [(StationConfig(token=token, name=args.name, seed=args.seed), args.port)]
 
 
-def _nxt_station(station: Any, port: str | None) -> Any:
+def _nxt_station(station: Any, port: str | None, loop: str) -> Any:
     """The station driving a brick at ``port`` (tcp://…, /dev/rfcomm0, COM3, usb)."""
     from hardware.nxt.device import NxtDevice
 
+    mode: Literal["brick", "pc"] = "pc" if loop == "pc" else "brick"
     if not port:
         raise SystemExit(
-            "nxtlab agent: --device nxt needs --port (tcp://…, /dev/rfcomm0, COM3, usb)"
+            f"nxtlab agent: station {station.name!r} needs --port (tcp://…, /dev/rfcomm0, COM3, "
+            'usb) or a "port" in the stations file'
         )
     return dataclasses.replace(
-        station, kind="nxt", device_factory=lambda: NxtDevice(port, name=station.name)
+        station,
+        kind="nxt",
+        device_factory=lambda: NxtDevice(port, name=station.name, loop=mode),
     )
 
 
 def _agent(args: argparse.Namespace) -> int:
     from hardware.station.agent import run_agents
 
-    stations = _stations_from(args)
+    entries = _stations_from(args)
     if args.device == "nxt":
-        stations = [_nxt_station(s, args.port) for s in stations]
+        stations = [_nxt_station(s, port, args.loop) for s, port in entries]
+    else:
+        stations = [s for s, _ in entries]
 
     async def main() -> None:
         stop = asyncio.Event()
@@ -85,13 +95,25 @@ def _agent(args: argparse.Namespace) -> int:
 
 
 def _vbrick(args: argparse.Namespace) -> int:
+    from hardware.sim.vbrick_pty import PtyUnavailableError, serve_pty_forever
     from hardware.sim.vbrick_server import BLUETOOTH, serve_forever
 
+    link = BLUETOOTH if args.bluetooth_latency else None
+    signal.signal(signal.SIGTERM, signal.default_int_handler)  # SIGTERM stops it as Ctrl-C does
+
+    def announce(where: str) -> None:
+        print(f"virtual NXT brick on {where} (Bluetooth framing)", flush=True)
+
+    if args.pty:
+        try:
+            serve_pty_forever(seed=args.seed, link=link, on_ready=announce)
+        except PtyUnavailableError as err:
+            raise SystemExit(f"nxtlab vbrick --pty: {err}") from err
+        return 0
     host, _, port = args.listen.rpartition(":")
     if not host or not port.isdigit():
         raise SystemExit("nxtlab vbrick: --listen must be HOST:PORT, e.g. 127.0.0.1:7001")
-    link = BLUETOOTH if args.bluetooth_latency else None
-    print(f"virtual NXT brick on tcp://{host}:{port} (Bluetooth framing)", flush=True)
+    announce(f"tcp://{host}:{port}")
     serve_forever(host, int(port), seed=args.seed, link=link)
     return 0
 
@@ -140,11 +162,23 @@ def build_parser() -> argparse.ArgumentParser:
     agent.add_argument("--name", default="sim")
     agent.add_argument("--seed", type=int)
     agent.add_argument("--device", default="sim", choices=["sim", "nxt"])
-    agent.add_argument("--stations-file", help="JSON list of {token, name, seed}")
+    agent.add_argument("--stations-file", help="JSON list of {token, name, seed, port}")
     agent.add_argument("--port", help="the brick's link for --device nxt: tcp://…, COM3, usb")
+    agent.add_argument(
+        "--loop",
+        default="brick",
+        choices=["brick", "pc"],
+        help="--device nxt: run the loop on the brick (the runner) or on the PC (slow Ts only)",
+    )
     agent.set_defaults(func=_agent)
-    vbrick = sub.add_parser("vbrick", help="a virtual NXT brick speaking LCP over TCP")
-    vbrick.add_argument("--listen", default="127.0.0.1:7001", help="HOST:PORT")
+    vbrick = sub.add_parser(
+        "vbrick", help="a virtual NXT brick speaking LCP over TCP or a pseudo-terminal"
+    )
+    where = vbrick.add_mutually_exclusive_group()
+    where.add_argument("--listen", default="127.0.0.1:7001", help="HOST:PORT")
+    where.add_argument(
+        "--pty", action="store_true", help="serve on a new serial device /dev/pts/N instead"
+    )
     vbrick.add_argument("--seed", type=int, help="motor parameter spread (default: nominal)")
     vbrick.add_argument(
         "--bluetooth-latency",

@@ -61,9 +61,19 @@ def rotate_station_tokens(db: Session) -> dict[str, str]:
     return {s.name: stations.rotate_token(db, station=s) for s in found}
 
 
-def write_stations_file(path: Path, tokens: dict[str, str]) -> None:
-    """Write ``[{name, token}]`` for ``nxtlab agent --stations-file`` (owner-only file)."""
-    entries = [{"name": name, "token": token} for name, token in sorted(tokens.items())]
+def write_stations_file(
+    path: Path, tokens: dict[str, str], ports: dict[str, str] | None = None
+) -> None:
+    """Write ``[{name, token, seed[, port]}]`` for ``nxtlab agent --stations-file`` (owner-only
+    file). ``seed`` is 1, 2, … in name order: each simulated station keeps its own motor (the
+    demo's virtual bricks use the same seeds); ``ports`` maps a station name to its brick's link
+    (``tcp://…``) for ``--device nxt``."""
+    entries: list[dict[str, str | int]] = []
+    for index, (name, token) in enumerate(sorted(tokens.items()), start=1):
+        entry: dict[str, str | int] = {"name": name, "token": token, "seed": index}
+        if ports and name in ports:
+            entry["port"] = ports[name]
+        entries.append(entry)
     fd = os.open(path, os.O_WRONLY | os.O_CREAT | os.O_TRUNC, 0o600)
     with os.fdopen(fd, "w") as handle:
         json.dump(entries, handle, indent=1)

@@ -1,4 +1,9 @@
-"""``nxtlab demo``: migrate, seed, start the server and 15 simulated station agents."""
+"""``nxtlab demo``: migrate, seed, start the server, 15 virtual bricks and their station agents.
+
+The stations take the real path: each agent drives its brick through ``NxtDevice`` over LCP
+on a local TCP port, exactly as a lab's agents drive Bluetooth bricks; the bricks are virtual
+(hardware/sim/vbrick_fleet.py), hosted in this process, each with its own seeded motor.
+"""
 
 from __future__ import annotations
 
@@ -13,6 +18,7 @@ from app.core.db import make_engine, make_sessionmaker, transaction
 from app.core.migrate import upgrade
 from app.core.settings import Settings
 from app.demo import DEMO_LOGINS, rotate_station_tokens, seed, write_stations_file
+from hardware.sim.vbrick_fleet import Fleet, serve_fleet
 
 
 def _prepare(settings: Settings) -> dict[str, str]:
@@ -25,18 +31,22 @@ def _prepare(settings: Settings) -> dict[str, str]:
     return tokens
 
 
-def _stations_file(tokens: dict[str, str]) -> Path:
+def _stations_file(tokens: dict[str, str], ports: dict[str, str]) -> Path:
     fd, path = tempfile.mkstemp(prefix="nxtlab-demo-stations-", suffix=".json")
     os.close(fd)
-    # The skeleton's stations all run the paper's nominal motor; per-station spread comes later.
-    write_stations_file(Path(path), tokens)
+    write_stations_file(Path(path), tokens, ports)
     return Path(path)
+
+
+def start_bricks(names: list[str], host: str = "127.0.0.1") -> Fleet:
+    """One virtual brick per station name (seeds 1, 2, … in name order), on free ports."""
+    return serve_fleet(len(names), host=host, names=[f"NXT-{name}" for name in names])
 
 
 def _banner(host: str, port: int, n_stations: int) -> str:
     logins = "\n".join(f"    {name:<11} / {password}" for name, password, _ in DEMO_LOGINS)
     return (
-        f"\n  nxtlab demo: http://{host}:{port}/  ({n_stations} simulated stations)\n"
+        f"\n  nxtlab demo: http://{host}:{port}/  ({n_stations} stations on virtual NXT bricks)\n"
         f"  logins (username / password):\n{logins}\n  Ctrl-C stops everything.\n"
     )
 
@@ -53,10 +63,18 @@ def _child(*args: str) -> subprocess.Popen[bytes]:
 def run_demo(settings: Settings, *, host: str, port: int) -> int:
     """Run the demo until Ctrl-C; the agents run in a child process over the real websocket."""
     tokens = _prepare(settings)
-    stations_file = _stations_file(tokens)
+    names = sorted(tokens)
+    fleet = start_bricks(names)
+    stations_file = _stations_file(tokens, dict(zip(names, fleet.urls, strict=True)))
     server = _child("serve", "--host", host, "--port", str(port), "--log-level", "warning")
     agents = _child(
-        "agent", "--server", f"ws://{host}:{port}", "--stations-file", str(stations_file)
+        "agent",
+        "--server",
+        f"ws://{host}:{port}",
+        "--device",
+        "nxt",
+        "--stations-file",
+        str(stations_file),
     )
     print(_banner(host, port, len(tokens)), flush=True)
     signal.signal(signal.SIGTERM, _raise_interrupt)
@@ -73,3 +91,4 @@ def run_demo(settings: Settings, *, host: str, port: int) -> int:
             except subprocess.TimeoutExpired:
                 child.kill()
         stations_file.unlink(missing_ok=True)
+        fleet.close()

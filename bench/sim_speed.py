@@ -10,8 +10,10 @@ sampled every Ts, against ``NxtPlant`` at 1 ms resolution), with the faithful pl
 backlash, battery sag) and with the linear one, at Ts = 10 ms (the Lab setting) and Ts = 1 ms.
 Reference: ``control.forced_response`` on the linear version of the same experiment, built as
 the discrete closed loop of the zoh plant at 1 ms (P at 1 ms, or the open-loop zoh plant for the
-pulse), 10 001 samples. Each figure is the median of ``--repeat`` runs (time.perf_counter).
-It reports; it does not test: the exit code is 0 whatever the ratio.
+pulse), 10 001 samples. Each figure is the median of ``--repeat`` runs (time.perf_counter);
+the runs of one experiment (reference and simulators) take turns, so that a change in the
+machine's load during the measurement affects them alike. It reports; it does not test: the
+exit code is 0 whatever the ratio.
 """
 
 from __future__ import annotations
@@ -39,15 +41,18 @@ KP = 0.5
 TARGET_RATIO = 5.0
 
 
-def median_ms(run: Callable[[], object], repeat: int) -> float:
-    """Median wall time [ms] of ``repeat`` calls of ``run`` (after one warm-up call)."""
-    run()
-    times = []
-    for _ in range(repeat):
-        start = time.perf_counter()
+def median_ms(runs: dict[str, Callable[[], object]], repeat: int) -> dict[str, float]:
+    """Median wall time [ms] of each of ``runs`` over ``repeat`` rounds in which every run is
+    called once, in turn (after one warm-up call each)."""
+    times: dict[str, list[float]] = {name: [] for name in runs}
+    for run in runs.values():
         run()
-        times.append(time.perf_counter() - start)
-    return statistics.median(times) * 1e3
+    for _ in range(repeat):
+        for name, run in runs.items():
+            start = time.perf_counter()
+            run()
+            times[name].append(time.perf_counter() - start)
+    return {name: statistics.median(values) * 1e3 for name, values in times.items()}
 
 
 def p_controller(kp: float) -> LtiController:
@@ -81,17 +86,19 @@ def main(argv: list[str] | None = None) -> int:
     print("reference: control.forced_response, discrete zoh loop at 1 ms (10 001 samples)\n")
     print(f"{'experiment':<22} {'simulator':<20} {'time':>9} {'forced_response':>16} {'ratio':>7}")
     for name, closed, reference in cases:
-        base = median_ms(reference_run(closed, reference), repeat)
         controller = p_controller(KP) if closed else LtiController.open_loop()
+        runs: dict[str, Callable[[], object]] = {"base": reference_run(closed, reference)}
         for ts_ms in (10, 1):
             spec = RunSpec(ts_ms, DURATION_S, reference, controller)
             for label, params in plants.items():
                 plant = NxtPlant(params)
-                ours = median_ms(functools.partial(simulate, spec, plant), repeat)
-                sim = f"{label}, Ts {ts_ms} ms"
-                ratio = base / ours
-                mark = "" if ratio >= TARGET_RATIO else "  (below target)"
-                print(f"{name:<22} {sim:<20} {ours:7.2f}ms {base:14.2f}ms {ratio:6.1f}×{mark}")
+                runs[f"{label}, Ts {ts_ms} ms"] = functools.partial(simulate, spec, plant)
+        medians = median_ms(runs, repeat)
+        base = medians.pop("base")
+        for sim, ours in medians.items():
+            ratio = base / ours
+            mark = "" if ratio >= TARGET_RATIO else "  (below target)"
+            print(f"{name:<22} {sim:<20} {ours:7.2f}ms {base:14.2f}ms {ratio:6.1f}×{mark}")
     return 0
 
 

@@ -114,6 +114,25 @@ def live_server(live_server_fixture_db: str) -> Iterator[LiveServer]:
             agents.stop()
 
 
+def pytest_addoption(parser: pytest.Parser) -> None:
+    """``--run-hardware=LINK`` (repeatable) opts in to the tests on a real brick."""
+    parser.addoption(
+        "--run-hardware",
+        action="append",
+        default=[],
+        metavar="LINK",
+        help="run tests/hil/ (real-brick tests) on a brick at LINK: serial:/dev/rfcomm0, "
+        "serial:COM5, usb, or tcp://HOST:PORT (a virtual brick, to try the tests)",
+    )
+
+
+def pytest_generate_tests(metafunc: pytest.Metafunc) -> None:
+    """Parametrize ``hardware_link`` with every ``--run-hardware`` link (None: skip)."""
+    if "hardware_link" in metafunc.fixturenames:
+        links = metafunc.config.getoption("--run-hardware") or [None]
+        metafunc.parametrize("hardware_link", links, ids=[str(link) for link in links])
+
+
 def pytest_collection_modifyitems(items: list[pytest.Item]) -> None:
     """Run the browser tests last: Playwright's sync API leaves an event loop running in the
     main thread for the rest of the session, and other tests call ``asyncio.run``."""

@@ -20,11 +20,15 @@ def _script_example() -> str:
 
 
 def test_readme_script_runs_the_pulse_and_prints_the_model_angle(live_server: LiveServer) -> None:
-    """The example queues the Lab 1 pulse, waits, and prints a final angle near 792°."""
+    """The example queues the Lab 1 pulse, waits, and prints the final angle the comment says:
+    two pulses of the paper's 417° each (k = 8.34 by the area method)."""
     code = _script_example().replace('"http://127.0.0.1:8000"', repr(live_server.base_url))
     out = io.StringIO()
     with contextlib.redirect_stdout(out):
         exec(compile(code, str(README), "exec"), {})  # noqa: S102 - our own README
     status, angle = out.getvalue().split()
     assert status == "completed"
-    assert abs(float(angle) - 792.3) < 8
+    printed = re.search(r"about (\d+) degrees", code)
+    assert printed is not None
+    assert abs(float(angle) - float(printed.group(1))) <= 2
+    assert abs(float(angle) - 2 * 417) < 8

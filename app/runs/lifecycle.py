@@ -19,7 +19,11 @@ from app.stations.models import Station
 from hardware.station.frames import FloatArray
 
 log = logging.getLogger(__name__)
-OUTCOMES = {"completed": RunStatus.COMPLETED, "failed": RunStatus.FAILED}
+OUTCOMES = {
+    "completed": RunStatus.COMPLETED,
+    "failed": RunStatus.FAILED,
+    "interrupted": RunStatus.INTERRUPTED,
+}
 
 
 def _changed(db: Session, statement: Update) -> int:

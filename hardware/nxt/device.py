@@ -4,12 +4,16 @@ The brick runs the experiment itself: the on-brick runner (hardware/nxt/runner/P
 executes the control loop at the spec's Ts on the brick's 1 ms clock, and the PC only uploads the
 parameters, keeps the heartbeat going, forwards the live batches and downloads the log. So any
 Ts ≥ 1 ms is fine whatever the link (Bluetooth round trips are 30–150 ms, nxt-hardware.md §6).
+With ``loop="pc"`` nothing is uploaded: the controller runs on the PC, one round trip per sample
+(:mod:`hardware.nxt.pc_loop`), and a Ts below what the measured link can do is refused.
 
 Lifecycle (one owner per brick): the link is opened lazily by :meth:`NxtDevice.connect` or the
 first :meth:`NxtDevice.run`, which identify the brick (GETDEVICEINFO, GETFIRMWAREVERSION,
 GETBATTERYLEVEL) and make sure the current runner version is on it (FINDFIRST; if missing,
 compile it with nbc, cached, and upload it). A link that fails is closed and re-opened by the
-next run. All blocking LCP I/O runs in worker threads (``asyncio.to_thread``), never on the event
+next run. While connected and idle, a KEEPALIVE every :data:`KEEPALIVE_S` keeps the brick from
+switching itself off (the firmware's 10-minute sleep timer) and refreshes the battery reading. All
+blocking LCP I/O runs in worker threads (``asyncio.to_thread``), never on the event
 loop. LCP and transport errors are translated at the boundary: inside they become
 :class:`NxtDeviceError` (``raise … from err``), and :meth:`NxtDevice.run` turns that into a
 ``failed`` :class:`RunResult` with the reason. The motor is stopped in ``finally`` whatever
@@ -22,13 +26,15 @@ import asyncio
 import contextlib
 import os
 import threading
+import time
 from pathlib import Path
-from typing import Final
+from typing import Final, Literal
 
 from hardware.control.spec import MAX_ORDER, RunSpec
 from hardware.nxt.brick import DEFAULT_TIMEOUT_S, Brick
 from hardware.nxt.device_session import RunnerSession, RunnerSessionError
 from hardware.nxt.errors import BrickFileNotFoundError, NxtError
+from hardware.nxt.pc_loop import LinkTooSlowError, PcLoopSession, min_ts_ms_for, probe_link
 from hardware.nxt.runner import protocol as rp
 from hardware.nxt.runner.build import SOURCE_PATH, RunnerBuildError, build_runner
 from hardware.station.device import (
@@ -42,6 +48,13 @@ from hardware.transports.base import Transport, open_transport
 
 CAPABILITIES: Final = Capabilities(max_order=MAX_ORDER, min_ts_ms=1)
 """The runner executes orders up to 8 at any Ts ≥ 1 ms: the loop runs on the brick."""
+RECOVER_S: Final = 10.0
+"""After a link loss mid-run, how long beyond the runner's watchdog to try to reconnect [s]."""
+RECOVER_RETRY_S: Final = 0.25
+"""Pause between reconnection attempts [s]."""
+KEEPALIVE_S: Final = 60.0
+"""Idle interval between KEEPALIVEs [s]; the brick's default sleep limit is 10 minutes."""
+LoopMode = Literal["brick", "pc"]
 
 
 class NxtDeviceError(RuntimeError):
@@ -71,7 +84,9 @@ class NxtDevice:
     ``name`` overrides the brick's own name in :meth:`info`; ``port`` is the motor output
     (0..2 = A..C); ``timeout_s`` [s] is the LCP reply timeout; ``watchdog_ms`` [ms] the runner's
     heartbeat bound; ``cache_dir`` holds the compiled runner; ``image`` replaces the compiled
-    runner (tests, or a prebuilt .rxe).
+    runner (tests, or a prebuilt .rxe); ``loop`` is ``"brick"`` (the runner) or ``"pc"`` (no
+    upload, controller on the PC, slow Ts only); ``keepalive_s`` [s] the idle KEEPALIVE interval;
+    ``recover_s`` [s] how long beyond the watchdog bound to try to get a link lost mid-run back.
     """
 
     def __init__(
@@ -84,10 +99,17 @@ class NxtDevice:
         watchdog_ms: int = rp.DEFAULT_WATCHDOG_MS,
         cache_dir: Path | None = None,
         image: bytes | None = None,
+        loop: LoopMode = "brick",
+        keepalive_s: float = KEEPALIVE_S,
+        recover_s: float = RECOVER_S,
     ) -> None:
         """Remember the settings; no I/O until :meth:`connect` or :meth:`run`."""
         if not 0 <= port <= 2:
             raise ValueError("port must be 0, 1 or 2 (A, B, C)")
+        if loop not in ("brick", "pc"):
+            raise ValueError("loop must be 'brick' or 'pc'")
+        self.loop, self.keepalive_s, self.recover_s = loop, keepalive_s, recover_s
+        self._capabilities = CAPABILITIES
         self.url, self.port = url, port
         self.timeout_s, self.watchdog_ms = timeout_s, watchdog_ms
         self.cache_dir = cache_dir
@@ -97,6 +119,9 @@ class NxtDevice:
         self._transport: Transport | None = None
         self._brick: Brick | None = None
         self._lock = asyncio.Lock()
+        self._keeper: asyncio.Task[None] | None = None
+        self.keepalives = 0
+        """KEEPALIVEs sent while idle (diagnostics)."""
         self.uploads = 0
         """How many times this device uploaded the runner (diagnostics)."""
 
@@ -115,6 +140,7 @@ class NxtDevice:
         """Open the link if needed, identify the brick and ensure the runner; NxtDeviceError."""
         async with self._lock:
             await asyncio.to_thread(self._ensure_connected)
+        self._start_keeper()
         return self._info
 
     async def run(
@@ -136,6 +162,7 @@ class NxtDevice:
             return RunResult.failed(f"controller order above {CAPABILITIES.max_order}")
         if spec.ts_ms < CAPABILITIES.min_ts_ms:
             return RunResult.failed(f"Ts below {CAPABILITIES.min_ts_ms} ms")
+        self._start_keeper()
         loop = asyncio.get_running_loop()
 
         def emit(batch: SampleBatch) -> None:
@@ -162,15 +189,47 @@ class NxtDevice:
 
     async def close(self) -> None:
         """Stop the motor and close the link (the next run re-opens it)."""
+        keeper, self._keeper = self._keeper, None
+        if keeper is not None:
+            keeper.cancel()
+            with contextlib.suppress(asyncio.CancelledError):
+                await keeper
         await self.safe_stop()
         async with self._lock:
             await asyncio.to_thread(self._disconnect)
 
+    def _start_keeper(self) -> None:
+        if self._keeper is None or self._keeper.done():
+            self._keeper = asyncio.create_task(self._keep_alive(), name=f"nxt-keepalive {self.url}")
+
+    async def _keep_alive(self) -> None:
+        """Every ``keepalive_s`` while connected and not running: KEEPALIVE and battery."""
+        while True:
+            await asyncio.sleep(self.keepalive_s)
+            if self._lock.locked() or self._brick is None:
+                continue  # a run is going (its own traffic keeps the brick awake) or no link
+            async with self._lock:
+                await asyncio.to_thread(self._keep_alive_blocking)
+
     # ------------------------------------------------------------------ worker-thread side
+
+    def _keep_alive_blocking(self) -> None:
+        brick = self._brick
+        if brick is None:
+            return
+        try:
+            brick.keep_alive()
+        except NxtError:
+            self._disconnect()  # the next run re-connects
+            return
+        self.keepalives += 1
+        self._refresh_battery(brick)
 
     def _run_blocking(
         self, spec: RunSpec, emit: BatchCallback, cancel: threading.Event
     ) -> RunResult:
+        if self.loop == "pc":
+            return self._run_pc_loop(spec, emit, cancel)
         try:
             session = RunnerSession(
                 self._live_brick(),
@@ -185,6 +244,10 @@ class NxtDevice:
         try:
             try:
                 result = session.execute()
+            except NxtError as err:
+                if not session.started:
+                    raise
+                result = self._resume(session, err)
             finally:
                 self._stop_motor(session.brick, not session.clean)
             self._refresh_battery(session.brick)
@@ -196,6 +259,41 @@ class NxtDevice:
         except NxtError as err:
             self._disconnect()
             raise NxtDeviceError(f"link to the brick at {self.url} failed: {err}") from err
+
+    def _resume(self, session: RunnerSession, lost: NxtError) -> RunResult:
+        """Re-open the link lost mid-run and let the session collect the run's log.
+
+        Tries until the runner's watchdog bound plus ``recover_s`` have passed (the runner
+        stops the motor by itself at the bound and keeps its log); re-raises ``lost`` if the
+        brick does not come back in that time.
+        """
+        self._disconnect()
+        deadline = time.monotonic() + self.watchdog_ms / 1000.0 + self.recover_s
+        while True:
+            try:
+                self._ensure_connected()
+                assert self._brick is not None
+                return session.resume(self._brick, str(lost))
+            except (NxtDeviceError, NxtError):
+                self._disconnect()
+                if time.monotonic() >= deadline:
+                    raise lost from None
+                time.sleep(RECOVER_RETRY_S)
+
+    def _run_pc_loop(
+        self, spec: RunSpec, emit: BatchCallback, cancel: threading.Event
+    ) -> RunResult:
+        session = PcLoopSession(self._live_brick(), spec, port=self.port, emit=emit, cancel=cancel)
+        try:
+            result = session.execute()
+        except LinkTooSlowError as err:
+            return RunResult.failed(str(err))
+        except NxtError as err:
+            self._stop_motor(session.brick, False)
+            self._disconnect()
+            raise NxtDeviceError(f"link to the brick at {self.url} failed: {err}") from err
+        self._refresh_battery(session.brick)
+        return result
 
     def _live_brick(self) -> Brick:
         """The connected brick, re-connecting once if the old link no longer answers."""
@@ -220,13 +318,21 @@ class NxtDevice:
             version = brick.get_firmware_version()
             device = brick.get_device_info()
             battery_mv = brick.get_battery_level_mv()
-            self._ensure_runner(brick)
+            if self.loop == "pc":
+                self._capabilities = Capabilities(
+                    max_order=MAX_ORDER, min_ts_ms=min_ts_ms_for(probe_link(brick, self.port))
+                )
+            else:
+                self._ensure_runner(brick)
         except (NxtError, RunnerBuildError) as err:
             transport.close()
             raise NxtDeviceError(f"cannot set up the brick at {self.url}: {err}") from err
+        except BaseException:
+            transport.close()
+            raise
         firmware = f"{version.firmware_major}.{version.firmware_minor:02d}"
         self._info = DeviceInfo(
-            "nxt", False, self._name or device.name, firmware, battery_mv, CAPABILITIES
+            "nxt", False, self._name or device.name, firmware, battery_mv, self._capabilities
         )
         self._transport, self._brick = transport, brick
 

@@ -81,6 +81,8 @@ class RunnerSession:
         self.clock = clock
         self.clean = False
         """True once the runner reported the end of the run (it then idles in DONE)."""
+        self.started = False
+        """True once the runner confirmed the start: from then on its log file exists."""
         self._next_index = 0
 
     def execute(self) -> RunResult:
@@ -98,7 +100,36 @@ class RunnerSession:
         if started.state != State.RUNNING:
             self.clean = started.state == State.DONE
             return RunResult.failed(f"the runner refused the run: {_REASONS[started.reason]}")
-        end = self._follow()
+        self.started = True
+        return self._finish(self._follow())
+
+    def resume(self, brick: Brick, lost: str) -> RunResult:
+        """Carry on after the link was lost mid-run (``lost`` says how) on a new ``brick`` link.
+
+        The runner kept going on its own until its watchdog stopped the motor: if it is still
+        running, follow it to the end as usual; if it is done, take its log as it is. A run the
+        watchdog ended becomes ``interrupted`` with the samples the brick logged. Raises like
+        :meth:`execute`.
+        """
+        self.brick = brick
+        while brick.message_read(rp.STATUS_OUTBOX) is not None:
+            pass  # statuses queued before the loss are stale
+        brick.message_write(rp.CONTROL_INBOX, rp.QUERY)
+        status = self._status_until(lambda s: s.state != State.IDLE)
+        if status.state == State.RUNNING:
+            return self._finish(self._follow())
+        result = self._finish(_End(status, self.cancel.is_set()))
+        if status.reason == Reason.WATCHDOG:
+            return RunResult(
+                "interrupted",
+                f"the link to the brick was lost mid-run ({lost}); the brick's watchdog "
+                f"stopped the motor after {result.n_samples} samples, whose log was recovered",
+                result.columns,
+            )
+        return result
+
+    def _finish(self, end: _End) -> RunResult:
+        """Download and check the log of the run that ended with ``end``."""
         self.clean = True
         self._drain_live()
         log = parse_log(self.brick.download(rp.LOG_FILENAME))

@@ -13,8 +13,11 @@ trains add a position-dependent resistance (gear eccentricity, tooth mesh) that 
 levels. It is one sinusoidal ripple over ``period_deg`` (default 48°, one turn of an
 intermediate gear), constant over sectors of ``sector_deg`` (3°):
 ``c(θ) = coulomb·(1 + ripple·sin(2πθ/period + phase))``, ``s(θ) = c(θ)·breakaway/coulomb``.
-With the defaults the Coulomb level spans 3–7 units around a mean of 5 and the breakaway level
-4.2–9.8 units (nxt-hardware.md §7: 5–12). At low power the speed then stutters with the angle,
+With the defaults the Coulomb level spans 1.5–3.5 units around a mean of 2.5 and the breakaway
+level 4.2–9.8 units (nxt-hardware.md §7: breakaway 5–12). The doc's "about 5 units" of Coulomb
+friction is halved on purpose: with 5 units no core gain reproduces both the paper's Lab 1
+measurement (417° per 20-unit pulse) and a motor whose gain holds at higher powers, which the
+paper's linear designs rely on (see PlantParams in plant.py). At low power the speed then stutters with the angle,
 and a slow position loop, whose power creeps up while the shaft is stuck, sticks and slips.
 """
 
@@ -36,7 +39,7 @@ class FrictionParams:
     """
 
     breakaway: float = 7.0
-    coulomb: float = 5.0
+    coulomb: float = 2.5
     ripple: float = 0.4
     period_deg: float = 48.0
     sector_deg: float = 3.0

@@ -5,14 +5,24 @@ The semantics are the station's (hardware/station/sim_device.py): the plant is r
 encoder reading, and the power it returns is held for Ts while the plant integrates at 1 ms
 resolution (``advance(u, ts_ms)``, exact over the whole period). The plant is stopped at the
 end. This is what the server's prediction and bulk simulation use.
+
+Speed: ``ControllerRuntime.run_loop`` takes the samples through a kernel for the controller's
+order, and an :class:`~hardware.sim.plant.NxtPlant` is advanced through
+:func:`hardware.sim.plant_fast.sampling`; both are bit-identical to the plain loop of ``step``
+and ``advance`` (tests/hardware/test_sim_fastpath.py).
 """
 
 from __future__ import annotations
 
+from contextlib import AbstractContextManager, nullcontext
+from functools import partial
 from typing import Protocol
 
-from hardware.control.runtime import ControllerRuntime, RunResult, samples_to_columns
+from hardware.control.runtime import ControllerRuntime, RunResult
+from hardware.control.runtime_kernels import Respond
 from hardware.control.spec import RunSpec
+from hardware.sim.plant import NxtPlant
+from hardware.sim.plant_fast import sampling
 
 
 class Plant(Protocol):
@@ -43,17 +53,28 @@ def simulate(spec: RunSpec, plant: Plant) -> RunResult:
     runtime stops it (angle limit, non-finite controller output).
     """
     runtime = ControllerRuntime(spec)
-    ts_ms = spec.ts_ms
-    step, advance, time_of = runtime.step, plant.advance, runtime.time_of
     plant.reset()
     try:
-        for k in range(runtime.n_samples if not runtime.done else 0):
-            u = step(time_of(k), float(plant.angle_deg)).u
-            if runtime.done:
-                break
-            advance(u, ts_ms)
+        if not runtime.done:
+            with responder(plant, spec.ts_ms) as respond:
+                runtime.run_loop(float(plant.angle_deg), respond)
     finally:
         plant.stop()
-    return RunResult(
-        runtime.outcome or "stopped", runtime.reason, samples_to_columns(runtime.samples)
-    )
+    return RunResult(runtime.outcome or "stopped", runtime.reason, runtime.columns())
+
+
+def responder(plant: Plant, ts_ms: int) -> AbstractContextManager[Respond]:
+    """``respond(u)``: ``plant.advance(u, ts_ms)``, then the reading ``float(plant.angle_deg)``.
+
+    For an ``NxtPlant`` (exactly that class: a subclass may override ``advance``) this is the
+    bit-identical fast path :func:`~hardware.sim.plant_fast.sampling`, whose state is written
+    back to the plant when the context exits.
+    """
+    if type(plant) is NxtPlant:
+        return sampling(plant, ts_ms)
+    return nullcontext(partial(_advance_and_read, plant, ts_ms))
+
+
+def _advance_and_read(plant: Plant, ts_ms: int, u_power: int) -> float:
+    plant.advance(u_power, ts_ms)
+    return float(plant.angle_deg)

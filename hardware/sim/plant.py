@@ -61,11 +61,18 @@ class Fault(enum.Enum):
 
 @dataclass(frozen=True)
 class PlantParams:
-    """Gain ``k_deg_s`` [°/(s·power unit)] at the nominal 7.5 V, natural frequency
-    ``wn_rad_s`` [rad/s] (ζ = 1), half play ``backlash_deg`` [deg], friction, battery, and a
-    constant brake ``load`` [power units] acting like extra Coulomb friction."""
+    """Gain ``k_deg_s`` [°/(s·power unit)] of the linear core at the nominal 7.5 V, natural
+    frequency ``wn_rad_s`` [rad/s] (ζ = 1), half play ``backlash_deg`` [deg], friction, battery,
+    and a constant brake ``load`` [power units] acting like extra Coulomb friction.
 
-    k_deg_s: float = 8.34
+    The default core gain, 9.64, is calibrated on the paper's own measurement: with the default
+    friction the nominal motor gains 417° during the first 20-unit, 2.5-s pulse of Lab 1 (Fig. 3),
+    so the student's area method gives the paper's k = 417/(2.5·20) = 8.34. The paper's k is
+    the gain *identified at that power*, friction included; the core is steeper by the Coulomb
+    level: 9.64·(20 − 2.5)/20 ≈ 8.4. :meth:`linear` is the paper's model itself (k = 8.34).
+    """
+
+    k_deg_s: float = 9.64
     wn_rad_s: float = 40.0
     backlash_deg: float = 2.0
     friction: FrictionParams = field(default_factory=FrictionParams)

@@ -15,7 +15,8 @@ Agent → server::
     {"type": "heartbeat", "run_id": int | null, "battery_mv": int | null}
     {"type": "run.started", "run_id": int}
     <binary live frames, see frames.py>
-    {"type": "run.result", "run_id": int, "outcome": "completed" | "failed" | "stopped",
+    {"type": "run.result", "run_id": int,
+     "outcome": "completed" | "failed" | "stopped" | "interrupted",
      "reason": str | null, "n_samples": int, "columns": ["t_s", "r", "y_deg", "u", ...]}
     <one binary LOG frame with all the samples, sent right after run.result>
 

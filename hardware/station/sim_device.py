@@ -1,9 +1,12 @@
 """SimDevice: a station whose motor is simulated in the agent's process.
 
-The universal runtime samples and actuates on the Ts grid while the motor integrates at 1 ms, the
-power held for Ts ms between samples, as on the brick. Runs are paced in real time against a
-monotonic clock: the batch whose last sample is k is computed at ``run_start + k·Ts`` (absolute
-deadlines, so sleep overshoot never accumulates; a late batch is computed at once to catch up).
+The motor is the faithful simulator (:class:`~hardware.sim.plant.NxtPlant`: friction, backlash,
+battery sag, 1° encoder). The universal runtime samples and actuates on the Ts grid while the
+plant integrates exactly over each period with the power held, as on the brick, so an unpaced
+run's log equals :func:`hardware.sim.loop.simulate` of the same spec and plant. Runs are paced
+in real time against a monotonic clock: the batch whose last sample is k is computed at
+``run_start + k·Ts`` (absolute deadlines, so sleep overshoot never accumulates; a late batch is
+computed at once to catch up).
 ``realtime=False`` runs as fast as possible, for tests and predictions.
 """
 
@@ -15,7 +18,7 @@ from collections.abc import Callable
 
 from hardware.control.runtime import ControllerRuntime, samples_to_columns
 from hardware.control.spec import RunSpec
-from hardware.sim.motor import SimMotor, spread_params
+from hardware.sim.plant import NxtPlant
 from hardware.station.device import BatchCallback, DeviceInfo, RunResult, SampleBatch
 
 BATCH_MS = 20
@@ -28,7 +31,7 @@ class SimDevice:
         self,
         *,
         name: str = "sim",
-        motor: SimMotor | None = None,
+        plant: NxtPlant | None = None,
         seed: int | None = None,
         realtime: bool = True,
         batch_ms: int = BATCH_MS,
@@ -36,13 +39,13 @@ class SimDevice:
     ) -> None:
         """Create the device.
 
-        ``motor`` defaults to the paper's motor, or to one with per-station parameter spread
-        drawn from ``seed``. ``batch_ms`` [ms] is the run time covered by one live batch;
+        ``plant`` defaults to the nominal station motor, or to one with per-station parameter
+        spread drawn from ``seed``. ``batch_ms`` [ms] is the run time covered by one live batch;
         ``clock`` returns monotonic seconds and must match the event loop's clock.
         """
-        if motor is None:
-            motor = SimMotor(spread_params(seed) if seed is not None else None)
-        self.motor = motor
+        if plant is None:
+            plant = NxtPlant.from_seed(seed) if seed is not None else NxtPlant()
+        self.plant = plant
         self.name = name
         self.realtime = realtime
         self.batch_ms = batch_ms
@@ -54,7 +57,7 @@ class SimDevice:
 
     async def safe_stop(self) -> None:
         """Set the simulated motor's power to 0."""
-        self.motor.stop()
+        self.plant.stop()
 
     async def run(
         self,
@@ -63,14 +66,14 @@ class SimDevice:
         on_batch: BatchCallback,
         cancel_event: asyncio.Event,
     ) -> RunResult:
-        """Execute ``spec`` on the simulated motor (reset to rest at 0° first).
+        """Execute ``spec`` on the simulated plant (reset to rest at 0° first).
 
         ``on_batch`` receives every sample once, in batches of about ``batch_ms`` of run time
         (at least one sample each). Cancelling ends the run with outcome ``stopped``, reason
         ``cancelled``. The motor is at power 0 afterwards, whatever happens.
         """
         runtime = ControllerRuntime(spec)
-        self.motor.reset()
+        self.plant.reset()
         try:
             await self._loop(runtime, on_batch, cancel_event)
         finally:
@@ -94,16 +97,15 @@ class SimDevice:
             index = len(runtime.samples)
 
     def _advance(self, runtime: ControllerRuntime, end: int) -> None:
-        """Take samples up to index ``end`` (exclusive), integrating the motor between them."""
+        """Take samples up to index ``end`` (exclusive), integrating the plant between them."""
         ts_ms = runtime.spec.ts_ms
-        motor = self.motor
+        plant = self.plant
         while len(runtime.samples) < end and not runtime.done:
             k = len(runtime.samples)
-            u = runtime.step(runtime.time_of(k), float(motor.angle_deg)).u
+            u = runtime.step(runtime.time_of(k), float(plant.angle_deg)).u
             if runtime.done:
                 break
-            for _ in range(ts_ms):
-                motor.step_ms(u)
+            plant.advance(u, ts_ms)
 
     async def _wait_until(self, deadline: float, cancel_event: asyncio.Event) -> bool:
         """Sleep until ``deadline`` (clock seconds) unless cancelled; True when cancelled."""

@@ -8,6 +8,7 @@ import shutil
 import signal
 import subprocess
 import sys
+import time
 from pathlib import Path
 
 import httpx
@@ -16,15 +17,18 @@ import pytest
 
 from app.core.db import make_engine, make_sessionmaker
 from hardware.control.spec import LtiController, spec_from_dict
+from hardware.nxt.device import NxtDevice, runner_image
 from hardware.nxt.runner.protocol import LOG_FILENAME
 from hardware.nxt.runner.replies import parse_log
 from hardware.sim.loop import simulate
 from hardware.sim.plant import NxtPlant
 from hardware.sim.vbrick import VirtualBrick
 from hardware.sim.vbrick_server import VirtualBrickServer
+from hardware.station.agent import StationConfig
+from tests.hardware.link_proxy import LinkProxy
 from tests.support.api import bearer, wait_for_run
 from tests.support.factories import PULSE_RUN, make_lab
-from tests.support.live import serve, settings_for, wait_online
+from tests.support.live import Agents, serve, settings_for, wait_online
 
 SEED = 7
 
@@ -40,7 +44,8 @@ def test_a_run_on_an_nxt_station_completes_with_the_bricks_log(
     sqlite_url: str, tmp_path: Path
 ) -> None:
     """The pulse run on a brick station completes; its stored data is the log file on the brick,
-    close to the simulation of the same seeded motor; the station reports itself as an NXT."""
+    which is the in-process simulation of the same seeded motor, sample for sample; the station
+    reports itself as an NXT."""
     _need_nbc()
     engine = make_engine(sqlite_url)
     with make_sessionmaker(engine)() as db:
@@ -101,4 +106,50 @@ def test_a_run_on_an_nxt_station_completes_with_the_bricks_log(
         {**PULSE_RUN, "duration_s": 1.5, "controller": LtiController.open_loop().to_dict()}
     )
     expected = simulate(spec, NxtPlant.from_seed(SEED)).columns
-    assert abs(on_brick.y_deg[-1] - expected[2][-1]) <= 0.05 * expected[2][-1]
+    stored = np.array([data["data"][c] for c in ("t_s", "r", "y_deg", "u")])
+    np.testing.assert_array_equal(stored, expected)
+
+
+def test_a_link_lost_mid_run_leaves_the_run_interrupted_with_the_bricks_log(
+    sqlite_url: str, tmp_path: Path
+) -> None:
+    """The brick goes out of range for 2 s mid-run: its watchdog stops the motor, the agent gets
+    the log once the link is back, and the run is ``interrupted`` with the reason and the
+    samples the brick logged (more than the live stream had delivered)."""
+    _need_nbc()
+    engine = make_engine(sqlite_url)
+    with make_sessionmaker(engine)() as db:
+        lab = make_lab(db, n_stations=1)
+    engine.dispose()
+    image = runner_image(tmp_path)
+    body = {**PULSE_RUN, "duration_s": 4.0, "station_id": lab.station_ids["S01"]}
+    vbrick = VirtualBrick(NxtPlant.from_seed(SEED))
+    with (
+        VirtualBrickServer(vbrick, realtime=True) as brick,
+        LinkProxy(brick.url) as link,
+        serve(settings_for(sqlite_url)) as server,
+    ):
+        device = NxtDevice(link.url, image=image, timeout_s=1.0, watchdog_ms=500, recover_s=5.0)
+        station = StationConfig(
+            token=lab.station_tokens["S01"], name="S01", kind="nxt", device_factory=lambda: device
+        )
+        agents = Agents(server.ws_url, [station])
+        try:
+            wait_online(server, 1)
+            headers = bearer(server.base_url, "alice", "pw-alice")
+            base = server.base_url
+            run_id = httpx.post(f"{base}/api/v1/runs", json=body, headers=headers).json()["id"]
+            wait_for_run(base, headers, run_id, {"running"}, 30)
+            time.sleep(1.0)
+            link.cut(2.0)
+            run = wait_for_run(base, headers, run_id, {"completed", "failed", "interrupted"}, 30)
+            data = httpx.get(f"{base}/api/v1/runs/{run_id}/data?format=json", headers=headers)
+        finally:
+            agents.stop()
+    assert run["status"] == "interrupted", run
+    assert "watchdog" in run["status_reason"] and "log was recovered" in run["status_reason"]
+    stored = data.json()
+    on_brick = parse_log(vbrick.fs.content(LOG_FILENAME) or b"")
+    assert stored["n_samples"] == len(on_brick.y_deg) < 400
+    np.testing.assert_array_equal(np.array(stored["data"]["y_deg"]), on_brick.y_deg)
+    assert vbrick.plant.power == 0

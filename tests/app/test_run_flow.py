@@ -20,11 +20,12 @@ from websockets.asyncio.client import connect
 from websockets.exceptions import ConnectionClosed
 
 from app.core.db import make_engine, make_sessionmaker
-from hardware.sim.motor import MotorParams
+from hardware.sim.loop import simulate
+from hardware.sim.plant import NxtPlant
 from hardware.station.agent import StationConfig
 from hardware.station.frames import decode_frame
 from tests.support.api import bearer, wait_for_run
-from tests.support.factories import PULSE_RUN, Lab, make_lab
+from tests.support.factories import PULSE_RUN, Lab, make_lab, station_spec
 from tests.support.live import Agents, LiveServer, serve, settings_for, wait_online
 
 
@@ -77,9 +78,9 @@ def test_script_runs_the_paper_pulse_and_gets_the_model_angle(
     assert table.shape == (1000, 4)
     np.testing.assert_allclose(table[:, 0], np.arange(1000) * 0.01, atol=1e-9)
     np.testing.assert_array_equal(table[:, 3], table[:, 1])  # open loop: u = r
-    motor = MotorParams()
-    expected = 2 * motor.k_deg_s * (20 - motor.dead_zone) * 2.5
-    assert abs(table[-1, 2] - expected) < 0.01 * expected
+    # The station's motor is the nominal simulated one: the stored log is its simulation, exactly.
+    expected = simulate(station_spec(PULSE_RUN), NxtPlant()).columns
+    np.testing.assert_array_equal(table.T, expected)
     matlab = scipy.io.loadmat(io.BytesIO(mat.content))
     np.testing.assert_array_equal(matlab["y_deg"][:, 0], table[:, 2])
     assert float(matlab["ts"][0, 0]) == 0.01

@@ -70,7 +70,7 @@ def test_student_runs_the_pulse_live_and_downloads_the_csv(page: Page) -> None:
     assert header == "t_s,r,y_deg,u"
     assert len(rows) == 1000
     final_y = float(rows[-1].split(",")[2])
-    assert final_y > 700, f"final angle {final_y}° (the model gives about 792°)"
+    assert final_y > 700, f"final angle {final_y}° (the simulated motor gives about 836°)"
 
     run_id = page.locator("#run-id").inner_text().lstrip("#")
     expect(page.locator(f'#runs tr[data-run-id="{run_id}"]')).to_contain_text("Completed")

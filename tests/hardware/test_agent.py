@@ -14,6 +14,9 @@ import pytest
 from numpy.testing import assert_allclose
 from websockets.asyncio.server import Server, ServerConnection, serve
 
+from hardware.control.spec import spec_from_dict
+from hardware.sim.loop import simulate
+from hardware.sim.plant import NxtPlant
 from hardware.station import messages
 from hardware.station.agent import StationConfig, backoff_delay, run_agent, run_agents
 from hardware.station.frames import Frame, decode_frame
@@ -176,7 +179,8 @@ def test_run_streams_frames_then_result_and_log() -> None:
         assert log.columns.shape == (4, 1000)
         assert log.first_index == 0
         assert_allclose(np.hstack([f.columns for f in live]), log.columns, rtol=1e-6)
-        assert log.columns[2, -1] == pytest.approx(792.3, abs=2.0)  # 2·8.34·19·2.5
+        simulated = simulate(spec_from_dict(_spec(10.0)), NxtPlant()).columns
+        np.testing.assert_array_equal(log.columns, simulated)  # the nominal simulated motor
         await server.send("run.ack", run_id=11)
 
     _with_agent(body)
@@ -213,7 +217,7 @@ def test_cancel_and_busy() -> None:
         _, result, log = await server.until_log()
         assert _pick(result, "run_id", "outcome", "reason") == (1, "stopped", "cancelled")
         assert 0 < log.n_samples < 3000
-        assert device.motor.power == 0
+        assert device.plant.power == 0
 
     _with_agent(body, station=_station(device_factory=lambda: device))
 
@@ -334,4 +338,4 @@ def test_stop_cancels_the_run_and_reports_it() -> None:
         if isinstance(i, dict) and i["type"] == "run.result"
     ]
     assert results == [(4, "stopped", "cancelled")]
-    assert device.motor.power == 0
+    assert device.plant.power == 0

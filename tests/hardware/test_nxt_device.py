@@ -165,17 +165,18 @@ def test_cancel_mid_run_stops_the_motor(device: NxtDevice, vbrick: VirtualBrick)
     assert _power(vbrick) == 0
 
 
-def test_link_drop_mid_run_fails_and_the_next_run_reconnects(
+def test_link_drop_mid_run_is_recovered_and_the_next_run_uses_the_new_link(
     device: NxtDevice, server: VirtualBrickServer, vbrick: VirtualBrick
 ) -> None:
-    """A dropped link ends the run as failed with the reason; the next run re-opens the link."""
+    """A link dropped by the brick mid-run is re-opened at once and the run completes with its
+    whole log; the next run goes over that same new link."""
     outcome = _run(
-        device, LONG, on_first_batch=lambda _: server.drop_connection_after(3), close=False
+        device, PULSE, on_first_batch=lambda _: server.drop_connection_after(3), close=False
     )
     result = outcome.result
-    assert result.outcome == "failed"
-    assert result.reason is not None and "link to the brick" in result.reason
-    assert not device.connected
+    assert (result.outcome, result.reason, result.n_samples) == ("completed", None, 150)
+    assert_array_equal(result.columns, simulate(PULSE, NxtPlant.from_seed(SEED)).columns)
+    assert device.connected
     again = _run(device, PULSE)
     assert again.result.outcome == "completed"
     assert again.result.n_samples == PULSE.n_samples

@@ -166,14 +166,14 @@ def test_without_ripple_a_ramp_breaks_away_once_and_never_stops() -> None:
 
 
 def test_slow_power_ramp_breaks_away_then_shudders() -> None:
-    """Open loop, +1 unit/s: stuck until the breakaway, then a speed that stutters with angle."""
+    """Open loop, +1 unit/s: stuck until the breakaway, then a speed that ripples with angle."""
     plant = NxtPlant()
     speeds = np.array([s for u in range(12) for s in _speeds(plant, u, 1000)])
     first = int(np.argmax(speeds > 0))
     level = FrictionMap(plant.params.friction).static(0)
     assert first // 1000 == math.ceil(level)
     second = speeds[first + 1000 : first + 2000]
-    assert second.max() - second.min() > second.mean()
+    assert second.max() - second.min() > 0.25 * second.mean()
 
 
 def test_slow_ramp_tracked_by_a_p_loop_sticks_and_slips() -> None:
@@ -216,7 +216,7 @@ def test_same_seed_same_trace_other_seeds_spread_within_bounds() -> None:
             trace.append(plant.true_angle_deg)
     assert traces[0] == traces[1]
     params = [spread_params(seed) for seed in range(200)]
-    ks = np.array([p.k_deg_s for p in params]) / K
+    ks = np.array([p.k_deg_s for p in params]) / PlantParams().k_deg_s
     wns = np.array([p.wn_rad_s for p in params]) / WN
     assert np.all((ks >= 0.9) & (ks <= 1.1)) and np.ptp(ks) > 0.15
     assert np.all((wns >= 0.85) & (wns <= 1.15)) and np.ptp(wns) > 0.25

@@ -1,4 +1,4 @@
-"""SimDevice: the runtime against the simulated motor, on the Ts grid, paced or not."""
+"""SimDevice: the runtime against the faithful simulated motor, on the Ts grid, paced or not."""
 
 from __future__ import annotations
 
@@ -11,6 +11,8 @@ import pytest
 from numpy.testing import assert_allclose
 
 from hardware.control.spec import spec_from_dict
+from hardware.sim.loop import simulate
+from hardware.sim.plant import NxtPlant
 from hardware.station.device import Device, RunResult, SampleBatch
 from hardware.station.sim_device import SimDevice
 
@@ -39,27 +41,31 @@ def test_sim_device_is_a_device() -> None:
     assert (info.kind, info.simulated, info.name, info.battery_mv) == ("sim", True, "bench-3", None)
 
 
-def test_paper_pulse_open_loop_gains_k_a_minus_d_width_per_pulse() -> None:
-    """Lab 1: two pulses of 20 for 2.5 s at Ts = 10 ms end near 2·8.34·19·2.5 = 792.3°."""
-    result, _ = _run(SimDevice(realtime=False), _spec(10, 10.0))
+def test_paper_pulse_gives_the_same_log_as_the_simulation_of_the_same_motor() -> None:
+    """Lab 1 (two pulses of 20 for 2.5 s, Ts = 10 ms) on the device equals ``simulate``."""
+    spec = _spec(10, 10.0)
+    result, _ = _run(SimDevice(realtime=False, seed=4), spec)
+    expected = simulate(spec, NxtPlant.from_seed(4))
     t, r, y, u = result.columns
     assert result.outcome == "completed"
     assert result.n_samples == 1000
     assert_allclose(t, np.arange(1000) * 0.01, atol=1e-12)
     assert_allclose(u, r)
-    assert y[499] == pytest.approx(396.15, abs=1.0)  # end of the first period
-    assert y[-1] == pytest.approx(792.3, abs=2.0)
+    np.testing.assert_array_equal(result.columns, expected.columns)
     assert np.all(y == np.floor(y))
+    assert y[-1] == pytest.approx(2 * y[499], rel=0.05)  # each pulse gains the same angle
+    assert np.all(np.diff(y[270:499]) <= 1.0)  # coasts to rest between the pulses
 
 
 def test_1_khz_run_logs_10000_samples_in_20_ms_batches() -> None:
     """Ts = 1 ms for 10 s gives 10000 samples, sent as contiguous 20-sample batches."""
-    result, batches = _run(SimDevice(realtime=False), _spec(1, 10.0))
+    spec = _spec(1, 10.0)
+    result, batches = _run(SimDevice(realtime=False), spec)
     assert result.n_samples == 10000
     assert [b.first_index for b in batches] == list(range(0, 10000, 20))
     assert all(b.n_samples == 20 for b in batches)
-    assert_allclose(np.hstack([b.columns for b in batches]), result.columns)
-    assert result.columns[2, -1] == pytest.approx(792.3, abs=2.0)
+    np.testing.assert_array_equal(np.hstack([b.columns for b in batches]), result.columns)
+    np.testing.assert_array_equal(result.columns, simulate(spec, NxtPlant()).columns)
 
 
 def test_slow_sampling_sends_every_sample() -> None:
@@ -95,7 +101,7 @@ def test_angle_limit_stops_an_open_loop_run() -> None:
     assert "limit" in result.reason
     assert result.columns[2, -1] > 100.0
     assert result.columns[3, -1] == 0.0
-    assert device.motor.power == 0
+    assert device.plant.power == 0
 
 
 def test_cancel_stops_the_run_and_the_motor() -> None:
@@ -115,7 +121,7 @@ def test_cancel_stops_the_run_and_the_motor() -> None:
     result = asyncio.run(main())
     assert (result.outcome, result.reason) == ("stopped", "cancelled")
     assert result.n_samples == 6
-    assert device.motor.power == 0
+    assert device.plant.power == 0
 
 
 def test_realtime_run_never_gets_ahead_of_the_clock() -> None:
@@ -161,7 +167,7 @@ def test_motor_is_stopped_when_the_callback_fails() -> None:
 
     with pytest.raises(RuntimeError):
         asyncio.run(main())
-    assert device.motor.power == 0
+    assert device.plant.power == 0
 
 
 def test_seeded_stations_differ_but_are_reproducible() -> None:

@@ -11,6 +11,7 @@ from app.courses import service as courses
 from app.stations import service as stations
 from app.users import service as users
 from app.users.models import Role
+from hardware.control.spec import RunSpec, spec_from_dict
 
 PULSE_RUN: dict[str, Any] = {
     "ts_ms": 10,
@@ -18,6 +19,13 @@ PULSE_RUN: dict[str, Any] = {
     "reference": {"kind": "pulse", "amplitude": 20, "width_s": 2.5, "period_s": 5.0},
     "controller": {"kind": "open_loop"},
 }
+
+
+def station_spec(body: dict[str, Any]) -> RunSpec:
+    """The spec a station executes for an open-loop API ``body`` like :data:`PULSE_RUN`."""
+    assert body.get("controller", {"kind": "open_loop"}) == {"kind": "open_loop"}
+    fields = ("ts_ms", "duration_s", "reference", "limits")
+    return spec_from_dict({k: body[k] for k in fields if k in body})
 
 
 @dataclass(frozen=True)

@@ -1,0 +1,147 @@
+"""NxtDevice with the loop on the PC, and the idle keep-alive, against the virtual brick."""
+
+from __future__ import annotations
+
+import asyncio
+import itertools
+import threading
+from collections.abc import Iterator
+
+import numpy as np
+import pytest
+
+from hardware.control.references import Step
+from hardware.control.runtime import saturate
+from hardware.control.spec import RunSpec, spec_from_dict
+from hardware.nxt.brick import Brick
+from hardware.nxt.device import NxtDevice
+from hardware.nxt.pc_loop import FLOOR_MS, PcLoopSession
+from hardware.nxt.runner import protocol as rp
+from hardware.sim.plant import NxtPlant
+from hardware.sim.vbrick import VirtualBrick
+from hardware.sim.vbrick_server import LinkProfile, VirtualBrickServer
+from hardware.station.device import RunResult, SampleBatch
+from hardware.transports.base import open_transport
+
+KP = 0.4
+P_STEP = spec_from_dict(
+    {
+        "ts_ms": 20,
+        "duration_s": 1.5,
+        "reference": {"kind": "step", "amplitude": 90},
+        "controller": {"D": [[KP, -KP]]},
+    }
+)
+
+
+@pytest.fixture
+def vbrick() -> VirtualBrick:
+    """A stock brick: nothing uploaded."""
+    return VirtualBrick(NxtPlant.from_seed(5))
+
+
+@pytest.fixture
+def server(vbrick: VirtualBrick) -> Iterator[VirtualBrickServer]:
+    """The brick in real time on a free port."""
+    with VirtualBrickServer(vbrick, realtime=True) as served:
+        yield served
+
+
+def _run(device: NxtDevice, spec: RunSpec) -> tuple[RunResult, list[SampleBatch]]:
+    async def main() -> tuple[RunResult, list[SampleBatch]]:
+        batches: list[SampleBatch] = []
+        try:
+            return await device.run(spec, 1, batches.append, asyncio.Event()), batches
+        finally:
+            await device.close()
+
+    return asyncio.run(main())
+
+
+def test_pc_loop_runs_a_closed_loop_without_uploading_anything(
+    server: VirtualBrickServer, vbrick: VirtualBrick
+) -> None:
+    """loop="pc": no runner, no program; the log obeys u = sat(kp·(r − y)) and ends at rest."""
+    device = NxtDevice(server.url, loop="pc", timeout_s=5.0)
+    result, batches = _run(device, P_STEP)
+    assert (result.outcome, result.reason, result.n_samples) == ("completed", None, 75)
+    t, r, y, u = result.columns
+    np.testing.assert_allclose(t, np.arange(75) * 0.02, atol=1e-12)
+    expected_u = [saturate(KP * (ri - yi), 100) for ri, yi in zip(r, y, strict=True)]
+    np.testing.assert_array_equal(u, expected_u)
+    assert abs(y[-1] - 90.0) <= 25.0  # P control: it gets there, short of the friction band
+    assert y[-1] > 40.0
+    assert device.uploads == 0
+    assert vbrick.fs.content(rp.RUNNER_FILENAME) is None
+    assert vbrick.program is None
+    assert vbrick.plant.power == 0
+    live = np.hstack([b.columns for b in batches])
+    np.testing.assert_array_equal(live, result.columns)
+    for before, after in itertools.pairwise(batches):
+        assert after.first_index == before.first_index + before.n_samples
+    assert FLOOR_MS <= device.info().capabilities.min_ts_ms < P_STEP.ts_ms
+
+
+def test_pc_loop_refuses_a_ts_the_link_cannot_keep(vbrick: VirtualBrick) -> None:
+    """With 20 ms per telegram, Ts = 10 ms is refused before the motor moves, with the figures."""
+    slow = LinkProfile(median_s=0.02, sigma=0.1)
+    spec = RunSpec(ts_ms=10, duration_s=1.0, reference=Step(50.0))
+    with VirtualBrickServer(vbrick, link=slow, realtime=True) as server:
+        device = NxtDevice(server.url, loop="pc", timeout_s=5.0)
+        result, batches = _run(device, spec)
+    assert (result.outcome, result.n_samples, batches) == ("failed", 0, [])
+    assert result.reason is not None
+    assert "Ts 10 ms is below what this link can do" in result.reason
+    assert "on-brick runner" in result.reason
+    assert device.info().capabilities.min_ts_ms > 10
+    assert vbrick.plant.angle_deg == 0
+
+
+def test_a_sample_later_than_half_a_period_stops_the_run(vbrick: VirtualBrick) -> None:
+    """The loop's clock jumps 1 s after sample 4: the run stops there, the motor at 0."""
+    ticks = itertools.count()
+
+    def clock() -> float:
+        n = next(ticks)
+        return n * 0.001 + (1.0 if n > 40 else 0.0)
+
+    with VirtualBrickServer(vbrick, realtime=True) as server:
+        transport = open_transport(server.url)
+        try:
+            brick = Brick(transport, timeout_s=5.0)
+            session = PcLoopSession(
+                brick, P_STEP, port=0, emit=lambda b: None, cancel=threading.Event(), clock=clock
+            )
+            result = session.execute()
+            power = brick.get_output_state(0).power_pct
+        finally:
+            transport.close()
+    assert result.outcome == "stopped"
+    assert result.reason is not None and result.reason.startswith("link too slow: sample")
+    assert 0 < result.n_samples < P_STEP.n_samples
+    assert power == 0
+
+
+def test_idle_keep_alive_keeps_the_brick_awake() -> None:
+    """A connected idle device sends KEEPALIVEs: a brick with a short sleep limit stays awake,
+    and the same brick left alone falls asleep."""
+
+    def idle_for(keepalive_s: float) -> tuple[bool, int]:
+        brick = VirtualBrick(sleep_limit_ms=400)
+        with VirtualBrickServer(brick, realtime=True) as server:
+            device = NxtDevice(server.url, loop="pc", keepalive_s=keepalive_s, timeout_s=5.0)
+
+            async def main() -> None:
+                await device.connect()
+                await asyncio.sleep(1.2)
+                await device.close()
+
+            asyncio.run(main())
+            return brick.asleep, device.keepalives
+
+    asleep, sent = idle_for(0.1)
+    assert not asleep
+    assert sent >= 3
+    asleep, sent = idle_for(60.0)
+    assert asleep
+    assert sent == 0
