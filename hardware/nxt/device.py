@@ -337,19 +337,19 @@ class NxtDevice:
         self._transport, self._brick = transport, brick
 
     def _ensure_runner(self, brick: Brick) -> None:
-        """Upload the runner unless a file of the current version's name is on the brick."""
-        try:
-            entry = brick.find_first(rp.RUNNER_FILENAME)
-        except BrickFileNotFoundError:
-            present = False
-        else:
-            brick.close(entry.handle)
-            present = entry.name == rp.RUNNER_FILENAME and entry.size_bytes > 0
-        if not present:
-            if self._image is None:
-                self._image = runner_image(self.cache_dir)
-            brick.upload(rp.RUNNER_FILENAME, self._image)
-            self.uploads += 1
+        """Upload the runner unless exactly this one (its name holds the source's digest) is on
+        the brick; an upload also deletes older runners (other ``nxr*.rxe``) to free flash."""
+        programs = _programs(brick)
+        if programs.get(rp.RUNNER_FILENAME, 0) > 0:
+            return
+        if self._image is None:
+            self._image = runner_image(self.cache_dir)
+        for name in programs:
+            if name.startswith(rp.RUNNER_PREFIX) and name != rp.RUNNER_FILENAME:
+                with contextlib.suppress(BrickFileNotFoundError):
+                    brick.delete(name)
+        brick.upload(rp.RUNNER_FILENAME, self._image)
+        self.uploads += 1
 
     def _refresh_battery(self, brick: Brick) -> None:
         with contextlib.suppress(NxtError):
@@ -372,6 +372,26 @@ class NxtDevice:
         if transport is not None:
             with contextlib.suppress(NxtError, OSError):
                 transport.close()
+
+
+def _programs(brick: Brick) -> dict[str, int]:
+    """Name → size [bytes] of every ``.rxe`` program on the brick (FINDFIRST/FINDNEXT)."""
+    found: dict[str, int] = {}
+    try:
+        entry = brick.find_first("*.rxe")
+    except BrickFileNotFoundError:
+        return found
+    handle = entry.handle
+    try:
+        while True:
+            found[entry.name] = entry.size_bytes
+            try:
+                entry = brick.find_next(handle)
+            except BrickFileNotFoundError:
+                return found
+    finally:
+        with contextlib.suppress(NxtError):
+            brick.close(handle)
 
 
 async def _relay(source: asyncio.Event, target: threading.Event) -> None:

@@ -17,8 +17,9 @@ With the defaults the Coulomb level spans 1.5–3.5 units around a mean of 2.5 a
 level 4.2–9.8 units (nxt-hardware.md §7: breakaway 5–12). The doc's "about 5 units" of Coulomb
 friction is halved on purpose: with 5 units no core gain reproduces both the paper's Lab 1
 measurement (417° per 20-unit pulse) and a motor whose gain holds at higher powers, which the
-paper's linear designs rely on (see PlantParams in plant.py). At low power the speed then stutters with the angle,
-and a slow position loop, whose power creeps up while the shaft is stuck, sticks and slips.
+paper's linear designs rely on (see PlantParams in plant.py). At low power the speed then
+ripples with the angle, and a slow position loop, whose power creeps up while the shaft is
+stuck, sticks and slips.
 """
 
 from __future__ import annotations

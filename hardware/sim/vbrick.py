@@ -9,10 +9,11 @@ manual clock) or by :class:`hardware.sim.vbrick_server.RealTimeClock` (a backgro
 plant (:class:`~hardware.sim.plant.NxtPlant`, on port A by default) integrates with the power of
 its port held in between. The sleep timer counts brick time since the last KEEPALIVE (or wake-up);
 at ``sleep_limit_ms`` the brick switches itself off. Starting or stopping a program resets the
-motors: every port idle, all counters 0, the plant at rest. The program ``nxtlab_r1.rxe`` is
-emulated (:mod:`hardware.sim.vbrick_runner`); any other program runs and does nothing, which is
-enough to open the mailboxes. Mailboxes: :mod:`hardware.sim.vbrick_mailbox`; files:
-:mod:`hardware.sim.vbrick_fs`. Every public method is thread-safe (one lock).
+motors: every port idle, all counters 0, the plant at rest. The runner program
+(``protocol.RUNNER_FILENAME``) is emulated (:mod:`hardware.sim.vbrick_runner`); any other
+program runs and does nothing, which is enough to open the mailboxes. Mailboxes:
+:mod:`hardware.sim.vbrick_mailbox`; files: :mod:`hardware.sim.vbrick_fs`. Every public method
+is thread-safe (one lock).
 """
 
 from __future__ import annotations

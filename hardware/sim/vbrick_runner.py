@@ -129,7 +129,7 @@ class _Run:
 
 
 class RunnerEmulation:
-    """One execution of ``nxtlab_r1.rxe`` on ``host``, started at ``now_ms``."""
+    """One execution of the runner (``protocol.RUNNER_FILENAME``) on ``host`` from ``now_ms``."""
 
     def __init__(self, host: RunnerHost, now_ms: int) -> None:
         """Start in state IDLE and announce it (``V1:0 0 0 0``) on the status outbox."""

@@ -18,6 +18,7 @@ from hardware.control.spec import RunSpec
 from hardware.nxt import replies
 from hardware.nxt.device import NxtDevice, runner_image
 from hardware.nxt.runner import protocol as rp
+from hardware.nxt.runner.build import SOURCE_PATH
 from hardware.sim.loop import simulate
 from hardware.sim.plant import NxtPlant
 from hardware.sim.vbrick import VirtualBrick
@@ -136,6 +137,37 @@ def test_runner_uploaded_once(
     asyncio.run(main())
     assert (first.uploads, second.uploads) == (1, 0)
     assert vbrick.fs.content(rp.RUNNER_FILENAME) == (cache_dir / rp.RUNNER_FILENAME).read_bytes()
+
+
+def test_an_older_runner_is_replaced_and_other_programs_are_kept(
+    server: VirtualBrickServer, vbrick: VirtualBrick, cache_dir: Path
+) -> None:
+    """A brick with an older runner (another digest) and a student's own program: the current
+    runner is uploaded, the old one deleted, the other program left alone."""
+    for name in ("nxr1_000000.rxe", "mybot.rxe"):
+        _, handle = vbrick.fs.open_write(name, 3)
+        vbrick.fs.write(handle, b"rxe")
+        vbrick.fs.close(handle)
+    device = NxtDevice(server.url, cache_dir=cache_dir)
+
+    async def main() -> None:
+        await device.connect()
+        await device.close()
+
+    asyncio.run(main())
+    assert device.uploads == 1
+    assert set(vbrick.fs.names()) >= {rp.RUNNER_FILENAME, "mybot.rxe"}
+    assert "nxr1_000000.rxe" not in vbrick.fs.names()
+
+
+def test_the_runner_name_changes_with_its_source() -> None:
+    """The file name carries the source's digest: an edited runner.nxc is a new program."""
+    source = SOURCE_PATH.read_bytes()
+    assert rp.runner_filename(source) == rp.RUNNER_FILENAME
+    edited = rp.runner_filename(source + b"\n// edited\n")
+    assert edited != rp.RUNNER_FILENAME and edited.startswith(rp.RUNNER_PREFIX)
+    stem, ext = edited.split(".")
+    assert len(stem) <= 15 and ext == "rxe"
 
 
 def test_open_loop_pulse_equals_simulate(device: NxtDevice, vbrick: VirtualBrick) -> None:

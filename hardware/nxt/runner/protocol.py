@@ -16,10 +16,12 @@ rounding: relative error ≤ 2**-24 (about 6e-8); magnitudes below 2**-126 are s
 
 from __future__ import annotations
 
+import hashlib
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass
 from enum import IntEnum
+from importlib import resources
 
 import numpy as np
 
@@ -27,9 +29,26 @@ from hardware.control.references import Pulse, Ramp, Sine
 from hardware.control.spec import FloatArray, RunSpec
 
 RUNNER_VERSION = 1
-"""Version of runner.nxc; it is in the program's file name and in every status message."""
-RUNNER_FILENAME = f"nxtlab_r{RUNNER_VERSION}.rxe"
-"""Name of the compiled runner on the brick (15.3 name): a new version gets a new name."""
+"""Version of runner.nxc's protocol; it is in the program's file name and every status message."""
+RUNNER_PREFIX = "nxr"
+"""Every runner file on a brick starts with this; others of ours are stale and may be deleted."""
+
+
+def source_digest(source: bytes) -> str:
+    """The first 6 hex digits of the SHA-256 of the runner's source."""
+    return hashlib.sha256(source).hexdigest()[:6]
+
+
+def runner_filename(source: bytes) -> str:
+    """The 15.3 name of the runner compiled from ``source``: ``nxr<version>_<digest>.rxe``."""
+    return f"{RUNNER_PREFIX}{RUNNER_VERSION}_{source_digest(source)}.rxe"
+
+
+RUNNER_FILENAME = runner_filename(
+    resources.files("hardware.nxt.runner").joinpath("runner.nxc").read_bytes()
+)
+"""Name of the compiled runner on the brick. It changes with the protocol version and with any
+change to runner.nxc, so a FINDFIRST tells whether the brick has exactly this runner."""
 LOG_FILENAME = "nxtlab.log"
 """The runner's log file on the brick, rewritten by every run."""
 
