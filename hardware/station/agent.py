@@ -103,7 +103,8 @@ class StationAgent:
         self._out: _Outbox | None = None
 
     async def serve(self, stop: asyncio.Event) -> None:
-        """Connect, reconnect and serve runs until ``stop`` is set; then stop the motor."""
+        """Connect, reconnect and serve runs until ``stop`` is set; then stop the motor and
+        close the device's link (devices that hold one, like a brick, have ``close()``)."""
         try:
             while not stop.is_set():
                 delay = await self._connect_once(stop)
@@ -114,6 +115,9 @@ class StationAgent:
         finally:
             await self._stop_run()
             await self.device.safe_stop()
+            close = getattr(self.device, "close", None)
+            if close is not None:
+                await close()
 
     async def _connect_once(self, stop: asyncio.Event) -> float:
         """One connection's life; returns the delay [s] before the next attempt."""
