@@ -39,7 +39,11 @@ class Step:
 class Pulse:
     """Pulse train: ``amplitude`` for ``width_s`` at the start of every ``period_s``.
 
-    The paper's Lab 1 input is amplitude 20, width 2.5 s, period 5 s.
+    The paper's Lab 1 input is amplitude 20, width 2.5 s, period 5 s. With ``amplitude2`` the
+    train has two heights: period n = ⌊(t − delay_s)/period_s⌋ (counted with the same 1e-9 s
+    tolerance as the edges) is ``amplitude`` high when n is even and ``amplitude2`` high when n
+    is odd; a response at two heights separates a dead zone from the gain. ``None``: one
+    height, the classic train.
     """
 
     kind: ClassVar[str] = "pulse"
@@ -48,21 +52,44 @@ class Pulse:
     period_s: float
     delay_s: float = 0.0
     offset: float = 0.0
+    amplitude2: float | None = None
 
     def value(self, t_s: float) -> float:
         """Reference at time ``t_s`` [s]."""
         if t_s < self.delay_s:
             return self.offset
-        phase = math.fmod(t_s - self.delay_s, self.period_s)
-        if phase > self.period_s - 1e-9:  # fmod lands just below a period's start
+        since = t_s - self.delay_s
+        phase = math.fmod(since, self.period_s)
+        started = phase > self.period_s - 1e-9  # fmod lands just below a period's start
+        height = self.amplitude
+        if self.amplitude2 is not None and _odd_period(since, phase, self.period_s, started):
+            height = self.amplitude2
+        if started:
             phase = 0.0
         # Sample instants land on k·Ts exactly in decimal but not in binary floating point.
         on = phase < self.width_s - 1e-9
-        return self.offset + (self.amplitude if on else 0.0)
+        return self.offset + (height if on else 0.0)
 
     def to_dict(self) -> dict[str, Any]:
-        """Plain-dict form, ``kind`` included."""
-        return {"kind": self.kind, **asdict(self)}
+        """Plain-dict form, ``kind`` included; no ``amplitude2`` for a one-height train."""
+        data = {"kind": self.kind, **asdict(self)}
+        if self.amplitude2 is None:
+            del data["amplitude2"]
+        return data
+
+
+def _odd_period(since_s: float, phase_s: float, period_s: float, started: bool) -> bool:
+    """Whether the period that ``since_s`` [s] after the train's start lies in is odd.
+
+    ``phase_s = fmod(since_s, period_s)`` is exact, so ``since_s − phase_s`` is a whole number
+    of periods (up to rounding); ``started``: the phase lay within 1e-9 s below a period's
+    start, which then counts as begun, as for the edges. Counts from 2**53 on are even. The
+    array form in runtime_kernels.py repeats these float operations.
+    """
+    periods = float(round(min((since_s - phase_s) / period_s, 2.0**53)))
+    if started:
+        periods += 1.0
+    return math.fmod(periods, 2.0) == 1.0
 
 
 @dataclass(frozen=True)
@@ -103,12 +130,41 @@ class Sine:
         return {"kind": self.kind, **asdict(self)}
 
 
-Reference = Step | Pulse | Ramp | Sine
-_KINDS: dict[str, type[Step] | type[Pulse] | type[Ramp] | type[Sine]] = {
-    cls.kind: cls for cls in (Step, Pulse, Ramp, Sine)
-}
-_POSITIVE = {"width_s", "period_s", "freq_hz"}
-_NON_NEGATIVE = {"delay_s"}
+@dataclass(frozen=True)
+class Chirp:
+    """Linear frequency sweep from ``f0_hz`` to ``f1_hz`` over ``sweep_s``, from ``delay_s``.
+
+    With τ = t − delay_s: ``offset`` for τ < 0, then
+    ``offset + amplitude·sin(2π(f0·τ + (f1 − f0)·τ²/(2·sweep_s)))`` while τ ≤ sweep_s (the
+    instantaneous frequency rises linearly from f0 at τ = 0 to f1 at τ = sweep_s), and
+    ``offset`` again after the sweep.
+    """
+
+    kind: ClassVar[str] = "chirp"
+    amplitude: float
+    f0_hz: float
+    f1_hz: float
+    sweep_s: float
+    delay_s: float = 0.0
+    offset: float = 0.0
+
+    def value(self, t_s: float) -> float:
+        """Reference at time ``t_s`` [s]."""
+        tau = t_s - self.delay_s
+        if tau < 0.0 or tau > self.sweep_s:
+            return self.offset
+        cycles = self.f0_hz * tau + (self.f1_hz - self.f0_hz) * tau * tau / (2.0 * self.sweep_s)
+        return self.offset + self.amplitude * math.sin(2 * math.pi * cycles)
+
+    def to_dict(self) -> dict[str, Any]:
+        """Plain-dict form, ``kind`` included."""
+        return {"kind": self.kind, **asdict(self)}
+
+
+Reference = Step | Pulse | Ramp | Sine | Chirp
+_KINDS: dict[str, type[Reference]] = {cls.kind: cls for cls in (Step, Pulse, Ramp, Sine, Chirp)}
+_POSITIVE = {"width_s", "period_s", "freq_hz", "f1_hz", "sweep_s"}
+_NON_NEGATIVE = {"delay_s", "f0_hz"}
 
 
 def _number(field: str, raw: object) -> float:
@@ -145,11 +201,12 @@ def reference_from_dict(data: dict[str, Any]) -> Reference:
         raise SpecError(f"reference.{sorted(unknown)[0]}", f"is not a parameter of {kind}")
     values: dict[str, float] = {}
     for name, spec_field in params.items():
-        if name in data:
-            path = f"reference.{name}"
-            values[name] = _checked(path, name, _number(path, data[name]))
-        elif spec_field.default is MISSING:
-            raise SpecError(f"reference.{name}", "is required")
+        path = f"reference.{name}"
+        given = data.get(name)
+        if given is None and spec_field.default is MISSING:
+            raise SpecError(path, "is required")
+        if given is not None or (name in data and spec_field.default is not None):
+            values[name] = _checked(path, name, _number(path, given))
     reference = cls(**values)
     if isinstance(reference, Pulse) and reference.width_s > reference.period_s:
         raise SpecError("reference.width_s", "must not exceed period_s")

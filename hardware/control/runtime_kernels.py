@@ -23,7 +23,7 @@ from typing import Any
 
 import numpy as np
 
-from hardware.control.references import Pulse, Ramp, Reference, Sine, Step
+from hardware.control.references import Chirp, Pulse, Ramp, Reference, Sine, Step
 from hardware.control.spec import FloatArray, RunSpec
 
 Respond = Callable[[int], float]
@@ -88,10 +88,11 @@ def kernel_for(law: Law) -> Kernel | None:
 def tabulate(reference: Reference, times: FloatArray) -> FloatArray:
     """``reference.value(t)`` for every ``t`` in ``times`` [s], bit for bit.
 
-    Step, Pulse, Ramp and Sine are computed with array operations that are the same IEEE-754
-    operations in the same order as ``value`` (math.sin stays math.sin); anything else, and any
-    input on which math.fmod would raise, goes through ``value`` element by element. Raises
-    what ``value`` raises.
+    Step, Pulse, Ramp, Sine and Chirp are computed with array operations that are the same
+    IEEE-754 operations in the same order as ``value`` (math.sin stays math.sin, and the chirp
+    takes it only where ``value`` does); anything else, and any input on which math.fmod or a
+    division would raise, goes through ``value`` element by element. Raises what ``value``
+    raises.
     """
     table = _TABLES.get(type(reference))
     if table is not None:
@@ -111,8 +112,15 @@ def _pulse(ref: Pulse, t: FloatArray) -> FloatArray | None:
     if ref.period_s == 0.0 or not np.isfinite(since).all():
         return None  # math.fmod raises on these; let value() do it
     phase = np.fmod(since, ref.period_s)
-    phase = np.where(phase > ref.period_s - 1e-9, 0.0, phase)
-    value = ref.offset + np.where(phase < ref.width_s - 1e-9, ref.amplitude, 0.0)
+    started = phase > ref.period_s - 1e-9
+    height: FloatArray | float = ref.amplitude
+    if ref.amplitude2 is not None:
+        # _odd_period of references.py, element by element
+        periods = np.rint(np.minimum((since - phase) / ref.period_s, 2.0**53))
+        periods = np.where(started, periods + 1.0, periods)
+        height = np.where(np.fmod(periods, 2.0) == 1.0, ref.amplitude2, ref.amplitude)
+    phase = np.where(started, 0.0, phase)
+    value = ref.offset + np.where(phase < ref.width_s - 1e-9, height, 0.0)
     return np.where(t < ref.delay_s, ref.offset, value)
 
 
@@ -127,11 +135,26 @@ def _sine(ref: Sine, t: FloatArray) -> FloatArray:
     return ref.offset + ref.amplitude * sines
 
 
+def _chirp(ref: Chirp, t: FloatArray) -> FloatArray | None:
+    if ref.sweep_s == 0.0:
+        return None  # value() divides by zero at τ = 0
+    tau = t - ref.delay_s
+    on = ~((tau < 0.0) | (tau > ref.sweep_s))  # NaN counts as on, as in value()
+    tau = tau[on]
+    cycles = ref.f0_hz * tau + (ref.f1_hz - ref.f0_hz) * tau * tau / (2.0 * ref.sweep_s)
+    angle = 2 * math.pi * cycles
+    sines = np.array(list(map(math.sin, angle.tolist())), dtype=np.float64)
+    values = np.full(t.shape, ref.offset, dtype=np.float64)
+    values[on] = ref.offset + ref.amplitude * sines
+    return values
+
+
 _TABLES: dict[type, Callable[[Any, FloatArray], FloatArray | None]] = {
     Step: _step,
     Pulse: _pulse,
     Ramp: _ramp,
     Sine: _sine,
+    Chirp: _chirp,
 }
 
 

@@ -16,7 +16,7 @@ from typing import Final, Protocol
 
 import numpy as np
 
-from hardware.control.references import Pulse, Ramp, Reference, Sine, Step
+from hardware.control.references import Chirp, Pulse, Ramp, Reference, Sine, Step
 from hardware.control.runtime import ControllerRuntime
 from hardware.control.spec import Limits, LtiController, RunSpec
 from hardware.nxt.runner import protocol as rp
@@ -65,22 +65,27 @@ def check_tables(ints: list[int], n_sets: int, verified: list[bool]) -> bool:
     if not 1 <= n_sets <= rp.MAX_SETS or not all(verified[:n_sets]):
         return False
     bounds = [(1, 1000), (1, rp.MAX_SAMPLES), (1, 100), (0, rp.MAX_INT), (0, 8)]
-    bounds += [(rp.MIN_WATCHDOG_MS, rp.MAX_WATCHDOG_MS), (0, 2), (0, 3)]
-    kind = ints[rp.I_KIND]
-    if kind == 1:
-        bounds += [(-rp.MAX_INT - 1, rp.MAX_INT), (0, 999), (-rp.MAX_INT - 1, rp.MAX_INT)]
-        bounds += [(1, rp.MAX_INT)]
-    elif kind == 3:
-        bounds += [(-rp.MAX_INT - 1, rp.MAX_INT)] + [(0, rp.PHASE_UNITS - 1)] * 3
+    bounds += [(rp.MIN_WATCHDOG_MS, rp.MAX_WATCHDOG_MS), (0, 2), (0, rp.KIND_PULSE2)]
+    kind, anything = ints[rp.I_KIND], (-rp.MAX_INT - 1, rp.MAX_INT)
+    if kind in (rp.KIND_CODES["pulse"], rp.KIND_PULSE2):
+        bounds += [anything, (0, 999), anything, (1, rp.MAX_INT)]
+    elif kind == rp.KIND_CODES["sine"]:
+        bounds += [anything] + [(0, rp.PHASE_UNITS - 1)] * 3
+    elif kind == rp.KIND_CODES["chirp"]:
+        bounds += [anything, (0, 999), anything, (1, rp.MAX_INT), (0, rp.MAX_INT), (1, rp.MAX_INT)]
+        bounds += [(0, rp.PHASE_UNITS - 1)] * 6
     return all(lo <= v <= hi for v, (lo, hi) in zip(ints, bounds, strict=False))
 
 
 def tables_to_spec(ints: list[int], floats: list[float]) -> RunSpec:
     """The :class:`RunSpec` the runner's tables describe (inverse of ``spec_tables``).
 
-    Exact for the step and pulse references and the controller (float32 values); ramp delays and
-    sine frequencies are rebuilt from their integer encodings. Raises ValueError on tables the
-    check let through but no spec can hold.
+    Exact for the controller (float32 values), for step and pulse references with float32
+    levels and timing in whole µs, and for chirps with float32 amplitude and offset, the delay in
+    whole µs, the sweep in whole ms and the frequencies in whole µHz (the runner does not read
+    those four slots: they are there for this). Ramp delays and sine frequencies are rebuilt
+    from their integer encodings. Raises ValueError on tables the check let through but no spec
+    can hold.
     """
     ts, n, n_states = ints[rp.I_TS], ints[rp.I_N], ints[rp.I_ORDER]
     d_s = ints[rp.I_DMS] / 1000.0
@@ -104,9 +109,13 @@ def _reference(ints: list[int], floats: list[float], d_s: float) -> Reference:
     kind, off, on = ints[rp.I_KIND], floats[0], floats[1]
     if kind == 0:
         return Step(on - off, d_s, off)
-    if kind == 1:
-        delay_s = (ints[rp.I_DMS] * 1000 - ints[rp.I_P1]) / 1e6
-        return Pulse(on - off, ints[rp.I_P2] / 1e6, ints[rp.I_P3] / 1e6, delay_s, off)
+    if kind in (1, rp.KIND_PULSE2):
+        width_s, period_s = ints[rp.I_P2] / 1e6, ints[rp.I_P3] / 1e6
+        odd = floats[2] - off if kind == rp.KIND_PULSE2 else None
+        return Pulse(on - off, width_s, period_s, _delay_s(ints), off, odd)
+    if kind == 4:
+        f0_hz, f1_hz = ints[rp.I_F0] / 1e6, ints[rp.I_F1] / 1e6
+        return Chirp(on, f0_hz, f1_hz, ints[rp.I_P3] / 1000.0, _delay_s(ints), off)
     if kind == 2:
         slope_per_s = floats[2] * 1000.0
         delay_s = d_s - (on - off) / slope_per_s if slope_per_s else d_s
@@ -114,6 +123,11 @@ def _reference(ints: list[int], floats: list[float], d_s: float) -> Reference:
     cycles = (ints[rp.I_P2] * rp.PHASE_UNITS + ints[rp.I_P3]) / rp.PHASE_UNITS**2
     phase_rad = 2 * math.pi * ints[rp.I_P1] / rp.PHASE_UNITS
     return Sine(on, cycles * 1000.0 / ints[rp.I_TS], phase_rad, off)
+
+
+def _delay_s(ints: list[int]) -> float:
+    """The delay of a pulse or chirp [s]: ``d_ms`` less the µs in slot 9."""
+    return (ints[rp.I_DMS] * 1000 - ints[rp.I_P1]) / 1e6
 
 
 @dataclass

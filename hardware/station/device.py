@@ -13,12 +13,12 @@ from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import Any, Literal, Protocol
 
-from hardware.control.references import Pulse, Ramp, Sine, Step
+from hardware.control.references import Chirp, Pulse, Ramp, Sine, Step
 from hardware.control.runtime import RunResult as RunResult
 from hardware.control.spec import MAX_ORDER, FloatArray, RunSpec
 
 DeviceKind = Literal["sim", "nxt"]
-REFERENCE_KINDS = tuple(sorted(cls.kind for cls in (Pulse, Ramp, Sine, Step)))
+REFERENCE_KINDS = tuple(sorted(cls.kind for cls in (Chirp, Pulse, Ramp, Sine, Step)))
 
 
 @dataclass(frozen=True)

@@ -154,7 +154,13 @@ def test_hello_describes_the_device_then_heartbeats_follow() -> None:
         device = dict(kind="sim", simulated=True, name="sim-1", firmware=None, battery_mv=None)
         assert hello["device"] == device
         assert hello["capabilities"]["max_order"] == 8
-        assert set(hello["capabilities"]["references"]) == {"step", "pulse", "ramp", "sine"}
+        assert set(hello["capabilities"]["references"]) == {
+            "step",
+            "pulse",
+            "ramp",
+            "sine",
+            "chirp",
+        }
         assert hello["pending_results"] == []
         beat = await server.next("heartbeat", wait_s=2)  # every heartbeat_s of the welcome
         assert beat == {"type": "heartbeat", "run_id": None, "battery_mv": None}

@@ -13,7 +13,7 @@ import numpy as np
 import pytest
 from numpy.testing import assert_array_equal
 
-from hardware.control.references import Pulse, Step
+from hardware.control.references import Chirp, Pulse, Step
 from hardware.control.spec import RunSpec
 from hardware.nxt import replies
 from hardware.nxt.device import NxtDevice, runner_image
@@ -28,6 +28,8 @@ from hardware.station.device import RunResult, SampleBatch
 SEED = 11
 PULSE = RunSpec(ts_ms=10, duration_s=1.5, reference=Pulse(20.0, 0.4, 0.8))
 LONG = RunSpec(ts_ms=10, duration_s=20.0, reference=Step(25.0))
+TWO_HEIGHTS = RunSpec(ts_ms=10, duration_s=1.6, reference=Pulse(20.0, 0.2, 0.4, 0.1, 0.0, 12.0))
+CHIRP = RunSpec(ts_ms=5, duration_s=2.0, reference=Chirp(40.0, 0.5, 6.0, 1.5, 0.2, 5.0))
 
 
 @pytest.fixture(scope="session")
@@ -184,6 +186,35 @@ def test_open_loop_pulse_equals_simulate(device: NxtDevice, vbrick: VirtualBrick
         assert after.first_index == before.first_index + before.n_samples
     live = np.hstack([b.columns for b in batches])
     assert_array_equal(live, result.columns[:, : live.shape[1]])
+    assert _power(vbrick) == 0
+
+
+def test_open_loop_two_height_pulse_equals_simulate(
+    device: NxtDevice, vbrick: VirtualBrick
+) -> None:
+    """The Lab 1 dead-zone input: pulses of 20 and 12 in turn; the log is simulate()'s."""
+    result = _run(device, TWO_HEIGHTS).result
+    assert (result.outcome, result.reason, result.n_samples) == ("completed", None, 160)
+    expected = simulate(TWO_HEIGHTS, NxtPlant.from_seed(SEED))
+    assert_array_equal(result.columns, expected.columns)
+    assert set(result.columns[1]) == {0.0, 20.0, 12.0}
+    assert _power(vbrick) == 0
+
+
+def test_open_loop_chirp_equals_simulate(device: NxtDevice, vbrick: VirtualBrick) -> None:
+    """A chirp on the brick: t, y and u of the log are simulate()'s, and r is its float32 (the
+    log file holds r in float32); the live view has the float64 r."""
+    outcome = _run(device, CHIRP)
+    result = outcome.result
+    assert (result.outcome, result.reason, result.n_samples) == ("completed", None, 400)
+    expected = simulate(CHIRP, NxtPlant.from_seed(SEED)).columns
+    assert_array_equal(result.columns[[0, 2, 3]], expected[[0, 2, 3]])
+    assert_array_equal(result.columns[1], expected[1].astype(np.float32))
+    assert outcome.batches
+    for batch in outcome.batches:
+        span = slice(batch.first_index, batch.first_index + batch.n_samples)
+        assert_array_equal(batch.columns, expected[:, span])
+    assert len(set(result.columns[3])) > 40  # the power swept through many values
     assert _power(vbrick) == 0
 
 

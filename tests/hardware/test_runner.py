@@ -15,13 +15,14 @@ import re
 import shutil
 import struct
 from collections.abc import Callable
+from fractions import Fraction
 from pathlib import Path
 
 import numpy as np
 import pytest
 from scipy import signal
 
-from hardware.control.references import Pulse, Ramp, Reference, Sine, Step
+from hardware.control.references import Chirp, Pulse, Ramp, Reference, Sine, Step
 from hardware.control.runtime import ControllerRuntime
 from hardware.control.spec import Limits, LtiController, RunSpec, spec_from_dict
 from hardware.nxt.runner import build, replies
@@ -165,12 +166,18 @@ class BrickMirror:
         bad += self.out_of(p.I_TS, 1, 1000) + self.out_of(p.I_N, 1, p.MAX_SAMPLES)
         bad += self.out_of(p.I_UMAX, 1, 100) + self.out_of(p.I_MAXANG, 0, 2147483647)
         bad += self.out_of(p.I_ORDER, 0, 8) + self.out_of(p.I_HB, 100, 60000)
-        bad += self.out_of(p.I_PORT, 0, 2) + self.out_of(p.I_KIND, 0, 3)
-        if self.iv[p.I_KIND] == 1:
+        bad += self.out_of(p.I_PORT, 0, 2) + self.out_of(p.I_KIND, 0, 5)
+        kind = self.iv[p.I_KIND]
+        if kind in (1, 5):
             bad += self.out_of(p.I_P1, 0, 999) + self.out_of(p.I_P3, 1, 2147483647)
-        if self.iv[p.I_KIND] == 3:
+        if kind == 3:
             bad += self.out_of(p.I_P1, 0, 1073741823) + self.out_of(p.I_P2, 0, 1073741823)
             bad += self.out_of(p.I_P3, 0, 1073741823)
+        if kind == 4:
+            bad += self.out_of(p.I_P1, 0, 999) + self.out_of(p.I_P3, 1, 2147483647)
+            bad += self.out_of(p.I_F0, 0, 2147483647) + self.out_of(p.I_F1, 1, 2147483647)
+            for slot in range(p.I_PH, p.I_DDPH + 2):
+                bad += self.out_of(slot, 0, 1073741823)
         return p.Reason.BAD_SPEC if bad else p.Reason.NONE
 
     def receive(self, msg: str) -> int | None:
@@ -195,8 +202,15 @@ class BrickMirror:
         self.x = [F32(0.0)] * 8
         for i in range(n):
             self.x[i] = self.fv[5 + n * (n + 4) + i]
-        self.ph = self.iv[p.I_P1] if self.iv[p.I_KIND] == 3 else -1
-        self.ph_lo = 0
+        iv = self.iv
+        self.ph, self.ph_lo, self.dph, self.dph_lo, self.ddph, self.ddph_lo = -1, 0, 0, 0, 0, 0
+        self.podd = 0
+        if iv[p.I_KIND] == 3:
+            self.ph, self.dph, self.dph_lo = iv[p.I_P1], iv[p.I_P2], iv[p.I_P3]
+        if iv[p.I_KIND] == 4:
+            self.ph, self.ph_lo = iv[p.I_PH], iv[p.I_PH_LO]
+            self.dph, self.dph_lo = iv[p.I_DPH], iv[p.I_DPH_LO]
+            self.ddph, self.ddph_lo = iv[p.I_DDPH], iv[p.I_DDPH_LO]
         self.reason = p.Reason.NONE
 
     @staticmethod
@@ -216,20 +230,34 @@ class BrickMirror:
             pp = pp + F32(coef)
         return pp * z
 
+    def advance_phase(self) -> None:
+        units = 1073741824
+        self.ph_lo = self.ph_lo + self.dph_lo
+        self.ph = self.ph + self.dph
+        if self.ph_lo >= units:
+            self.ph_lo -= units
+            self.ph += 1
+        if self.ph >= units:
+            self.ph -= units
+        self.dph_lo = self.dph_lo + self.ddph_lo
+        self.dph = self.dph + self.ddph
+        if self.dph_lo >= units:
+            self.dph_lo -= units
+            self.dph += 1
+        if self.dph >= units:
+            self.dph -= units
+        assert max(self.ph, self.ph_lo, self.dph, self.dph_lo) < units  # no 32-bit overflow
+
     def reference(self, t_ms: int) -> np.float32:
         iv, fv = self.iv, self.fv
         kind = iv[p.I_KIND]
-        if kind == 3:
+        if kind == 4 and (t_ms < iv[p.I_DMS] or t_ms >= iv[p.I_P2]):
+            return fv[0]
+        if kind in (3, 4):
             r = self.sine_of_phase(self.ph)
             r = r * fv[1]
             r = r + fv[0]
-            self.ph = self.ph + iv[p.I_P2]
-            self.ph_lo = self.ph_lo + iv[p.I_P3]
-            if self.ph_lo >= 1073741824:
-                self.ph_lo -= 1073741824
-                self.ph += 1
-            if self.ph >= 1073741824:
-                self.ph -= 1073741824
+            self.advance_phase()
             return r
         if t_ms < iv[p.I_DMS]:
             return fv[0]
@@ -242,8 +270,13 @@ class BrickMirror:
             self.ph = (t_ms - iv[p.I_DMS]) * 1000 + iv[p.I_P1]
         else:
             self.ph = self.ph + iv[p.I_TS] * 1000
+        assert 0 <= self.ph <= p.MAX_INT
+        n = self.ph // iv[p.I_P3]
+        self.podd = (self.podd + n) % 2
         self.ph = self.ph % iv[p.I_P3]
-        return fv[1] if self.ph < iv[p.I_P2] else fv[0]
+        if self.ph >= iv[p.I_P2]:
+            return fv[0]
+        return fv[2] if kind == 5 and self.podd == 1 else fv[1]
 
     def control(self, r: np.float32, y: int) -> int:
         iv, fv, x = self.iv, self.fv, self.x
@@ -339,18 +372,32 @@ def state_feedback_estimator() -> RunSpec:
     return RunSpec(ts_ms=10, duration_s=4.0, reference=ref, controller=ctl)
 
 
-def random_spec(rng: random.Random) -> RunSpec:
-    """A spec the runtime accepts, over every reference kind and orders 0..8."""
+def two_height_pulse() -> RunSpec:
+    """Lab 1 dead zone and gain: open loop, pulses of 20 and 8 alternating, Ts 10 ms."""
+    return RunSpec(10, 20.0, Pulse(20, 2.5, 5.0, amplitude2=8))
+
+
+def identification_chirp() -> RunSpec:
+    """Lab 1 frequency response: open loop, 30 · chirp 0.1 → 5 Hz over 20 s after 1 s, Ts 5 ms."""
+    return RunSpec(5, 22.0, Chirp(30, 0.1, 5.0, 20.0, delay_s=1.0, offset=2.5))
+
+
+OLD_KINDS = ("step", "pulse", "ramp", "sine")
+
+
+def random_spec(rng: random.Random, kinds: tuple[str, ...] = OLD_KINDS) -> RunSpec:
+    """A spec the runtime accepts, over the reference ``kinds`` and orders 0..8 ("pulse2": a
+    pulse with two heights; the draws for the other kinds are those before it existed)."""
     ts = rng.choice([1, 2, 4, 5, 10, 20, 50, 100, 1000])
     duration = round(rng.uniform(ts / 1000, min(200.0, ts * p.MAX_SAMPLES / 1000)), 3)
     if round(duration * 1000 / ts) < 1:
         duration = ts / 1000
-    kind = rng.choice(["step", "pulse", "ramp", "sine"])
+    kind = rng.choice(kinds)
     mag = 10 ** rng.uniform(-3, 3)
     ref: dict[str, object] = {"kind": kind, "offset": rng.uniform(-mag, mag)}
-    if kind in ("step", "pulse", "sine"):
+    if kind in ("step", "pulse", "sine", "pulse2", "chirp"):
         ref["amplitude"] = rng.uniform(-mag, mag)
-    if kind in ("step", "pulse", "ramp"):
+    if kind in ("step", "pulse", "ramp", "pulse2", "chirp"):
         ref["delay_s"] = rng.choice([0.0, rng.randrange(0, 5000) / 1000, rng.uniform(0, 5)])
     if kind == "pulse":
         period = rng.choice([rng.randrange(1, 10000) / 1000, rng.uniform(0.001, 20), 2000.0])
@@ -361,6 +408,16 @@ def random_spec(rng: random.Random) -> RunSpec:
     if kind == "sine":
         ref["freq_hz"] = 10 ** rng.uniform(-2, 2)
         ref["phase_rad"] = rng.uniform(-10, 10)
+    if kind == "pulse2":
+        # Whole µs: the runner's period then does not drift from the runtime's (PROTOCOL.md).
+        period = rng.choice([rng.randrange(1, 10000) / 1000, rng.randrange(1, 20_000_000) / 1e6])
+        width = rng.choice([period, period / 2, rng.uniform(0, period)]) or period
+        ref.update(kind="pulse", period_s=period, width_s=width)
+        ref["amplitude2"] = rng.uniform(-mag, mag)
+    if kind == "chirp":
+        ref["f0_hz"] = rng.choice([0.0, 10 ** rng.uniform(-2, 1.5)])
+        ref["f1_hz"] = 10 ** rng.uniform(-2, 2)
+        ref["sweep_s"] = rng.choice([rng.randrange(1, 100_000) / 1000, rng.uniform(0.001, 200)])
     n = rng.randrange(0, 9)
 
     def matrix(rows: int, cols: int, scale: float) -> list[list[float]]:
@@ -386,12 +443,16 @@ NAMED = {
     "paper_pulse": paper_pulse,
     "pid_like": pid_like,
     "state_feedback_estimator": state_feedback_estimator,
+    "two_height_pulse": two_height_pulse,
+    "identification_chirp": identification_chirp,
 }
 
 
 def all_specs() -> list[RunSpec]:
-    rng = random.Random(20240611)
-    return [f() for f in NAMED.values()] + [random_spec(rng) for _ in range(300)]
+    """The named specs, 300 random ones of the first four kinds, 150 of the two newer ones."""
+    rng, newer = random.Random(20240611), random.Random(20250101)
+    specs = [f() for f in NAMED.values()] + [random_spec(rng) for _ in range(300)]
+    return specs + [random_spec(newer, ("pulse2", "chirp")) for _ in range(150)]
 
 
 def spec_floats(spec: RunSpec) -> list[float]:
@@ -446,20 +507,42 @@ def test_the_nxc_constants_match_the_python_side() -> None:
     names = ["COMPLETED", "ANGLE", "NONFINITE", "WATCHDOG", "ABORT", "BADSPEC", "LOGFILE"]
     assert [int(define(f"RS_{name}")) for name in names] == list(range(1, 8))
     assert len(p.Reason) == 8
+    kinds = {name: int(define(f"K_{name.upper()}")) for name in p.KIND_CODES}
+    assert kinds == p.KIND_CODES and int(define("K_PULSE2")) == p.KIND_PULSE2
+    slots = {"F0": p.I_F0, "F1": p.I_F1, "PH": p.I_PH, "DPH": p.I_DPH, "DDPH": p.I_DDPH}
+    assert {name: int(define(f"I_{name}")) for name in slots} == slots
+    assert (p.I_PH_LO, p.I_DPH_LO, p.I_DDPH_LO) == (p.I_PH + 1, p.I_DPH + 1, p.I_DDPH + 1)
+    assert int(define("PHASE_UNITS")) == p.PHASE_UNITS
+
+
+def test_the_tables_of_the_first_four_kinds_are_unchanged() -> None:
+    """The chirp and the two-height pulse came without a version change: a classic upload is
+    the same, message for message, as before them (PROTOCOL.md's example)."""
+    assert p.encode_spec(paper_pulse()) == [
+        "i0:10 1000 100 100000 0 2000 0 1 0 0 2500000 5000000",
+        "F0:0 5p2 0 1 0",
+        "S0:2 46414",
+        "G1",
+    ]
+    ints = p.spec_tables(RunSpec(10, 2.0, Sine(3.0, 0.5, 0.25))).ints
+    assert ints == (10, 200, 100, 100000, 0, 2000, 0, 3, 0, 42722830, 5368709, 128849019)
 
 
 # ---------------------------------------------------------------- round trip
 
 
-@pytest.mark.parametrize("spec", all_specs()[:3], ids=list(NAMED))
+@pytest.mark.parametrize("spec", all_specs()[: len(NAMED)], ids=list(NAMED))
 def test_named_specs_round_trip(spec: RunSpec) -> None:
-    """The paper's three controllers arrive on the brick as their float32 values."""
+    """The paper's three controllers and the Lab 1 identification inputs arrive on the brick as
+    their float32 values, and the brick generates their references."""
     check_round_trip(spec)
 
 
 def test_random_specs_round_trip() -> None:
-    """300 seeded random specs of every kind and order 0..8 round-trip."""
-    for spec in all_specs()[3:]:
+    """450 seeded random specs of every kind and order 0..8 round-trip."""
+    specs = all_specs()[len(NAMED) :]
+    assert {p.kind_code(s.reference) for s in specs} == set(range(6))
+    for spec in specs:
         check_round_trip(spec)
 
 
@@ -473,7 +556,9 @@ def check_round_trip(spec: RunSpec) -> None:
     assert all(replies.parse_ack(r).ok for r in mirror.replies)
     tables = p.spec_tables(spec)
     n_used = len(tables.floats)
-    assert mirror.iv == list(tables.ints)
+    n_ints = p.N_INT if isinstance(spec.reference, Chirp) else p.N_INT_BASIC
+    assert mirror.iv == [*tables.ints, *[0] * (p.N_INT - n_ints)]
+    assert len(tables.ints) == n_ints
     assert [float(v) for v in mirror.fv[:n_used]] == list(tables.floats)
     assert all(v == 0 for v in mirror.fv[n_used:])
     # Documented precision: float32 nearest, relative error ≤ 2**-24, tiny values flushed.
@@ -497,9 +582,12 @@ def check_reference(spec: RunSpec, mirror: BrickMirror) -> None:
         got = float(mirror.reference(t_ms))
         if isinstance(ref, Step | Pulse):
             assert got == float(F32(expected)) or near_pulse_edge(ref, t_ms / 1000.0), (ref, k)
+        elif isinstance(ref, Chirp) and not 0.0 <= t_ms / 1000.0 - ref.delay_s <= ref.sweep_s:
+            assert got == float(F32(ref.offset)), (ref, k)  # exactly the offset off the sweep
         else:
             worst = max(worst, abs(got - expected) / reference_scale(ref, t_ms / 1000.0))
-    # Ramp: float32 arithmetic; sine: polynomial + 2**-31-cycle phase steps (PROTOCOL.md).
+    # Ramp: float32 arithmetic; sine and chirp: polynomial, float32 and 2**-60-cycle phase
+    # steps (PROTOCOL.md).
     assert worst <= 4e-7
 
 
@@ -515,7 +603,7 @@ def near_pulse_edge(ref: Reference, t_s: float) -> bool:
 def reference_scale(ref: Reference, t_s: float) -> float:
     if isinstance(ref, Ramp):
         return abs(ref.offset) + abs(ref.slope_per_s) * max(t_s, ref.delay_s, 1.0) + 1e-30
-    assert isinstance(ref, Sine)
+    assert isinstance(ref, Sine | Chirp)
     return abs(ref.offset) + abs(ref.amplitude) + 1e-30
 
 
@@ -660,6 +748,43 @@ def test_specs_the_runner_cannot_hold_are_refused() -> None:
     )
     with pytest.raises(p.ProtocolError, match="float32"):
         p.encode_spec(RunSpec(10, 1.0, Step(1), controller=huge))
+    with pytest.raises(p.ProtocolError, match="2147 Hz"):
+        p.encode_spec(RunSpec(10, 1.0, Chirp(1.0, 0.5, 2500.0, 1.0)))
+    assert p.spec_tables(RunSpec(1000, 20000.0, Chirp(1.0, 0.0, 0.4, 1e6))).ints[p.I_P3] == 10**9
+
+
+def test_chirp_tables_hold_the_phase_recursion_exactly() -> None:
+    """Start, step and change of the phase are the exact φ of the sample instants to 2**-60
+    cycles, and the sweep starts and ends at the runtime's samples."""
+    ref = Chirp(30.0, 0.1, 5.0, 20.0, delay_s=1.0005, offset=2.5)
+    tables = p.spec_tables(RunSpec(10, 30.0, ref))
+    iv = tables.ints
+
+    def phase(t_ms: int) -> Fraction:
+        tau = Fraction(t_ms, 1000) - Fraction(ref.delay_s)
+        rate = (Fraction(ref.f1_hz) - Fraction(ref.f0_hz)) / (2 * Fraction(ref.sweep_s))
+        return Fraction(ref.f0_hz) * tau + rate * tau * tau
+
+    def slots(cycles: Fraction) -> int:
+        return round(cycles * 2**60) % 2**60
+
+    def got(slot: int) -> int:
+        return iv[slot] * 2**30 + iv[slot + 1]
+
+    assert (iv[p.I_KIND], iv[p.I_DMS], iv[p.I_P1], iv[p.I_P2], iv[p.I_P3]) == (
+        4,
+        1001,
+        500,
+        21010,
+        20000,
+    )
+    assert (iv[p.I_F0], iv[p.I_F1]) == (100_000, 5_000_000)
+    assert got(p.I_PH) == slots(phase(1010))  # the first sample at or after 1.0005 s
+    assert got(p.I_DPH) == slots(phase(1020) - phase(1010))
+    assert got(p.I_DDPH) == slots(phase(1030) - 2 * phase(1020) + phase(1010))
+    assert tables.floats[:3] == (2.5, 30.0, 0.0)
+    on = [k for k in range(3000) if ref.value(k / 100) != ref.offset]
+    assert (on[0] * 10, (on[-1] + 1) * 10) == (1010, iv[p.I_P2])
 
 
 # ---------------------------------------------------------------- replies, batches, log

@@ -15,7 +15,7 @@ from typing import Any
 import numpy as np
 import pytest
 
-from hardware.control.references import Pulse, Ramp, Reference, Sine, Step
+from hardware.control.references import Chirp, Pulse, Ramp, Reference, Sine, Step
 from hardware.control.runtime import ControllerRuntime, dot, samples_to_columns
 from hardware.control.runtime_kernels import tabulate
 from hardware.control.spec import Limits, LtiController, RunSpec
@@ -73,6 +73,9 @@ def _specs() -> dict[str, RunSpec]:
     specs["pulse-neg-3"] = RunSpec(3, 3.0, Pulse(-35.0, 0.7, 1.3, 0.25, 3.0))
     specs["lti4-2"] = RunSpec(2, 1.0, Step(50.0), _random_lti(4, 2))
     specs["too-short"] = RunSpec(10, 0.004, Step(10.0))
+    specs["chirp-1"] = RunSpec(1, 4.0, Chirp(40.0, 0.2, 6.0, 3.0, 0.5, 2.0))
+    specs["chirp-pi-5"] = RunSpec(5, 4.0, Chirp(90.0, 0.1, 3.0, 3.5, 0.25), _pi(0.4, 0.8, 0.005))
+    specs["pulse2-10"] = RunSpec(10, 6.0, Pulse(20.0, 0.5, 1.0, 0.1, 0.0, 8.0))
     return specs
 
 
@@ -198,15 +201,17 @@ CONTROLLERS = {
     "o3-unstable": _random_lti(3, 4, radius=1.3),
     "nonfinite": UNSTABLE,
 }
-REFERENCES: list[Reference] = [
-    Step(120.0, 0.4, -0.0),
-    Pulse(-25.0, 0.03, 0.1, 0.005),
-    Ramp(-150.0, 0.2, 3.0),
-    Sine(300.0, 1.7, -0.2, 0.5),
-]
+REFERENCES: dict[str, Reference] = {
+    "step": Step(120.0, 0.4, -0.0),
+    "pulse": Pulse(-25.0, 0.03, 0.1, 0.005),
+    "pulse2": Pulse(-25.0, 0.03, 0.1, 0.005, 1.0, 40.0),
+    "ramp": Ramp(-150.0, 0.2, 3.0),
+    "sine": Sine(300.0, 1.7, -0.2, 0.5),
+    "chirp": Chirp(300.0, 0.3, 8.0, 7.0, 0.6, 0.5),
+}
 
 
-@pytest.mark.parametrize("reference", REFERENCES, ids=lambda r: r.kind)
+@pytest.mark.parametrize("reference", list(REFERENCES.values()), ids=list(REFERENCES))
 @pytest.mark.parametrize("controller", list(CONTROLLERS.values()), ids=list(CONTROLLERS))
 @pytest.mark.parametrize("limits", [Limits(), Limits(17, 250.0)], ids=["default", "tight"])
 def test_run_loop_equals_the_step_loop(
@@ -287,6 +292,15 @@ def test_step_and_run_loop_mix() -> None:
         Ramp(-3.0, 0.5, -0.0),
         Sine(5.0, 0.5),
         Sine(-1.0, 13.1, 2.0, 0.25),
+        Pulse(20.0, 2.5, 5.0, amplitude2=8.0),
+        Pulse(-4.0, 0.007, 0.013, 0.021, -0.0, 3.0),
+        Pulse(1.0, 0.05, 0.1, amplitude2=2.0),
+        Pulse(1.0, 0.1, 0.1, amplitude2=-1.0),
+        Pulse(1.0, 5e-324, 5e-324, amplitude2=2.0),  # period counts past 2**53
+        Chirp(5.0, 0.5, 3.0, 10.0),
+        Chirp(-2.0, 0.0, 40.0, 7.3, 1.234, -0.0),
+        Chirp(1.0, 12.0, 0.1, 0.05, 0.0095),  # falling, a few samples long
+        Chirp(3.0, 0.2, 1e6, 29.0, 0.0, 1.0),  # far past Nyquist: large phases
     ],
     ids=repr,
 )

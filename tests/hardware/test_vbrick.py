@@ -11,8 +11,8 @@ import numpy as np
 import pytest
 from numpy.testing import assert_array_equal
 
-from hardware.control.references import Pulse, Step
-from hardware.control.spec import RunSpec
+from hardware.control.references import Chirp, Pulse, Step
+from hardware.control.spec import Limits, LtiController, RunSpec
 from hardware.nxt import errors
 from hardware.nxt.brick import Brick
 from hardware.nxt.lcp import OutputMode, RegulationMode, RunState
@@ -22,6 +22,7 @@ from hardware.nxt.runner.replies import Status, parse_batch, parse_status
 from hardware.sim.loop import simulate
 from hardware.sim.plant import Fault, NxtPlant
 from hardware.sim.vbrick import VirtualBrick
+from hardware.sim.vbrick_runner import check_tables, tables_to_spec
 from hardware.sim.vbrick_server import (
     BLUETOOTH,
     LatencyModel,
@@ -35,6 +36,15 @@ from tests.hardware.vbrick_helpers import RawLink, run_runner, upload_spec
 
 SEED = 7
 LAB1 = RunSpec(ts_ms=10, duration_s=10.0, reference=Pulse(20.0, 2.5, 5.0))
+PI = LtiController(
+    np.array([[1.0]]),
+    np.array([[0.125, -0.125]]),
+    np.array([[0.25]]),
+    np.array([[0.5, -0.5]]),
+    np.zeros((1, 1)),
+    np.array([0.5]),
+)
+CHIRP = RunSpec(5, 6.0, Chirp(60.0, 0.1, 4.0, 5.0, delay_s=0.2505, offset=-3.0), PI)
 
 
 def _no_vbrick_threads() -> bool:
@@ -412,6 +422,52 @@ def test_runner_abort_and_stop_program_mid_run(brick: Brick, vbrick: VirtualBric
     vbrick.advance_ms(10)
     assert brick.message_read(rp.STATUS_OUTBOX) == "V1:2 5 10 0"
     assert brick.get_output_state(0).power_pct == 0
+
+
+@pytest.mark.parametrize(
+    "spec",
+    [
+        LAB1,
+        RunSpec(10, 20.0, Pulse(20.0, 2.5, 5.0, amplitude2=8.0)),
+        RunSpec(3, 3.6, Pulse(-35.0, 0.7, 1.3, 0.25, 3.0, amplitude2=12.5), PI, Limits(40, 720.0)),
+        RunSpec(10, 3.0, Step(90.0, 0.5), PI),
+        CHIRP,
+        RunSpec(10, 22.0, Chirp(30.0, 0.1, 5.0, 20.0, 1.0, 2.5)),
+        RunSpec(1, 2.0, Chirp(-8.0, 40.0, 0.000001, 1.5)),
+        RunSpec(1000, 600.0, Chirp(25.0, 0.0, 0.45, 3000.0, 12.345678)),
+    ],
+    ids=["lab1", "pulse2", "pulse2-pi", "step-pi", "chirp-pi", "chirp", "falling", "slow"],
+)
+def test_runner_tables_decode_to_the_spec(spec: RunSpec) -> None:
+    """The emulation rebuilds exactly the spec the PC encoded (float32 levels, timing in whole
+    µs, chirp sweeps in whole ms and frequencies in whole µHz), so its runs are simulate()'s."""
+    tables = rp.spec_tables(spec)
+    ints = [*tables.ints, *[0] * (rp.N_INT - len(tables.ints))]
+    n_sets = len(rp.encode_tables(tables))
+    assert check_tables(ints, n_sets, [True] * n_sets)
+    assert tables_to_spec(ints, list(tables.floats)).to_dict() == spec.to_dict()
+
+
+def test_runner_refuses_chirp_tables_no_spec_can_hold() -> None:
+    """A chirp without a sweep or an f1, or with a phase part out of range, is refused."""
+    ints = list(rp.spec_tables(CHIRP).ints)
+    assert check_tables(ints, 1, [True])
+    for slot, bad in [(rp.I_P3, 0), (rp.I_F1, 0), (rp.I_F0, -1), (rp.I_P1, 1000)]:
+        assert not check_tables([*ints[:slot], bad, *ints[slot + 1 :]], 1, [True]), slot
+    for slot in range(rp.I_PH, rp.N_INT):
+        assert not check_tables([*ints[:slot], rp.PHASE_UNITS, *ints[slot + 1 :]], 1, [True])
+
+
+def test_runner_chirp_in_closed_loop_equals_simulate(brick: Brick, vbrick: VirtualBrick) -> None:
+    """A chirp through the runner protocol: the log is simulate() on the same plant, r in
+    float32 as the log file holds it."""
+    session = run_runner(brick, vbrick, CHIRP)
+    assert session.statuses[-1] == Status(1, State.DONE, Reason.COMPLETED, 1200, 0)
+    expected = simulate(CHIRP, NxtPlant.from_seed(SEED)).columns
+    columns = session.log.columns()
+    assert_array_equal(columns[[0, 2, 3]], expected[[0, 2, 3]])
+    assert_array_equal(columns[1], expected[1].astype(np.float32))
+    assert np.ptp(columns[2]) > 60  # it did move
 
 
 def test_serve_forever_returns_when_stopped() -> None:

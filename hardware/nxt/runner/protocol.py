@@ -21,11 +21,12 @@ import math
 from collections.abc import Sequence
 from dataclasses import dataclass
 from enum import IntEnum
+from fractions import Fraction
 from importlib import resources
 
 import numpy as np
 
-from hardware.control.references import Pulse, Ramp, Sine
+from hardware.control.references import Chirp, Pulse, Ramp, Reference, Sine
 from hardware.control.spec import FloatArray, RunSpec
 
 RUNNER_VERSION = 1
@@ -72,7 +73,10 @@ DEFAULT_WATCHDOG_MS = 2000
 MIN_WATCHDOG_MS = 100
 MAX_WATCHDOG_MS = 60_000
 
-N_INT = 12
+N_INT = 20
+"""Slots of the integer table on the brick. Only a chirp uses slots 12..19: the tables of the
+other kinds have the first ``N_INT_BASIC``, as before the chirp existed."""
+N_INT_BASIC = 12
 N_FLT = 109
 MAX_SAMPLES = 20_000
 """Most samples one run may log (the log file is 10 bytes per sample)."""
@@ -82,14 +86,29 @@ MAX_SETS = 31
 MAX_INT = 2**31 - 1
 MAX_PULSE_US = 999_999_999
 PHASE_UNITS = 2**30
-"""Sine phase: one cycle is 2**30 units; the per-sample step also has 30 bits below that."""
+"""Sine and chirp phase: one cycle is 2**30 units, with 30 more bits below that (2**-60
+cycles) in a second slot."""
+MAX_CHIRP_UHZ = MAX_INT
+"""Highest chirp frequency the table holds [µHz], about 2147 Hz: far above the Nyquist frequency
+of the shortest Ts (500 Hz at 1 ms)."""
 LOG_RECORD_BYTES = 10
 LOG_MARK = 127
 
-KIND_CODES = {"step": 0, "pulse": 1, "ramp": 2, "sine": 3}
+KIND_CODES = {"step": 0, "pulse": 1, "ramp": 2, "sine": 3, "chirp": 4}
+KIND_PULSE2 = 5
+"""Kind code of a pulse train with two heights (``Pulse.amplitude2`` set)."""
 
 # integer table slots (runner.nxc I_*)
 I_TS, I_N, I_UMAX, I_MAXANG, I_ORDER, I_HB, I_PORT, I_KIND, I_DMS, I_P1, I_P2, I_P3 = range(12)
+# chirp only: f0, f1 [µHz]; phase, phase step and its change per sample (2 slots each)
+I_F0, I_F1, I_PH, I_PH_LO, I_DPH, I_DPH_LO, I_DDPH, I_DDPH_LO = range(12, 20)
+
+
+def kind_code(reference: Reference) -> int:
+    """The reference kind code of table slot ``I_KIND``."""
+    if isinstance(reference, Pulse) and reference.amplitude2 is not None:
+        return KIND_PULSE2
+    return KIND_CODES[reference.kind]
 
 
 class ProtocolError(ValueError):
@@ -182,7 +201,8 @@ def checksum(messages: Sequence[str]) -> int:
 
 @dataclass(frozen=True)
 class RunnerTables:
-    """The runner's parameter tables: 12 integers and the used floats (float32 values)."""
+    """The runner's parameter tables: the used integers (12, or 20 for a chirp) and the used
+    floats (float32 values)."""
 
     ints: tuple[int, ...]
     floats: tuple[float, ...]
@@ -218,32 +238,38 @@ def spec_tables(
     ts = spec.ts_ms
     end_ms = n_samples * ts  # after the last sample instant
     ref = spec.reference
-    d_ms = p1 = p2 = p3 = 0
-    if isinstance(ref, Sine):
-        cycles = ref.freq_hz * ts / 1000.0
-        p1 = round((ref.phase_rad / (2 * math.pi) % 1.0) * PHASE_UNITS) % PHASE_UNITS
-        step = round((cycles - math.floor(cycles)) * PHASE_UNITS**2) % PHASE_UNITS**2
-        p2, p3 = divmod(step, PHASE_UNITS)
-        ref_floats = [ref.offset, ref.amplitude, 0.0]
-    else:
-        d_ms = _first_on_ms(ref.delay_s, end_ms)
-        if isinstance(ref, Ramp):
-            at_on = ref.offset + ref.slope_per_s * (d_ms / 1000.0 - ref.delay_s)
-            ref_floats = [ref.offset, at_on, ref.slope_per_s / 1000.0]
-        else:
-            ref_floats = [ref.offset, ref.offset + ref.amplitude, 0.0]
-        if isinstance(ref, Pulse):
-            p1, p2, p3 = _pulse_ints(ref, d_ms, end_ms)
-    kind = KIND_CODES[ref.kind]
+    d_ms = 0 if isinstance(ref, Sine) else _first_on_ms(ref.delay_s, end_ms)
+    ref_ints, ref_floats = _reference_slots(ref, ts, d_ms, n_samples)
     limits = spec.limits
     max_angle = min(MAX_INT, math.floor(limits.max_angle_deg))
     ctl = spec.controller
-    head = [ts, n_samples, limits.u_max, max_angle, ctl.order, watchdog_ms, port, kind]
-    ints = (*head, d_ms, p1, p2, p3)
+    head = [ts, n_samples, limits.u_max, max_angle, ctl.order, watchdog_ms, port, kind_code(ref)]
+    ints = (*head, d_ms, *ref_ints)
     matrices: list[FloatArray] = [ctl.D[0], ctl.C[0], ctl.A.reshape(-1), ctl.B.reshape(-1)]
     matrices += [ctl.E[:, 0], ctl.x0]
     values = [*ref_floats, *(float(v) for m in matrices for v in m)]
     return RunnerTables(ints, tuple(float32(v) for v in values))
+
+
+def _reference_slots(
+    ref: Reference, ts: int, d_ms: int, n_samples: int
+) -> tuple[list[int], list[float]]:
+    """Integer slots 9.. and float slots 0..2 of ``ref`` (PROTOCOL.md, parameter tables)."""
+    if isinstance(ref, Sine):
+        cycles = ref.freq_hz * ts / 1000.0
+        p1 = round((ref.phase_rad / (2 * math.pi) % 1.0) * PHASE_UNITS) % PHASE_UNITS
+        step = round((cycles - math.floor(cycles)) * PHASE_UNITS**2) % PHASE_UNITS**2
+        return [p1, *divmod(step, PHASE_UNITS)], [ref.offset, ref.amplitude, 0.0]
+    if isinstance(ref, Chirp):
+        return _chirp_ints(ref, ts, d_ms, n_samples), [ref.offset, ref.amplitude, 0.0]
+    if isinstance(ref, Ramp):
+        at_on = ref.offset + ref.slope_per_s * (d_ms / 1000.0 - ref.delay_s)
+        return [0, 0, 0], [ref.offset, at_on, ref.slope_per_s / 1000.0]
+    on = ref.offset + ref.amplitude
+    if isinstance(ref, Pulse):
+        odd = 0.0 if ref.amplitude2 is None else ref.offset + ref.amplitude2
+        return list(_pulse_ints(ref, d_ms, n_samples * ts)), [ref.offset, on, odd]
+    return [0, 0, 0], [ref.offset, on, 0.0]
 
 
 def _pulse_ints(ref: Pulse, d_ms: int, end_ms: int) -> tuple[int, int, int]:
@@ -258,6 +284,56 @@ def _pulse_ints(ref: Pulse, d_ms: int, end_ms: int) -> tuple[int, int, int]:
         width_us = min(width_us, MAX_PULSE_US)
         period_us = MAX_PULSE_US
     return e_us, max(width_us, 0), max(period_us, 1)
+
+
+def _chirp_ints(ref: Chirp, ts: int, d_ms: int, n_samples: int) -> list[int]:
+    """Slots 9..19 of a chirp: its parameters, then the runner's phase recursion.
+
+    The phase φ(τ) = f0·τ + (f1 − f0)·τ²/(2·sweep) [cycles] at the sample instants from the
+    first one at or after ``d_ms`` on is computed exactly (in rationals, from the spec's floats)
+    and rounded to 2**-60 cycles: at that first sample, the step to the next sample, and the
+    change of the step per sample (constant: φ is quadratic), each modulo one cycle.
+    """
+    delay_us = round(ref.delay_s * 1e6)
+    k_on = -(-d_ms // ts)  # the first sample at or after d_ms
+    exact = [
+        min(max(d_ms * 1000 - delay_us, 0), 999),
+        _sweep_end_ms(ref, ts, k_on, n_samples),
+        max(1, round(ref.sweep_s * 1000.0)),  # ≤ 1e9: references.MAX_MAGNITUDE
+        round(ref.f0_hz * 1e6),
+        max(1, round(ref.f1_hz * 1e6)),
+    ]
+    if max(exact[3:]) > MAX_CHIRP_UHZ:
+        raise ProtocolError("the runner takes chirp frequencies up to 2147 Hz")
+    step = Fraction(ts, 1000)
+    tau = k_on * step - Fraction(ref.delay_s)
+    f0 = Fraction(ref.f0_hz)
+    rate = (Fraction(ref.f1_hz) - f0) / (2 * Fraction(ref.sweep_s))  # [cycles/s²]
+    phase = f0 * tau + rate * tau * tau
+    phase_step = f0 * step + rate * (2 * tau * step + step * step)
+    recursion = [phase, phase_step, 2 * rate * step * step]
+    return exact + [slot for value in recursion for slot in _phase_slots(value)]
+
+
+def _sweep_end_ms(ref: Chirp, ts: int, k_on: int, n_samples: int) -> int:
+    """Time [ms] of the first sample from ``k_on`` on after the sweep (``Chirp.value``'s test
+    τ > sweep_s on the runtime's sample times), ``n_samples·ts`` when there is none."""
+
+    def after(k: int) -> bool:
+        return k * ts / 1000 - ref.delay_s > ref.sweep_s
+
+    k = min(n_samples, max(k_on, math.ceil((ref.delay_s + ref.sweep_s) * 1000.0 / ts)))
+    while k > k_on and after(k - 1):
+        k -= 1
+    while k < n_samples and not after(k):
+        k += 1
+    return k * ts
+
+
+def _phase_slots(cycles: Fraction) -> tuple[int, int]:
+    """``cycles`` modulo 1 to the nearest 2**-60: (2**-30-cycle part, 2**-60-cycle part)."""
+    units = round(cycles * PHASE_UNITS**2) % PHASE_UNITS**2
+    return divmod(units, PHASE_UNITS)
 
 
 # ---------------------------------------------------------------- tables → messages
