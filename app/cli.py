@@ -201,6 +201,10 @@ def build_parser() -> argparse.ArgumentParser:
 
 def main(argv: list[str] | None = None) -> int:
     """Entry point of the ``nxtlab`` console script."""
+    # The labs solve many tiny matrix problems per request: BLAS threads only add overhead
+    # (2-3x slower designs measured with OpenBLAS's default threading). Set before numpy loads.
+    for name in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
+        os.environ.setdefault(name, "1")
     logging.basicConfig(level=logging.INFO, format="%(asctime)s %(levelname)s %(name)s %(message)s")
     args = build_parser().parse_args(argv)
     code: int = args.func(args)

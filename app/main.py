@@ -17,6 +17,7 @@ from app.core.db import make_engine, make_sessionmaker
 from app.core.deps import get_current_user
 from app.core.errors import install_error_handlers
 from app.core.settings import Settings
+from app.labs.router import router as labs_router
 from app.realtime import agent_ws, viewer_ws
 from app.realtime.agents import AgentRegistry
 from app.realtime.hub import Hub
@@ -32,7 +33,7 @@ FRONTEND = Path(__file__).resolve().parent.parent / "frontend"
 
 def _api_router() -> APIRouter:
     authenticated = APIRouter(dependencies=[Depends(get_current_user)])
-    for router in (users_router, stations_router, runs_router):
+    for router in (users_router, stations_router, runs_router, labs_router):
         authenticated.include_router(router)
     return authenticated
 

@@ -2,6 +2,7 @@
 
 from app.core.db import Base
 from app.courses.models import Course, CourseGroup, Team, TeamMember
+from app.labs.models import TeamModel
 from app.runs.models import Run, RunData
 from app.stations.models import Station
 from app.users.models import ApiToken, User
@@ -16,5 +17,6 @@ __all__ = [
     "Station",
     "Team",
     "TeamMember",
+    "TeamModel",
     "User",
 ]

@@ -4,7 +4,9 @@
 definition of an experiment's semantics) against either
 
 - the faithful simulated motor (:class:`hardware.sim.plant.NxtPlant`: friction, backlash,
-  battery sag), with the model's k and ωn. It is critically damped and models friction rather
+  battery sag) whose identified gain is the model's k (its core gain is steeper by the friction,
+  :func:`hardware.sim.plant.params_for_model`) and whose ωn is the model's; the paper's model
+  gives exactly the nominal station. It is critically damped and models friction rather
   than a dead zone, so a model's ζ ≠ 1 or dead zone is not used (a warning says so); ``seed``
   draws the per-station spread of ``hardware.sim.plant.spread_params`` around those values;
 - or the model itself (:class:`app.labs.linear_plant.LinearPlant`: exact zero-order hold, the
@@ -13,7 +15,7 @@ definition of an experiment's semantics) against either
 
 from __future__ import annotations
 
-from dataclasses import dataclass, replace
+from dataclasses import dataclass
 from typing import Literal
 
 from app.labs.errors import LabWarning
@@ -22,7 +24,7 @@ from app.labs.plant import PlantModel
 from hardware.control.runtime import RunResult
 from hardware.control.spec import RunSpec
 from hardware.sim.loop import Plant, simulate
-from hardware.sim.plant import NxtPlant, PlantParams
+from hardware.sim.plant import NxtPlant, params_for_model
 
 
 @dataclass(frozen=True)
@@ -43,7 +45,7 @@ def predict(
     """
     if not faithful:
         return Prediction(simulate(spec, LinearPlant(model)), "model", ())
-    base = replace(PlantParams(), k_deg_s=model.k, wn_rad_s=model.wn_rad_s)
+    base = params_for_model(model.k, model.wn_rad_s)
     plant: Plant = NxtPlant(base) if seed is None else NxtPlant.from_seed(seed, base)
     return Prediction(simulate(spec, plant), "faithful", _faithful_advice(model))
 

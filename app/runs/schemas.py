@@ -7,6 +7,8 @@ from typing import Annotated, Any, Literal
 
 from pydantic import BaseModel, ConfigDict, Field
 
+from app.labs.controller_schemas import PidControllerIn, StateSpaceControllerIn
+
 Finite = Annotated[float, Field(allow_inf_nan=False, ge=-1e6, le=1e6)]
 Positive = Annotated[float, Field(allow_inf_nan=False, gt=0, le=1e6)]
 NonNegative = Annotated[float, Field(allow_inf_nan=False, ge=0, le=1e6)]
@@ -27,7 +29,11 @@ class StepRef(_Strict):
 
 
 class PulseRef(_Strict):
-    """Pulse train; the paper's Lab 1 input is amplitude 20, width 2.5 s, period 5 s."""
+    """Pulse train; the paper's Lab 1 input is amplitude 20, width 2.5 s, period 5 s.
+
+    ``amplitude2``: every other pulse has this height instead (two heights separate a dead
+    zone from the gain in a Lab 1 fit).
+    """
 
     kind: Literal["pulse"]
     amplitude: Finite
@@ -35,6 +41,7 @@ class PulseRef(_Strict):
     period_s: Positive
     delay_s: NonNegative = 0.0
     offset: Finite = 0.0
+    amplitude2: Finite | None = None
 
 
 class RampRef(_Strict):
@@ -56,7 +63,21 @@ class SineRef(_Strict):
     offset: Finite = 0.0
 
 
-Reference = Annotated[StepRef | PulseRef | RampRef | SineRef, Field(discriminator="kind")]
+class ChirpRef(_Strict):
+    """A linear frequency sweep from ``f0_hz`` to ``f1_hz`` over ``sweep_s``, then ``offset``."""
+
+    kind: Literal["chirp"]
+    amplitude: Finite
+    f0_hz: NonNegative
+    f1_hz: Positive
+    sweep_s: Positive
+    delay_s: NonNegative = 0.0
+    offset: Finite = 0.0
+
+
+Reference = Annotated[
+    StepRef | PulseRef | RampRef | SineRef | ChirpRef, Field(discriminator="kind")
+]
 
 
 class OpenLoop(_Strict):
@@ -81,7 +102,12 @@ class LtiControllerIn(_Strict):
     x0: list[Annotated[float, Field(allow_inf_nan=False)]] | None = None
 
 
-Controller = Annotated[OpenLoop | LtiControllerIn, Field(discriminator="kind")]
+Controller = Annotated[
+    OpenLoop | LtiControllerIn | PidControllerIn | StateSpaceControllerIn,
+    Field(discriminator="kind"),
+]
+"""``open_loop`` and ``lti`` run as given; ``pid`` and ``state_space`` designs are compiled by
+the server (app/labs) at the run's ``ts_ms``, and the run keeps both the design and the matrices."""
 
 
 class LimitsIn(_Strict):
@@ -118,7 +144,10 @@ class RunRead(BaseModel):
     ts_ms: int
     duration_s: float
     reference: dict[str, Any]
-    controller: dict[str, Any]
+    controller: dict[str, Any] = Field(description="the controller as submitted (the design)")
+    compiled_controller: dict[str, Any] = Field(
+        description="the universal-form matrices the station executes (A, B, C, D, E, x0)"
+    )
     limits: dict[str, Any]
     n_samples: int
     queue_position: int | None = None

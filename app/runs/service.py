@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+from dataclasses import asdict
 from datetime import timedelta
 from typing import Any
 
@@ -12,8 +13,12 @@ from app.core.db import utcnow
 from app.core.errors import Conflict, Forbidden, InvalidInput, NotFound, invalid_from_spec
 from app.core.settings import Settings
 from app.courses.service import team_ids_for
+from app.labs import team_models
+from app.labs.controller_schemas import PlantIn, StateSpaceControllerIn
+from app.labs.controllers import compile_controller
+from app.labs.plant import PlantModel
 from app.runs.models import Run, RunData, RunStatus
-from app.runs.schemas import RunCreate, RunRead
+from app.runs.schemas import LtiControllerIn, OpenLoop, RunCreate, RunRead
 from app.stations.models import Station
 from app.users.models import User
 from hardware.control.errors import SpecError
@@ -22,26 +27,49 @@ from hardware.control.spec import LtiController, spec_from_dict
 MAX_SAMPLES = 200_000
 
 
-def _compile_controller(body: RunCreate) -> dict[str, Any]:
-    if body.controller.kind == "open_loop":
-        return LtiController.open_loop().to_dict()
-    return body.controller.model_dump(exclude={"kind"}, exclude_none=True)
+def _compile_controller(
+    db: Session, *, body: RunCreate, team_id: int | None
+) -> tuple[dict[str, Any], dict[str, Any]]:
+    """(compiled matrices, the controller as the run records its request).
+
+    A state-space design without a plant records the plant it was designed on (the team's
+    model or the paper's), so that the stored request reproduces the run.
+    """
+    controller = body.controller
+    request = controller.model_dump(mode="json")
+    if isinstance(controller, OpenLoop):
+        return LtiController.open_loop().to_dict(), request
+    if isinstance(controller, LtiControllerIn):
+        return controller.model_dump(exclude={"kind"}, exclude_none=True), request
+    default = PlantModel.paper()
+    if isinstance(controller, StateSpaceControllerIn) and controller.plant is None:
+        default = team_models.plant_for_team(db, team_id=team_id).model
+        request["plant"] = PlantIn(**asdict(default)).model_dump(mode="json")
+    compiled = compile_controller(controller, ts_ms=body.ts_ms, default_plant=default)
+    return compiled.to_dict(), request
 
 
-def _compiled_spec(body: RunCreate, settings: Settings) -> dict[str, Any]:
+def compile_spec(
+    db: Session, *, body: RunCreate, settings: Settings, team_id: int | None
+) -> tuple[dict[str, Any], dict[str, Any]]:
+    """(the spec a station executes, the controller request to store) for ``body``.
+
+    Designs default to ``team_id``'s model. Raises ``InvalidInput`` naming the bad field.
+    """
     if body.duration_s > settings.max_duration_s:
         raise InvalidInput(f"must be at most {settings.max_duration_s:g} s", field="duration_s")
     if body.duration_s * 1000 / body.ts_ms > MAX_SAMPLES:
         raise InvalidInput(f"duration_s / ts gives over {MAX_SAMPLES} samples", field="duration_s")
+    controller, request = _compile_controller(db, body=body, team_id=team_id)
     raw = {
         "ts_ms": body.ts_ms,
         "duration_s": body.duration_s,
         "reference": body.reference.model_dump(),
-        "controller": _compile_controller(body),
+        "controller": controller,
         "limits": body.limits.model_dump(),
     }
     try:
-        return spec_from_dict(raw).to_dict()
+        return spec_from_dict(raw).to_dict(), request
     except SpecError as err:
         raise invalid_from_spec(err) from err
 
@@ -65,15 +93,16 @@ def create(db: Session, *, user: User, body: RunCreate, settings: Settings) -> R
             raise InvalidInput(f"no station with id {body.station_id}", field="station_id")
         if station.in_maintenance:
             raise Conflict(f"station {station.name} is in maintenance", field="station_id")
-    spec = _compiled_spec(body, settings)
+    team_id = _team_for_new_run(db, user=user, team_id=body.team_id)
+    spec, controller = compile_spec(db, body=body, settings=settings, team_id=team_id)
     run = Run(
         created_by_id=user.id,
-        team_id=_team_for_new_run(db, user=user, team_id=body.team_id),
+        team_id=team_id,
         requested_station_id=body.station_id,
         label=body.label,
         ts_ms=body.ts_ms,
         duration_s=body.duration_s,
-        request=body.model_dump(mode="json"),
+        request={**body.model_dump(mode="json"), "controller": controller},
         spec=spec,
         status=RunStatus.QUEUED,
     )
@@ -143,6 +172,7 @@ def to_read(db: Session, *, run: Run, online_stations: int = 1) -> RunRead:
         duration_s=run.duration_s,
         reference=spec["reference"],
         controller=request.get("controller", {}),
+        compiled_controller=spec["controller"],
         limits=spec["limits"],
         n_samples=run.n_samples,
         queue_position=position,

@@ -85,6 +85,20 @@ class PlantParams:
         return cls(k_deg_s, wn_rad_s, 0.0, FrictionParams.off(), BatteryParams(internal_ohm=0.0))
 
 
+PAPER_K_DEG_S = 8.34
+"""The paper's identified gain [°/(s·power unit)], which the nominal plant reproduces."""
+
+
+def params_for_model(
+    k_deg_s: float, wn_rad_s: float, base: PlantParams | None = None
+) -> PlantParams:
+    """The faithful plant whose *identified* gain is ``k_deg_s`` (the k a student's fit gives)
+    and whose ωn is ``wn_rad_s``: the core gain of ``base`` (default: nominal) scaled by
+    ``k_deg_s / 8.34``, friction and battery kept. The paper's model gives ``base`` itself."""
+    base = base or PlantParams()
+    return replace(base, k_deg_s=base.k_deg_s * (k_deg_s / PAPER_K_DEG_S), wn_rad_s=wn_rad_s)
+
+
 def spread_params(seed: int, base: PlantParams | None = None) -> PlantParams:
     """Per-station parameters from ``seed``: k ±10 %, ωn ±15 %, friction levels ±20 % and a
     random ripple phase around ``base`` (the nominal plant by default)."""

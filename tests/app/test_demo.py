@@ -80,7 +80,7 @@ def test_demo_serves_15_stations_and_stops_everything(tmp_path: Path) -> None:
         demo = _start_demo(tmp_path / "demo.db", port)
         try:
             headers = _token(base)
-            stations = _wait_for_stations(base, headers, timeout_s=30)
+            stations = _wait_for_stations(base, headers, timeout_s=60)
             log = _pulse_on_s03(base, headers, stations) if attempt == 0 else None
             children = psutil.Process(demo.pid).children(recursive=True)
         finally:

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from dataclasses import replace
+
 import control
 import numpy as np
 import pytest
@@ -141,11 +143,13 @@ def test_predict_with_the_model_plant() -> None:
 
 
 def test_predict_with_the_faithful_plant() -> None:
-    """NxtPlant with the model's k and ωn (seeded spread when asked); ζ and d are not used."""
+    """NxtPlant whose identified gain is the model's k, with its ωn (seeded spread when asked);
+    ζ and d are not used; the paper's model is exactly the nominal station."""
     spec = RunSpec(10, 5.0, Step(200.0), compile_pid(PidGains(0.5), 10))
     model = PlantModel(8.0, 0.8, 35.0, deadzone=2.0)
     prediction = predict(spec, model, faithful=True)
-    direct = simulate(spec, NxtPlant(PlantParams(k_deg_s=8.0, wn_rad_s=35.0)))
+    core = PlantParams().k_deg_s * 8.0 / 8.34
+    direct = simulate(spec, NxtPlant(replace(PlantParams(), k_deg_s=core, wn_rad_s=35.0)))
     assert_array_equal(prediction.result.columns, direct.columns)
     codes = [w.code for w in prediction.warnings]
     assert codes == ["faithful_plant_critically_damped", "faithful_plant_has_friction"]
@@ -153,6 +157,8 @@ def test_predict_with_the_faithful_plant() -> None:
     again = predict(spec, model, faithful=True, seed=4)
     assert_array_equal(seeded.result.columns, again.result.columns)
     assert not np.array_equal(seeded.result.columns, prediction.result.columns)
+    station = predict(spec, PlantModel.paper(), faithful=True, seed=4).result.columns
+    assert_array_equal(station, simulate(spec, NxtPlant.from_seed(4)).columns)
 
 
 def test_predicted_unstable_design_limit_cycles_at_full_power() -> None:

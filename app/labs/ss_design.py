@@ -1,0 +1,186 @@
+"""``POST /api/v1/designs/state-space``: a Lab 3 design (eq. 6, or eq. 4 when continuous)."""
+
+from __future__ import annotations
+
+from typing import Any
+
+import control
+import numpy as np
+from sqlalchemy.orm import Session
+
+from app.core.settings import Settings
+from app.labs import controllers, service, team_models, wire
+from app.labs.analysis import is_stable, margins
+from app.labs.compile import loop_margins, measurement_loop
+from app.labs.continuous import respond
+from app.labs.controllers import api_fields
+from app.labs.errors import LabWarning
+from app.labs.schemas import StateSpaceDesignIn, StateSpaceDesignOut
+from app.labs.statespace import PoleSpec, acker, design_continuous, step_overshoot_pct
+from app.labs.team_models import ResolvedPlant
+from app.users.models import User
+
+
+def _verdict(stable: bool, discrete: bool) -> str:
+    if stable:
+        return "stable: every closed-loop pole (controller and estimator) is " + (
+            "inside the unit circle" if discrete else "in the left half-plane"
+        )
+    return (
+        "unstable: a closed-loop pole lies "
+        + ("on or outside the unit circle" if discrete else "on or right of the imaginary axis")
+        + ". The prediction shows it; on a station the run's limits contain it."
+    )
+
+
+def _common(plant: ResolvedPlant, body: StateSpaceDesignIn) -> dict[str, Any]:
+    f, g, h = plant.model.realization()
+    return {
+        "plant": service.plant_out(plant),
+        "ts_ms": body.ts_ms,
+        "zeta_cl": body.zeta_cl,
+        "wn_cl_rad_s": body.wn_cl_rad_s,
+        "p": body.p,
+        "output_feedback_only": body.output_feedback_only,
+        "F": wire.matrix(f, "plant"),
+        "G": wire.matrix(g, "plant"),
+        "H_continuous": wire.matrix(h, "plant"),
+    }
+
+
+def _discrete(plant: ResolvedPlant, body: StateSpaceDesignIn, ts_ms: int) -> StateSpaceDesignOut:
+    found = controllers.design_state_space(body, plant.model, ts_ms)
+    design, estimator, controller = found.design, found.estimator, found.controller
+    dp = design.plant
+    loop = measurement_loop(controller, dp)
+    poles = np.asarray(control.feedback(loop, 1).poles(), dtype=np.complex128)
+    margins_found, notes = wire.guarded_margins(lambda: loop_margins(controller, dp))
+    stable = is_stable(poles, True)
+    spec = service.run_spec(
+        ts_ms=ts_ms,
+        duration_s=body.duration_s,
+        reference=service.reference_dict(body.reference, service.STEP),
+        controller=controller,
+        limits=body.limits,
+    )
+    prediction, advice = service.predicted(spec, plant, model=body.model, seed=body.seed)
+    est_fields: dict[str, Any] = {
+        "gamma": None,
+        "estimator": "none",
+        "L": None,
+        "Lp": None,
+        "Lc": None,
+        "estimator_poles_s": None,
+        "estimator_poles_z": None,
+    }
+    if estimator is not None:
+        est_fields = {
+            "gamma": estimator.gamma,
+            "estimator": estimator.form,
+            "L": wire.matrix(estimator.L, "gamma"),
+            "Lp": wire.matrix(estimator.Lp, "gamma"),
+            "Lc": wire.matrix(estimator.Lc, "gamma"),
+            "estimator_poles_s": wire.pairs(estimator.s_poles),
+            "estimator_poles_z": wire.pairs(estimator.z_poles),
+        }
+    unstable = [] if stable else [LabWarning("unstable", _verdict(False, True))]
+    return StateSpaceDesignOut(
+        **_common(plant, body),
+        **est_fields,
+        **margins_found.model_dump(),
+        H=wire.matrix(dp.H, "ts_ms"),
+        alpha=None,
+        a=wire.vector(dp.a, "ts_ms"),
+        b=wire.vector(dp.b, "ts_ms"),
+        Phi=wire.matrix(dp.Phi, "ts_ms"),
+        Gamma=wire.matrix(dp.Gamma, "ts_ms"),
+        beta=wire.vector(design.beta, "ts_ms"),
+        K=wire.matrix(design.K, "ts_ms"),
+        kp=design.kp,
+        k_total=wire.matrix(design.k_total, "ts_ms"),
+        desired_poles_s=wire.pairs(design.poles.s_poles()),
+        desired_poles_z=wire.pairs(design.z_poles),
+        closed_loop_poles=wire.pairs(poles),
+        pole_plane="z",
+        stable=stable,
+        verdict=_verdict(stable, True),
+        overshoot_pct=None,
+        controller=service.controller_out(controller),
+        prediction=prediction,
+        warnings=wire.warnings_out([*found.warnings, *unstable, *notes, *advice]),
+    )
+
+
+def _continuous(plant: ResolvedPlant, body: StateSpaceDesignIn) -> StateSpaceDesignOut:
+    model = plant.model
+    with api_fields():
+        poles = PoleSpec(body.zeta_cl, body.wn_cl_rad_s, body.p)
+        design = design_continuous(model, poles)
+    f, g, h = model.realization()
+    k = np.zeros((1, 3)) if body.output_feedback_only else design.K
+    k_total = k + design.kp * h
+    a_cl = f - g @ k_total
+    closed = np.asarray(np.linalg.eigvals(a_cl), dtype=np.complex128)
+    stable = is_stable(closed, False)
+    margins_found, notes = wire.guarded_margins(lambda: margins(control.ss(f, g, k_total, 0)))
+    response = respond(
+        control.ss(a_cl, g * design.kp, h, 0),
+        control.ss(a_cl, g * design.kp, -k_total, design.kp),
+        reference=service.reference_of(body.reference, service.STEP),
+        duration_s=body.duration_s,
+        limits=service.limits_of(body.limits),
+    )
+    no_estimator = body.gamma is None or body.output_feedback_only
+    est_poles = None if no_estimator else poles.s_poles() * (body.gamma or 1.0)
+    gain = None
+    if est_poles is not None:
+        with api_fields():
+            gain = wire.matrix(acker(f.T, h.T, est_poles).T, "gamma")
+    overshoot: float | None = design.overshoot_pct
+    if body.output_feedback_only:
+        overshoot = step_overshoot_pct(a_cl, g * design.kp, h) if stable else None
+    unstable = [] if stable else [LabWarning("unstable", _verdict(False, False))]
+    return StateSpaceDesignOut(
+        **_common(plant, body),
+        **margins_found.model_dump(),
+        gamma=None if est_poles is None else body.gamma,
+        estimator="none" if est_poles is None else body.estimator,
+        H=wire.matrix(h, "plant"),
+        alpha=wire.vector(design.alpha, "p"),
+        a=[2.0 * model.zeta * model.wn_rad_s, model.wn_rad_s**2, 0.0],
+        b=[model.k * model.wn_rad_s**2],
+        Phi=None,
+        Gamma=None,
+        beta=None,
+        K=wire.matrix(k, "p"),
+        kp=design.kp,
+        k_total=wire.matrix(k_total, "p"),
+        L=gain,
+        Lp=None,
+        Lc=None,
+        desired_poles_s=wire.pairs(design.poles),
+        desired_poles_z=None,
+        estimator_poles_s=None if est_poles is None else wire.pairs(est_poles),
+        estimator_poles_z=None,
+        closed_loop_poles=wire.pairs(closed),
+        pole_plane="s",
+        stable=stable,
+        verdict=_verdict(stable, False),
+        overshoot_pct=wire.num(overshoot),
+        controller=None,
+        prediction=wire.continuous_prediction(response),
+        warnings=wire.warnings_out([*unstable, *notes]),
+    )
+
+
+@wire.quiet
+def design_state_space(
+    db: Session, *, user: User, body: StateSpaceDesignIn, settings: Settings
+) -> StateSpaceDesignOut:
+    """Eq. 6 with its estimator (or eq. 4 when ``ts_ms`` is null), compiled and predicted;
+    raises ``InvalidInput`` naming the field."""
+    service.check_duration(body.duration_s, body.ts_ms, settings)
+    plant = team_models.resolve(db, user=user, given=body.plant, team_id=body.team_id)
+    if body.ts_ms is None:
+        return _continuous(plant, body)
+    return _discrete(plant, body, body.ts_ms)
