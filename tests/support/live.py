@@ -124,6 +124,9 @@ class Agents:
             with contextlib.suppress(BaseException):  # kill() ends it with CancelledError
                 self._task.result(timeout=15)
         asyncio.run_coroutine_threadsafe(_cancel_leftovers(), self._loop).result(timeout=10)
+        # Let closing transports (a killed agent's websocket) finish before the loop stops, or
+        # the garbage collector later finds them "unclosed" in some other test.
+        asyncio.run_coroutine_threadsafe(asyncio.sleep(0.2), self._loop).result(timeout=5)
         shutdown = asyncio.run_coroutine_threadsafe(self._loop.shutdown_asyncgens(), self._loop)
         shutdown.result(timeout=5)
         self._loop.call_soon_threadsafe(self._loop.stop)
