@@ -11,6 +11,7 @@ from typing import Any
 from fastapi import APIRouter, Depends, FastAPI
 from fastapi.staticfiles import StaticFiles
 from fastapi.templating import Jinja2Templates
+from starlette.middleware.gzip import GZipMiddleware
 from starlette.middleware.sessions import SessionMiddleware
 
 from app.core.db import make_engine, make_sessionmaker
@@ -85,6 +86,8 @@ def create_app(settings: Settings) -> FastAPI:
         same_site="lax",
         https_only=settings.secure_cookies,
     )
+    # Pages, scripts and JSON series compress 3x (uPlot alone is 145 kB raw); websockets pass.
+    app.add_middleware(GZipMiddleware, minimum_size=1000)
     install_error_handlers(app)
     app.include_router(auth_public_router)
     app.include_router(_api_router())

@@ -1,11 +1,11 @@
-"""Page routes: login, the student's lab page, the instructor's stations page."""
+"""Page routes: login, the three lab pages, the instructor's stations page."""
 
 from __future__ import annotations
 
 from typing import Annotated, Any
 from urllib.parse import quote
 
-from fastapi import APIRouter, Form, Request
+from fastapi import APIRouter, Form, HTTPException, Request
 from fastapi.responses import HTMLResponse, RedirectResponse, Response
 
 from app.core.deps import SessionDep
@@ -98,11 +98,26 @@ def logout(request: Request, csrf_token: Annotated[str, Form()] = "") -> Redirec
     return RedirectResponse("/login", status_code=303)
 
 
+LAB_PAGES = {1: "lab.html", 2: "lab2.html", 3: "lab3.html"}
+
+
 @router.get("/lab", response_class=HTMLResponse, response_model=None)
 def lab_page(request: Request, db: SessionDep) -> Response:
-    """The student's page: pick a station, run the Lab 1 pulse, watch it live, download it."""
+    """The student's home: Lab 1 (run the pulse, watch it live, fit and save the model)."""
     user = _session_user(request, db)
     return _page(request, "lab.html", user) if user else _to_login(request)
+
+
+@router.get("/labs/{number}", response_class=HTMLResponse, response_model=None)
+def labs_page(request: Request, db: SessionDep, number: int) -> Response:
+    """Lab 1 (modelling), 2 (PID) or 3 (state space), for students and instructors alike."""
+    user = _session_user(request, db)
+    if user is None:
+        return _to_login(request)
+    template = LAB_PAGES.get(number)
+    if template is None:
+        raise HTTPException(status_code=404, detail=f"there is no lab {number}")
+    return _page(request, template, user)
 
 
 @router.get("/instructor", response_class=HTMLResponse, response_model=None)

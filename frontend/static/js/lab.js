@@ -1,8 +1,14 @@
-// The student's Lab 1 page: station picker, pulse run submission, live plot, downloads, history.
+// The Lab 1 page's run: station picker, pulse run submission, live plot and wheel, downloads,
+// history. It announces the run it shows on `document` ("lab:run" when it starts watching one,
+// "lab:data" with the stored log) for lab1.js, which fits the model.
 
-import { api, ApiError } from "./api.js";
+import { api } from "./api.js";
+import { clearErrors, showError } from "./form-errors.js";
 import { LivePlot } from "./live-plot.js";
+import { exportButtons } from "./plot-export.js";
 import { RunStream } from "./run-stream.js";
+import { loadStations as fillStations } from "./stations.js";
+import { lastFinite, Wheel } from "./wheel.js";
 
 const FINISHED = new Set(["completed", "failed", "cancelled", "interrupted"]);
 const STATUS_LABEL = {
@@ -23,11 +29,27 @@ const cancelButton = $("cancel");
 const stations = new Map(); // id → station
 let current = null; // the run being watched: {id, status, run, stream, poll}
 
+const wheel = new Wheel($("wheel"));
 const plot = new LivePlot($("plot"), {
   onDraw: (p) => {
     $("sample-count").textContent = String(p.count);
+    wheel.set(lastFinite(p.data.y_deg, p.length));
   },
 });
+
+const CSV_COLUMNS = ["t_s", "r", "y_deg", "u"];
+const plotTools = exportButtons(() => `lab1-run${current ? current.id : ""}`, "Motor angle and input", () => ({
+  uplot: plot.uplot,
+  title: `Lab 1: run #${current ? current.id : ""}, angle y and input u`,
+  names: CSV_COLUMNS,
+  columns: CSV_COLUMNS.map((name) => plot.data[name].subarray(0, plot.length)),
+}));
+plotTools.id = "plot-tools";
+$("plot").parentElement.after(plotTools); // below the plot and its wheel
+
+function announce(name, detail) {
+  document.dispatchEvent(new CustomEvent(name, { detail }));
+}
 
 function text(tag, content, className) {
   const el = document.createElement(tag);
@@ -67,25 +89,14 @@ function dataUrl(runId, format) {
 // ---- stations ---------------------------------------------------------------------------------
 
 async function loadStations() {
-  let list;
+  let found;
   try {
-    list = await api("/api/v1/stations");
+    found = await fillStations(select);
   } catch {
     return; // keep the last list; the next refresh will try again
   }
   stations.clear();
-  for (const s of list) stations.set(s.id, s);
-  const chosen = select.value;
-  const options = [new Option("Any idle station", "")];
-  for (const s of list) {
-    const kind = s.simulated ? "simulated" : s.kind;
-    const option = new Option(`${s.name} — ${s.status} (${kind})`, String(s.id));
-    option.dataset.name = s.name;
-    option.dataset.status = s.status;
-    options.push(option);
-  }
-  select.replaceChildren(...options);
-  if ([...select.options].some((o) => o.value === chosen)) select.value = chosen;
+  for (const [id, s] of found) stations.set(id, s);
   if (current) showStation(current.run);
 }
 
@@ -97,72 +108,33 @@ function numberOf(id) {
 }
 
 function requestBody() {
+  const reference = {
+    kind: "pulse",
+    amplitude: numberOf("amplitude"),
+    width_s: numberOf("width_s"),
+    period_s: numberOf("period_s"),
+  };
+  const second = numberOf("amplitude2");
+  if (second !== null) reference.amplitude2 = second; // two heights: the fit finds the dead zone
   return {
     station_id: select.value === "" ? null : Number(select.value),
     ts_ms: numberOf("ts_ms"),
     duration_s: numberOf("duration_s"),
-    reference: {
-      kind: "pulse",
-      amplitude: numberOf("amplitude"),
-      width_s: numberOf("width_s"),
-      period_s: numberOf("period_s"),
-    },
+    reference,
     controller: { kind: "open_loop" },
   };
 }
 
-function clearErrors() {
-  $("form-error").hidden = true;
-  for (const el of form.querySelectorAll(".field-error")) {
-    el.hidden = true;
-    el.textContent = "";
-  }
-  for (const el of form.querySelectorAll("[aria-invalid]")) el.removeAttribute("aria-invalid");
-}
-
-/** The input for an error location: exact, or ignoring a tagged union's tag ("reference.pulse.x"). */
-function inputFor(field) {
-  const parts = field.split(".");
-  for (const input of form.querySelectorAll("[data-field]")) {
-    const own = input.dataset.field.split(".");
-    if (own.join(".") === field) return input;
-    if (own[0] === parts[0] && own.at(-1) === parts.at(-1) && own.length > 1) return input;
-  }
-  return null;
-}
-
-function showError(err) {
-  const box = $("form-error");
-  const loose = [];
-  if (err instanceof ApiError && err.fields.length) {
-    for (const { field, msg } of err.fields) {
-      const input = field ? inputFor(field) : null;
-      const slot = input ? $(`${input.dataset.field}-error`) : null;
-      if (slot) {
-        slot.textContent = slot.textContent ? `${slot.textContent}; ${msg}` : msg;
-        slot.hidden = false;
-        input.setAttribute("aria-invalid", "true");
-      } else {
-        loose.push(field ? `${field}: ${msg}` : msg);
-      }
-    }
-    box.textContent = loose.length ? loose.join("; ") : "Please correct the marked fields.";
-  } else {
-    box.textContent = err instanceof Error ? err.message : String(err);
-  }
-  box.hidden = false;
-}
-
 form.addEventListener("submit", async (event) => {
   event.preventDefault();
-  clearErrors();
+  clearErrors(form, $("form-error"));
   startButton.disabled = true;
   try {
     const run = await api("/api/v1/runs", { method: "POST", json: requestBody() });
     watch(run);
     loadRuns();
   } catch (err) {
-    showError(err);
+    showError(form, $("form-error"), err);
     startButton.disabled = false;
   }
 });
@@ -240,7 +212,8 @@ function watch(run) {
   stopWatching();
   const watched = { id: run.id, status: run.status, run, ended: false, stream: null, poll: 0 };
   current = watched;
-  history.replaceState(null, "", `/lab?run=${run.id}`);
+  history.replaceState(null, "", `${location.pathname}?run=${run.id}`);
+  announce("lab:run", { run });
   $("run-id").textContent = `#${run.id}`;
   $("run-note").textContent = "";
   $("downloads").hidden = true;
@@ -307,7 +280,10 @@ async function finish(message) {
     const full = await api(dataUrl(watched.id, "json"));
     if (current !== watched) return;
     plot.replaceAll(full.columns, full.columns.map((name) => full.data[name]));
+    wheel.set(lastFinite(full.data.y_deg ?? []));
+    wheel.announce();
     showDownloads(watched.id);
+    announce("lab:data", { run: { ...watched.run, status: message.status }, data: full });
     if (full.complete === false) $("run-note").textContent = "The stored log is incomplete.";
   } catch (err) {
     if (current === watched) {
@@ -337,7 +313,7 @@ async function loadRuns() {
   const rows = runs.map((run) => {
     const tr = document.createElement("tr");
     tr.dataset.runId = String(run.id);
-    const view = link(`/lab?run=${run.id}`, `#${run.id}`);
+    const view = link(`${location.pathname}?run=${run.id}`, `#${run.id}`);
     view.addEventListener("click", (event) => {
       event.preventDefault();
       watch(run);

@@ -1,0 +1,222 @@
+// Lab 3: the state-space design (POST /api/v1/designs/state-space) with its matrices, poles,
+// gains and warnings, and the three experiments of Fig. 11 (γ = 10, γ = 0.84, K = 0), each
+// predicted and run on a motor with the measurement over the prediction.
+
+import { api } from "./api.js";
+import { Chart, PALETTE } from "./chart.js";
+import { linkContinuous, numberOf, PlantPicker, plantUsed, sampleTime } from "./design-form.js";
+import { clearErrors, showError } from "./form-errors.js";
+import { matrixTable, num, poles, showWarnings, vector } from "./format.js";
+import { MotorPanel } from "./motor-panel.js";
+import { chosenStation, keepStationsFresh } from "./stations.js";
+
+const $ = (id) => document.getElementById(id);
+const form = $("design-form");
+const picker = new PlantPicker($("plant-picker"));
+let last = null; // {body, design}: the last computed design (experiment (a))
+
+linkContinuous($("ts_ms"), $("ts-continuous"));
+
+function designBody() {
+  return {
+    plant: picker.plant(),
+    ts_ms: sampleTime($("ts_ms"), $("ts-continuous")),
+    zeta_cl: numberOf($("zeta_cl")),
+    wn_cl_rad_s: numberOf($("wn_cl_rad_s")),
+    p: numberOf($("p")),
+    gamma: numberOf($("gamma")),
+    estimator: $("estimator").value,
+    reference: {
+      kind: "pulse",
+      amplitude: numberOf($("amplitude")),
+      width_s: numberOf($("width_s")),
+      period_s: numberOf($("period_s")),
+    },
+    duration_s: numberOf($("duration_s")),
+  };
+}
+
+async function compute() {
+  clearErrors(form, $("form-error"));
+  form.dataset.state = "busy"; // "ready" once everything below is shown (tests wait for it)
+  $("compute").disabled = true;
+  const body = designBody();
+  try {
+    const design = await api("/api/v1/designs/state-space", { method: "POST", json: body });
+    last = { body, design };
+    show(design);
+    await experiments(body, design);
+    form.dataset.state = "ready";
+  } catch (err) {
+    showError(form, $("form-error"), err);
+    form.dataset.state = "error";
+  } finally {
+    $("compute").disabled = false;
+  }
+}
+
+form.addEventListener("submit", (event) => {
+  event.preventDefault();
+  compute();
+});
+
+// ---- the design ------------------------------------------------------------------------------
+
+function matrices(target, entries) {
+  const items = [];
+  for (const [name, rows] of entries) {
+    if (!rows) continue;
+    const figure = document.createElement("figure");
+    figure.className = "matrix-figure";
+    const caption = document.createElement("figcaption");
+    caption.textContent = name;
+    figure.append(caption, matrixTable(rows, name, 6));
+    items.push(figure);
+  }
+  target.replaceChildren(...items);
+}
+
+function margins(d) {
+  const gm = d.gain_margin == null ? "infinite" : `${num(d.gain_margin, 4)} (${num(d.gain_margin_db, 3)} dB)`;
+  const pm = d.phase_margin_deg == null ? "infinite" : `${num(d.phase_margin_deg, 4)}°`;
+  const os = d.overshoot_pct == null ? "" : `, step overshoot ${num(d.overshoot_pct, 3)} %`;
+  return `gain margin ${gm}, phase margin ${pm}${os}`;
+}
+
+function show(d) {
+  const verdict = $("verdict");
+  verdict.textContent = d.verdict.charAt(0).toUpperCase() + d.verdict.slice(1);
+  verdict.dataset.stable = String(d.stable);
+  $("plant-used").textContent = plantUsed(d.plant, picker.source());
+  showWarnings($("design-warnings"), d.warnings);
+  $("ss-K").textContent = vector(d.K, 6);
+  $("ss-kp").textContent = num(d.kp, 7);
+  $("ss-L").textContent = d.L ? `${vector(d.L, 6)}ᵀ (${d.estimator} form)` : "no estimator";
+  $("ss-ktotal").textContent = vector(d.k_total, 6);
+  $("ss-margins").textContent = margins(d);
+  matrices($("continuous-matrices"), [["F", d.F], ["G", d.G], ["H", d.H_continuous]]);
+  const discrete = d.ts_ms != null;
+  $("discrete-title").textContent = discrete
+    ? `Discrete model at Ts = ${d.ts_ms} ms (zoh)`
+    : "Discrete model: none (continuous design)";
+  matrices($("discrete-matrices"), discrete ? [["Φ", d.Phi], ["Γ", d.Gamma], ["H", d.H]] : []);
+  $("poles-s").textContent = poles(d.desired_poles_s);
+  $("poles-z").textContent = d.desired_poles_z ? poles(d.desired_poles_z) : "–";
+  $("char-label").textContent = discrete ? "β (eq. 5)" : "α (eq. 3)";
+  $("poles-char").textContent = vector(discrete ? d.beta : d.alpha, 8);
+  $("est-s").textContent = d.estimator_poles_s ? poles(d.estimator_poles_s) : "–";
+  $("est-z").textContent = d.estimator_poles_z ? poles(d.estimator_poles_z) : "–";
+  $("poles-loop").textContent = `${poles(d.closed_loop_poles, 4)} (${d.pole_plane}-plane)`;
+  drawPrediction(d);
+}
+
+let predChart = null;
+
+function drawPrediction(d) {
+  const p = d.prediction;
+  const series = [
+    { key: "r", label: "reference r [°]", stroke: "#374151", dash: [4, 4], width: 1.5 },
+    { key: "y", label: "predicted y [°]", stroke: PALETTE[0], width: 2 },
+  ];
+  if (p.u) series.push({ key: "u", label: "predicted u", stroke: "#a3a3a3", width: 1, scale: "y2" });
+  if (!predChart) {
+    const options = { title: "Predicted response", name: "lab3-prediction", series, y2Label: "power u" };
+    predChart = new Chart($("pred-plot"), options);
+  } else {
+    predChart.build(series);
+  }
+  predChart.setData(p.t_s, { r: p.r, y: p.y_deg, u: p.u });
+}
+
+// ---- the experiments of Fig. 11 ----------------------------------------------------------------
+
+const EXPERIMENTS = {
+  a: { gamma: (body) => body.gamma, ofo: false },
+  b: { gamma: () => numberOf($("exp-b-gamma")), ofo: false },
+  c: { gamma: () => null, ofo: true },
+};
+const panels = {};
+const plans = {}; // letter → {body, design}
+
+function variant(body, letter) {
+  const e = EXPERIMENTS[letter];
+  return { ...body, gamma: e.gamma(body), output_feedback_only: e.ofo };
+}
+
+function summary(d) {
+  const verdict = d.stable ? "stable" : "unstable";
+  return `K = ${vector(d.K, 4)}, kp = ${num(d.kp, 5)}; ${verdict}; ${margins(d)}.`;
+}
+
+async function experiments(body, design) {
+  $("exp-a-gamma").textContent = num(body.gamma);
+  const discrete = design.ts_ms != null;
+  $("exp-hint").textContent = discrete
+    ? `Each run follows the pulse reference for ${num(body.duration_s)} s at Ts = ${design.ts_ms} ms.`
+    : "A continuous design cannot run on a motor: choose a sample period and compute again.";
+  const designs = await Promise.all(
+    ["a", "b", "c"].map(async (letter) => {
+      if (letter === "a") return design;
+      return api("/api/v1/designs/state-space", { method: "POST", json: variant(body, letter) });
+    }),
+  );
+  ["a", "b", "c"].forEach((letter, i) => {
+    const d = designs[i];
+    plans[letter] = { body: variant(body, letter), design: d };
+    $(`exp-${letter}`).querySelector('[data-role="summary"]').textContent = summary(d);
+    const label = `predicted y [°] (${d.stable ? "stable" : "unstable"})`;
+    panels[letter].setPrediction(discrete ? d.prediction : null, label);
+  });
+}
+
+function runBody(letter) {
+  const plan = plans[letter];
+  if (!plan || plan.design.ts_ms == null) throw new Error("Compute a discrete design first.");
+  const { body, design } = plan;
+  const controller = {
+    kind: "state_space",
+    zeta_cl: body.zeta_cl,
+    wn_cl_rad_s: body.wn_cl_rad_s,
+    p: body.p,
+    gamma: body.gamma,
+    estimator: body.estimator,
+    output_feedback_only: body.output_feedback_only,
+    plant: body.plant,
+  };
+  return {
+    station_id: chosenStation($("station")),
+    ts_ms: design.ts_ms,
+    duration_s: body.duration_s,
+    reference: body.reference,
+    label: `Lab 3 (${letter}): ${body.output_feedback_only ? "K = 0" : `γ = ${body.gamma}`}`,
+    controller,
+  };
+}
+
+for (const letter of ["a", "b", "c"]) {
+  panels[letter] = new MotorPanel($(`motor-${letter}`), {
+    name: `lab3-fig11${letter}`,
+    title: `Fig. 11(${letter}): measured and predicted`,
+    body: () => runBody(letter),
+    label: () => {
+      const b = plans[letter]?.body;
+      return b ? (b.output_feedback_only ? "K = 0" : `γ = ${b.gamma}`) : "";
+    },
+  });
+}
+
+$("exp-b-gamma").addEventListener("change", async () => {
+  if (!last) return;
+  try {
+    await experiments(last.body, last.design);
+  } catch (err) {
+    showError(form, $("form-error"), err);
+  }
+});
+
+$("run-all").addEventListener("click", () => {
+  for (const letter of ["a", "b", "c"]) panels[letter].run();
+});
+
+keepStationsFresh($("station"));
+picker.ready.then(compute);

@@ -1,0 +1,30 @@
+// The team's saved model (GET /api/v1/models/team), described for the lab pages.
+
+import { api, ApiError } from "./api.js";
+import { plantText } from "./format.js";
+
+const SOURCE = { fit: "a fit", manual: "trial and error" };
+
+/** The current model; null when the team has none (404), undefined without a team (422: an
+ * instructor, who must name the team). */
+export async function fetchTeamModel() {
+  try {
+    return await api("/api/v1/models/team");
+  } catch (err) {
+    if (err instanceof ApiError && err.status === 404) return null;
+    if (err instanceof ApiError && err.status === 422) return undefined;
+    throw err;
+  }
+}
+
+/** "k = 8.3, ζ = 1, ωn = 40 rad/s — model #3, from a fit of run #12, 10:02:11". */
+export function describeTeamModel(model) {
+  const paper = "the paper's model is used (k = 8.34, ζ = 1, ωn = 40 rad/s)";
+  if (model === undefined) return `you have no team: ${paper}`;
+  if (!model) return `none saved yet: ${paper}`;
+  const from = SOURCE[model.source] || model.source;
+  const run = model.source_run_id ? ` of run #${model.source_run_id}` : "";
+  const when = new Date(model.created_at);
+  const at = Number.isNaN(when.getTime()) ? "" : `, ${when.toLocaleString()}`;
+  return `${plantText(model.plant)} — model #${model.id}, from ${from}${run}${at}`;
+}
