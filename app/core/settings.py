@@ -34,6 +34,7 @@ class Settings(BaseSettings):
     max_ts_ms: int = 1000
     run_grace_s: float = 30.0
     assign_timeout_s: float = 15.0
+    identify_timeout_s: float = Field(default=3.0, gt=0, le=3.0)
     viewer_queue_frames: int = 256
     dispatch_interval_s: float = 1.0
     start_dispatcher: bool = True

@@ -111,6 +111,8 @@ class AgentSession:
             await self._on_started(message.get("run_id"))
         elif kind == "run.result":
             self._result_meta = message
+        elif kind == "station.identified":
+            self.conn.identified(message)
         elif kind == "error":
             log.warning("station %s reports: %s", self.conn.station_id, message)
 

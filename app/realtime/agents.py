@@ -25,6 +25,9 @@ class AgentConnection:
     run_id: int | None = None
     ready: bool = False
     lock: asyncio.Lock = field(default_factory=asyncio.Lock)
+    _identify_waiters: list[asyncio.Future[messages.Message]] = field(
+        default_factory=list, init=False, repr=False
+    )
 
     async def send(self, message: messages.Message) -> bool:
         """Send one JSON message; False (and the socket closed) if it cannot be delivered."""
@@ -38,6 +41,26 @@ class AgentConnection:
             await self.close()
             return False
         return True
+
+    async def identify(self, timeout_s: float) -> messages.Message | None:
+        """Send ``station.identify``; the agent's ``station.identified`` reply, or None when
+        none came within ``timeout_s`` [s] (an agent older than the message stays silent)."""
+        waiter: asyncio.Future[messages.Message] = asyncio.get_running_loop().create_future()
+        self._identify_waiters.append(waiter)
+        try:
+            if not await self.send({"type": "station.identify"}):
+                return None
+            return await asyncio.wait_for(waiter, timeout_s)
+        except TimeoutError:
+            return None
+        finally:
+            self._identify_waiters.remove(waiter)
+
+    def identified(self, reply: messages.Message) -> None:
+        """The agent's ``station.identified`` answers every identify request waiting for one."""
+        for waiter in self._identify_waiters:
+            if not waiter.done():
+                waiter.set_result(reply)
 
     async def close(self, code: int = 1011) -> None:
         """Close the socket, ignoring a socket that is already gone."""

@@ -34,12 +34,19 @@ def _changed(db: Session, statement: Update) -> int:
 def claim(db: Session, *, run_id: int, station_id: int, simulated: bool) -> bool:
     """Assign a queued run to an idle station atomically; False if either was taken.
 
-    ``simulated`` records whether the station is a simulator, for every export of the run.
+    A station taken out of service (maintenance or a fault) is never claimed, even when that
+    happened after the dispatcher chose it. ``simulated`` records whether the station is a
+    simulator, for every export of the run.
     """
     took_station = _changed(
         db,
         update(Station)
-        .where(Station.id == station_id, Station.current_run_id.is_(None))
+        .where(
+            Station.id == station_id,
+            Station.current_run_id.is_(None),
+            Station.in_maintenance.is_(False),
+            Station.fault_reason.is_(None),
+        )
         .values(current_run_id=run_id),
     )
     took_run = took_station and _changed(

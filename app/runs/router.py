@@ -9,10 +9,9 @@ from fastapi.responses import JSONResponse, PlainTextResponse
 
 from app.core.deps import CurrentUser, SessionDep, SettingsDep
 from app.core.errors import Conflict
-from app.runs import export, lifecycle, service, storage
+from app.runs import cancel, export, service, storage
 from app.runs.models import ACTIVE, Run, RunStatus
 from app.runs.schemas import RunCreate, RunRead
-from hardware.station import messages
 
 router = APIRouter(prefix="/api/v1/runs", tags=["runs"])
 
@@ -62,22 +61,8 @@ def cancel_run(run_id: int, request: Request, db: SessionDep, user: CurrentUser)
     run = service.get_visible(db, user=user, run_id=run_id)
     if run.status not in ACTIVE:
         raise Conflict(f"run {run_id} is already {run.status}")
-    state = request.app.state
-    if lifecycle.cancel(db, run=run):
-        state.loop.call_soon_threadsafe(state.hub.end, run_id, _end_cancelled())
-    elif run.station_id is not None:
-        run.status_reason = "cancel requested"
-        db.commit()
-        conn = state.agents.get(run.station_id)
-        if conn is not None and conn.run_id == run_id:
-            message = {"type": "run.cancel", "run_id": run_id}
-            state.loop.call_soon_threadsafe(state.background, conn.send(message))
-    db.refresh(run)
+    cancel.request_cancel(db, run=run, state=request.app.state)
     return _read(request, db, run)
-
-
-def _end_cancelled() -> str:
-    return messages.encode({"type": "end", "status": "cancelled", "reason": "cancelled"})
 
 
 @router.get(

@@ -14,7 +14,8 @@ class Station(Base):
     """A station; its agent authenticates with a token whose SHA-256 is stored here.
 
     Connection state (``online``, ``last_seen_at``) is kept in the database so that every server
-    process derives the same status.
+    process derives the same status. ``in_maintenance`` (with the instructor's
+    ``maintenance_reason``) and ``fault_reason`` take a station out of dispatch.
     """
 
     __tablename__ = "stations"
@@ -25,6 +26,7 @@ class Station(Base):
     simulated: Mapped[bool] = mapped_column(Boolean, default=True)
     token_hash: Mapped[str] = mapped_column(String(64), unique=True)
     in_maintenance: Mapped[bool] = mapped_column(Boolean, default=False)
+    maintenance_reason: Mapped[str | None] = mapped_column(String(500), nullable=True)
     fault_reason: Mapped[str | None] = mapped_column(String(500), nullable=True)
     online: Mapped[bool] = mapped_column(Boolean, default=False)
     connection_id: Mapped[str | None] = mapped_column(String(64), nullable=True)

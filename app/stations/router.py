@@ -1,14 +1,32 @@
-"""Station routes (authenticated)."""
+"""Station routes (authenticated); registration and the instructor actions are staff-only."""
 
 from __future__ import annotations
 
-from fastapi import APIRouter, status
+from typing import Any
+
+from fastapi import APIRouter, Request, status
+from fastapi.responses import JSONResponse
+from sqlalchemy.orm import Session
+from starlette.concurrency import run_in_threadpool
 
 from app.core.deps import CurrentUser, SessionDep, SettingsDep, StaffUser
+from app.core.errors import Conflict
+from app.runs import cancel
 from app.stations import service
-from app.stations.schemas import StationCreate, StationCreated, StationRead
+from app.stations.schemas import (
+    StationAborted,
+    StationCreate,
+    StationCreated,
+    StationIdentified,
+    StationMaintenance,
+    StationRead,
+)
+from hardware.station import messages
 
 router = APIRouter(prefix="/api/v1/stations", tags=["stations"])
+NO_REPLY: dict[int | str, dict[str, Any]] = {
+    504: {"model": StationIdentified, "description": "the agent did not reply in time"}
+}
 
 
 @router.get("", response_model=list[StationRead])
@@ -36,3 +54,79 @@ def create_station(
     db.commit()
     read = service.to_read(station, timeout_s=settings.agent_timeout_s)
     return StationCreated(**read.model_dump(), token=token)
+
+
+@router.post("/{station_id}/maintenance", response_model=StationRead)
+def take_station_out_of_service(
+    station_id: int,
+    body: StationMaintenance,
+    request: Request,
+    db: SessionDep,
+    settings: SettingsDep,
+    _staff: StaffUser,
+) -> StationRead:
+    """Take a station out of service (instructors): a run going on finishes, no new one starts."""
+    station = service.get(db, station_id=station_id)
+    service.take_out_of_service(db, station=station, reason=body.reason)
+    db.commit()
+    _stations_changed(request)
+    return service.to_read(station, timeout_s=settings.agent_timeout_s)
+
+
+@router.post("/{station_id}/return", response_model=StationRead)
+def return_station_to_service(
+    station_id: int, request: Request, db: SessionDep, settings: SettingsDep, _staff: StaffUser
+) -> StationRead:
+    """Put a station back in service (instructors), ending maintenance and clearing a fault."""
+    station = service.get(db, station_id=station_id)
+    service.return_to_service(db, station=station)
+    db.commit()
+    _stations_changed(request)
+    return service.to_read(station, timeout_s=settings.agent_timeout_s)
+
+
+@router.post("/{station_id}/identify", response_model=StationIdentified, responses=NO_REPLY)
+async def identify_station(
+    station_id: int, request: Request, db: SessionDep, settings: SettingsDep, _staff: StaffUser
+) -> StationIdentified | JSONResponse:
+    """Make the station noticeable (instructors): a brick beeps. Waits ≤ identify_timeout_s for
+    the agent's reply; 409 when no agent is connected, 504 when it does not answer in time."""
+    name = await run_in_threadpool(_station_name, db, station_id)
+    conn = request.app.state.agents.get(station_id)
+    if conn is None or not conn.ready:
+        raise Conflict(f"station {name} is offline: no agent is connected to identify it")
+    reply = await conn.identify(settings.identify_timeout_s)
+    if reply is None:
+        detail = f"no reply from the agent within {settings.identify_timeout_s:g} s"
+        return JSONResponse({"ok": False, "detail": detail}, status_code=504)
+    detail = reply.get("detail")
+    return StationIdentified(
+        ok=reply.get("ok") is True, detail=None if detail is None else str(detail)[:500]
+    )
+
+
+@router.post("/{station_id}/abort", response_model=StationAborted)
+def abort_station_run(
+    station_id: int, request: Request, db: SessionDep, _staff: StaffUser
+) -> StationAborted:
+    """Cancel the station's current run (instructors), as its owner's cancel would: the agent
+    stops the motor and the samples so far are kept. 409 when the station holds no run."""
+    station = service.get(db, station_id=station_id)
+    run = service.current_run(db, station=station)
+    cancel.request_cancel(db, run=run, state=request.app.state)
+    return StationAborted(run_id=run.id, status=run.status)
+
+
+def _station_name(db: Session, station_id: int) -> str:
+    name = service.get(db, station_id=station_id).name
+    db.rollback()  # hold no transaction open while the agent's reply is awaited
+    return name
+
+
+def _stations_changed(request: Request) -> None:
+    """Tell the lab wall, and let the dispatcher look again (a returned station is free)."""
+    state = request.app.state
+    state.loop.call_soon_threadsafe(
+        state.hub.stations_changed, messages.encode({"type": "stations.changed"})
+    )
+    state.loop.call_soon_threadsafe(state.dispatcher.wake)

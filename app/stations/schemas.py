@@ -3,11 +3,14 @@
 from __future__ import annotations
 
 from datetime import datetime
-from typing import Literal
+from typing import Annotated, Literal
 
-from pydantic import BaseModel, Field
+from pydantic import BaseModel, Field, StringConstraints
+
+from app.runs.models import RunStatus
 
 StationStatus = Literal["offline", "idle", "busy", "maintenance", "faulted"]
+Reason = Annotated[str, StringConstraints(strip_whitespace=True, min_length=1, max_length=500)]
 
 
 class StationCreate(BaseModel):
@@ -18,13 +21,19 @@ class StationCreate(BaseModel):
 
 
 class StationRead(BaseModel):
-    """A station with its derived status."""
+    """A station with its derived status.
+
+    ``status_reason`` says why a station in ``maintenance`` or ``faulted`` is out of service (the
+    instructor's reason, or the fault found); None otherwise. A station in maintenance may still
+    be finishing its ``current_run_id``.
+    """
 
     id: int
     name: str
     kind: str
     simulated: bool
     status: StationStatus
+    status_reason: str | None
     fault_reason: str | None
     battery_mv: int | None
     firmware: str | None
@@ -36,3 +45,27 @@ class StationCreated(StationRead):
     """The new station and its agent token (shown only now)."""
 
     token: str
+
+
+class StationMaintenance(BaseModel):
+    """Take a station out of service, saying why (shown with the station)."""
+
+    reason: Reason
+
+
+class StationIdentified(BaseModel):
+    """The agent's answer to ``station.identify``: did the station beep, and what it said."""
+
+    ok: bool
+    detail: str | None
+
+
+class StationAborted(BaseModel):
+    """The run that an abort cancelled, and its status right after the request.
+
+    A running run stays ``running`` (``status_reason`` "cancel requested") until its station has
+    stopped the motor and sent the data so far; then it is ``cancelled``.
+    """
+
+    run_id: int
+    status: RunStatus

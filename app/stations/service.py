@@ -1,4 +1,4 @@
-"""Stations: registration, tokens, connection state and derived status."""
+"""Stations: registration, tokens, connection state, derived status, taking out of service."""
 
 from __future__ import annotations
 
@@ -10,6 +10,7 @@ from sqlalchemy.orm import Session
 from app.core.db import utcnow
 from app.core.errors import Conflict, NotFound
 from app.core.security import hash_token, new_token
+from app.runs.models import ACTIVE, Run
 from app.stations.models import Station
 from app.stations.schemas import StationRead, StationStatus
 
@@ -28,6 +29,13 @@ def derive_status(station: Station, *, now: datetime, timeout_s: float) -> Stati
     return "busy" if station.current_run_id is not None else "idle"
 
 
+def status_reason(station: Station, status: StationStatus) -> str | None:
+    """Why the station is out of service: the maintenance reason, or the fault; else None."""
+    if status == "maintenance":
+        return station.maintenance_reason
+    return station.fault_reason if status == "faulted" else None
+
+
 def to_read(station: Station, *, timeout_s: float) -> StationRead:
     """The API view of a station."""
     status = derive_status(station, now=utcnow(), timeout_s=timeout_s)
@@ -37,6 +45,7 @@ def to_read(station: Station, *, timeout_s: float) -> StationRead:
         kind=station.kind,
         simulated=station.simulated,
         status=status,
+        status_reason=status_reason(station, status),
         fault_reason=station.fault_reason,
         battery_mv=station.battery_mv,
         firmware=station.firmware,
@@ -80,3 +89,25 @@ def by_token(db: Session, *, token: str) -> Station | None:
     """The station whose agent token this is, or None."""
     query = select(Station).where(Station.token_hash == hash_token(token))
     return db.scalars(query).first()
+
+
+def take_out_of_service(db: Session, *, station: Station, reason: str) -> None:
+    """Put the station in maintenance with ``reason`` (a new reason replaces the old one).
+
+    Its current run, if any, goes on to its end; no run is dispatched to it until
+    :func:`return_to_service`.
+    """
+    station.in_maintenance, station.maintenance_reason = True, reason
+
+
+def return_to_service(db: Session, *, station: Station) -> None:
+    """End maintenance and clear a fault: the station takes runs again once it is online."""
+    station.in_maintenance, station.maintenance_reason, station.fault_reason = False, None, None
+
+
+def current_run(db: Session, *, station: Station) -> Run:
+    """The run the station holds (assigned or running); ``Conflict`` when it holds none."""
+    run = db.get(Run, station.current_run_id) if station.current_run_id is not None else None
+    if run is None or run.status not in ACTIVE:
+        raise Conflict(f"station {station.name} has no current run")
+    return run

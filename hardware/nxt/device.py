@@ -24,7 +24,6 @@ from __future__ import annotations
 
 import asyncio
 import contextlib
-import os
 import threading
 import time
 from pathlib import Path
@@ -36,7 +35,7 @@ from hardware.nxt.device_session import RunnerSession, RunnerSessionError
 from hardware.nxt.errors import BrickFileNotFoundError, NxtError
 from hardware.nxt.pc_loop import LinkTooSlowError, PcLoopSession, min_ts_ms_for, probe_link
 from hardware.nxt.runner import protocol as rp
-from hardware.nxt.runner.build import SOURCE_PATH, RunnerBuildError, build_runner
+from hardware.nxt.runner.build import RunnerBuildError, runner_image
 from hardware.station.device import (
     BatchCallback,
     Capabilities,
@@ -54,27 +53,13 @@ RECOVER_RETRY_S: Final = 0.25
 """Pause between reconnection attempts [s]."""
 KEEPALIVE_S: Final = 60.0
 """Idle interval between KEEPALIVEs [s]; the brick's default sleep limit is 10 minutes."""
+IDENTIFY_TONE: Final = (880, 300)
+"""The identify beep: frequency [Hz] and duration [ms]."""
 LoopMode = Literal["brick", "pc"]
 
 
 class NxtDeviceError(RuntimeError):
     """The brick could not be reached, identified or driven; the message says why."""
-
-
-def default_cache_dir() -> Path:
-    """Where the compiled runner is cached: ``$XDG_CACHE_HOME/nxtlab/runner`` (or ~/.cache)."""
-    base = os.environ.get("XDG_CACHE_HOME") or str(Path.home() / ".cache")
-    return Path(base) / "nxtlab" / "runner"
-
-
-def runner_image(cache_dir: Path | None = None) -> bytes:
-    """The runner's .rxe bytes, compiled with nbc into ``cache_dir`` unless a compiled file
-    there is at least as new as runner.nxc. Raises :class:`RunnerBuildError`."""
-    cache_dir = cache_dir or default_cache_dir()
-    cached = cache_dir / rp.RUNNER_FILENAME
-    if not cached.is_file() or cached.stat().st_mtime < SOURCE_PATH.stat().st_mtime:
-        cached = build_runner(cache_dir)
-    return cached.read_bytes()
 
 
 class NxtDevice:
@@ -187,6 +172,22 @@ class NxtDevice:
         if brick is not None:
             await asyncio.to_thread(self._stop_motor, brick, True)
 
+    async def identify(self) -> str:
+        """Beep (:data:`IDENTIFY_TONE`) so that people in the lab find this brick.
+
+        During a run the tone goes out as a no-reply PLAYTONE beside the run's traffic (harmless
+        to the runner); otherwise the link is opened if needed and the brick must acknowledge
+        it. Raises :class:`NxtDeviceError` when the brick cannot be reached.
+        """
+        brick = self._brick
+        if self._lock.locked() and brick is not None:
+            await asyncio.to_thread(self._beep, brick, False)
+            return "beeped (a run is going)"
+        async with self._lock:
+            await asyncio.to_thread(lambda: self._beep(self._live_brick(), True))
+        self._start_keeper()
+        return "beeped"
+
     async def close(self) -> None:
         """Stop the motor and close the link (the next run re-opens it)."""
         keeper, self._keeper = self._keeper, None
@@ -224,6 +225,14 @@ class NxtDevice:
             return
         self.keepalives += 1
         self._refresh_battery(brick)
+
+    def _beep(self, brick: Brick, acknowledged: bool) -> None:
+        try:
+            brick.play_tone(*IDENTIFY_TONE, require_reply=acknowledged)
+        except NxtError as err:
+            if acknowledged:  # no run owns the link: drop it, the next use re-opens it
+                self._disconnect()
+            raise NxtDeviceError(f"the brick at {self.url} did not beep: {err}") from err
 
     def _run_blocking(
         self, spec: RunSpec, emit: BatchCallback, cancel: threading.Event

@@ -74,6 +74,8 @@ class VirtualBrick:
         self._program: str | None = None
         self._runner: RunnerEmulation | None = None
         self.asleep = False
+        self.tones: list[tuple[int, int]] = []
+        """Every PLAYTONE received: (frequency [Hz], duration [ms]), what a brick would play."""
         self._ports = [fresh_port(0) for _ in range(N_PORTS)]
         self._reset_motors()
 
@@ -246,7 +248,8 @@ class VirtualBrick:
         return OK, b""
 
     def _cmd_play_tone(self, body: bytes) -> tuple[int, bytes]:
-        struct.unpack_from("<HH", body)
+        freq_hz, duration_ms = struct.unpack_from("<HH", body)
+        self.tones.append((freq_hz, duration_ms))
         return OK, b""
 
     def _cmd_set_output_state(self, body: bytes) -> tuple[int, bytes]:

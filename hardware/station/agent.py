@@ -25,7 +25,7 @@ from websockets.exceptions import ConnectionClosed, InvalidHandshake, InvalidSta
 from hardware.control.errors import SpecError
 from hardware.control.spec import RunSpec, spec_from_dict
 from hardware.station import messages
-from hardware.station.device import Device, DeviceKind, RunResult, SampleBatch
+from hardware.station.device import Device, DeviceKind, Identifiable, RunResult, SampleBatch
 from hardware.station.frames import encode_frame
 from hardware.station.sim_device import SimDevice
 
@@ -101,6 +101,7 @@ class StationAgent:
         self.attempts = 0  # failed connection attempts since the last welcome
         self._run: _ActiveRun | None = None
         self._out: _Outbox | None = None
+        self._chores: set[asyncio.Task[None]] = set()  # identify requests being served
 
     async def serve(self, stop: asyncio.Event) -> None:
         """Connect, reconnect and serve runs until ``stop`` is set; then stop the motor and
@@ -113,6 +114,9 @@ class StationAgent:
                     with contextlib.suppress(TimeoutError):
                         await asyncio.wait_for(stop.wait(), delay)
         finally:
+            for chore in list(self._chores):
+                chore.cancel()
+            await asyncio.gather(*self._chores, return_exceptions=True)
             await self._stop_run()
             await self.device.safe_stop()
             close = getattr(self.device, "close", None)
@@ -228,8 +232,26 @@ class StationAgent:
                 self._run.cancel.set()
         elif kind == "run.ack" and run_id is not None:
             self.pending.pop(run_id, None)
+        elif kind == "station.identify":
+            chore = asyncio.create_task(self._identify())
+            self._chores.add(chore)
+            chore.add_done_callback(self._chores.discard)
         else:  # "error", or something this agent does not know
             logger.warning("%s: server says %s", self.station.name, message)
+
+    async def _identify(self) -> None:
+        """Let the device make the station noticeable (also during a run); reply how it went."""
+        if not isinstance(self.device, Identifiable):
+            unable = "this station's device cannot identify itself"
+            self._send(_msg("station.identified", ok=False, detail=unable))
+            return
+        try:
+            detail = await self.device.identify()
+        except (RuntimeError, OSError) as err:  # the device's own failure: report it
+            logger.warning("%s: identify failed (%s)", self.station.name, err)
+            self._send(_msg("station.identified", ok=False, detail=str(err)))
+            return
+        self._send(_msg("station.identified", ok=True, detail=detail))
 
     def _on_assign(self, run_id: int, spec_data: Any) -> None:
         if self._run is not None:

@@ -11,7 +11,7 @@ from __future__ import annotations
 import asyncio
 from collections.abc import Callable
 from dataclasses import dataclass, field
-from typing import Any, Literal, Protocol
+from typing import Any, Literal, Protocol, runtime_checkable
 
 from hardware.control.references import Chirp, Pulse, Ramp, Sine, Step
 from hardware.control.runtime import RunResult as RunResult
@@ -103,4 +103,14 @@ class Device(Protocol):
 
     async def safe_stop(self) -> None:
         """Stop the motor now (power 0); safe to call at any time, also twice."""
+        ...
+
+
+@runtime_checkable
+class Identifiable(Protocol):
+    """A device that can make its station noticeable (optional: the agent checks for it)."""
+
+    async def identify(self) -> str | None:
+        """Make the station noticeable now (a brick beeps), also while a run is going; returns
+        a detail for the operator. Raises ``RuntimeError`` or ``OSError`` when it cannot."""
         ...

@@ -19,6 +19,7 @@ Agent → server::
      "outcome": "completed" | "failed" | "stopped" | "interrupted",
      "reason": str | null, "n_samples": int, "columns": ["t_s", "r", "y_deg", "u", ...]}
     <one binary LOG frame with all the samples, sent right after run.result>
+    {"type": "station.identified", "ok": bool, "detail": str | null}   # optional, see below
 
 Server → agent::
 
@@ -27,10 +28,20 @@ Server → agent::
     {"type": "run.cancel", "run_id": int}
     {"type": "run.ack", "run_id": int}          # the result is stored: the agent may forget it
     {"type": "error", "code": str, "message": str}
+    {"type": "station.identify"}                # optional, see below
 
 An agent keeps each finished run's result until it receives ``run.ack`` for it, and sends it
 again (``run.result`` + LOG frame) after every reconnect: the server treats results
 idempotently by run id.
+
+Optional messages. Version 1 gains messages that an older agent does not know; both sides ignore
+(and log) a message type they do not know, so the version stays 1, and the server never relies
+on the reply to an optional message: it waits a bounded time, then carries on without it.
+
+- ``station.identify`` asks the agent to make its station noticeable to the people in the lab (a
+  brick plays a short tone, also during a run). The agent answers ``station.identified`` with
+  ``ok`` (did it work) and a ``detail`` for the instructor (what happened, or why not); a device
+  that cannot identify itself answers ``ok: false``. The server waits at most a few seconds.
 """
 
 from __future__ import annotations

@@ -50,10 +50,17 @@ class SimDevice:
         self.realtime = realtime
         self.batch_ms = batch_ms
         self._clock = clock
+        self.identify_requests = 0
+        """How many times :meth:`identify` was asked (there is no speaker to beep)."""
 
     def info(self) -> DeviceInfo:
         """A simulated device: kind ``sim``, no firmware, no battery reading."""
         return DeviceInfo(kind="sim", simulated=True, name=self.name)
+
+    async def identify(self) -> str:
+        """Count the request: a simulated station has no speaker; returns a detail saying so."""
+        self.identify_requests += 1
+        return "simulated station: nothing to hear (identify request recorded)"
 
     async def safe_stop(self) -> None:
         """Set the simulated motor's power to 0."""

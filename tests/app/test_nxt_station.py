@@ -16,8 +16,10 @@ import numpy as np
 import pytest
 
 from app.core.db import make_engine, make_sessionmaker
+from app.realtime.agents import AgentRegistry
 from hardware.control.spec import LtiController, spec_from_dict
-from hardware.nxt.device import NxtDevice, runner_image
+from hardware.nxt.device import NxtDevice
+from hardware.nxt.runner.build import runner_image
 from hardware.nxt.runner.protocol import LOG_FILENAME
 from hardware.nxt.runner.replies import parse_log
 from hardware.sim.loop import simulate
@@ -153,3 +155,57 @@ def test_a_link_lost_mid_run_leaves_the_run_interrupted_with_the_bricks_log(
     assert stored["n_samples"] == len(on_brick.y_deg) < 400
     np.testing.assert_array_equal(np.array(stored["data"]["y_deg"]), on_brick.y_deg)
     assert vbrick.plant.power == 0
+
+
+def _wait_welcomed(registry: AgentRegistry, station_id: int) -> None:
+    deadline = time.monotonic() + 20
+    while (conn := registry.get(station_id)) is None or not conn.ready:
+        assert time.monotonic() < deadline, "the station's agent was never welcomed"
+        time.sleep(0.02)
+
+
+def test_identify_makes_the_brick_beep_also_during_a_run(sqlite_url: str, tmp_path: Path) -> None:
+    """POST identify: the agent's NxtDevice sends PLAYTONE 880 Hz, 300 ms to the brick and the
+    instructor hears back; during a run the brick beeps too and the run completes unharmed."""
+    _need_nbc()
+    engine = make_engine(sqlite_url)
+    with make_sessionmaker(engine)() as db:
+        lab = make_lab(db, n_stations=1)
+    engine.dispose()
+    s01 = lab.station_ids["S01"]
+    body = {**PULSE_RUN, "duration_s": 2.0, "station_id": s01}
+    image = runner_image(tmp_path)
+    vbrick = VirtualBrick(NxtPlant.from_seed(SEED))
+    with (
+        VirtualBrickServer(vbrick, realtime=True) as brick,
+        serve(settings_for(sqlite_url)) as server,
+    ):
+        station = StationConfig(
+            token=lab.station_tokens["S01"],
+            name="S01",
+            kind="nxt",
+            device_factory=lambda: NxtDevice(brick.url, image=image),
+        )
+        agents = Agents(server.ws_url, [station])
+        try:
+            _wait_welcomed(server.app.state.agents, s01)
+            teacher = bearer(server.base_url, "instructor", "instructor")
+            identify = f"{server.base_url}/api/v1/stations/{s01}/identify"
+            idle = httpx.post(identify, headers=teacher, timeout=10)
+            tones_idle = list(vbrick.tones)
+            base = server.base_url
+            run_id = httpx.post(f"{base}/api/v1/runs", json=body, headers=teacher).json()["id"]
+            wait_for_run(base, teacher, run_id, {"running"}, 30)
+            time.sleep(0.3)  # the run holds the brick's link now
+            busy = httpx.post(identify, headers=teacher, timeout=10)
+            run = wait_for_run(base, teacher, run_id, {"completed", "failed", "interrupted"}, 30)
+        finally:
+            agents.stop()
+    assert (idle.status_code, idle.json()) == (200, {"ok": True, "detail": "beeped"})
+    assert tones_idle == [(880, 300)]
+    assert (busy.status_code, busy.json()) == (
+        200,
+        {"ok": True, "detail": "beeped (a run is going)"},
+    )
+    assert vbrick.tones == [(880, 300), (880, 300)]
+    assert (run["status"], run["n_samples"]) == ("completed", 200)

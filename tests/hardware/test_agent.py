@@ -21,6 +21,7 @@ from hardware.station import messages
 from hardware.station.agent import StationConfig, backoff_delay, run_agent, run_agents
 from hardware.station.frames import Frame, decode_frame
 from hardware.station.sim_device import SimDevice
+from tests.support.devices import WithoutIdentify
 
 TOKEN = "station-secret"
 PULSE = {"kind": "pulse", "amplitude": 20, "width_s": 2.5, "period_s": 5.0}
@@ -345,3 +346,74 @@ def test_stop_cancels_the_run_and_reports_it() -> None:
     ]
     assert results == [(4, "stopped", "cancelled")]
     assert device.plant.power == 0
+
+
+def test_identify_asks_the_device_and_replies_also_during_a_run() -> None:
+    """station.identify → the device's identify() → station.identified ok with its detail;
+    during a run as well, and the run goes on."""
+    device = SimDevice(name="sim-1", realtime=True)
+    detail = "simulated station: nothing to hear (identify request recorded)"
+
+    async def body(server: FakeServer, url: str) -> None:
+        await server.send("station.identify")
+        reply = {"type": "station.identified", "ok": True, "detail": detail}
+        assert await server.next("station.identified") == reply
+        await server.send("run.assign", run_id=1, spec=_spec(0.5))
+        await server.next("run.started")
+        await server.send("station.identify")
+        assert await server.next("station.identified") == reply
+        _, result, _ = await server.until_log()
+        assert _pick(result, "run_id", "outcome") == (1, "completed")
+
+    _with_agent(body, station=_station(device_factory=lambda: device))
+    assert device.identify_requests == 2
+
+
+def test_identify_on_a_device_without_it_says_so() -> None:
+    """No identify() on the device: station.identified ok false with the reason."""
+
+    async def body(server: FakeServer, url: str) -> None:
+        await server.send("station.identify")
+        reply = await server.next("station.identified")
+        assert _pick(reply, "ok", "detail") == (
+            False,
+            "this station's device cannot identify itself",
+        )
+
+    _with_agent(body, station=_station(device_factory=WithoutIdentify))
+
+
+class _Unreachable(WithoutIdentify):
+    """A device whose identify() fails the way a brick out of range does."""
+
+    async def identify(self) -> str:
+        raise RuntimeError("the brick at tcp://lab-3 did not beep: reply timeout")
+
+
+def test_identify_that_fails_reports_why() -> None:
+    """identify() raising: station.identified ok false with the device's message."""
+
+    async def body(server: FakeServer, url: str) -> None:
+        await server.send("station.identify")
+        reply = await server.next("station.identified")
+        assert _pick(reply, "ok", "detail") == (
+            False,
+            "the brick at tcp://lab-3 did not beep: reply timeout",
+        )
+
+    _with_agent(body, station=_station(device_factory=_Unreachable))
+
+
+def test_a_message_the_agent_does_not_know_is_ignored(caplog: pytest.LogCaptureFixture) -> None:
+    """A message type from a newer server is logged and ignored; the agent keeps working."""
+
+    async def body(server: FakeServer, url: str) -> None:
+        await server.send("station.calibrate", level=3)
+        await server.send("run.assign", run_id=2, spec=_spec(0.2))
+        assert await server.next() == {"type": "run.started", "run_id": 2}
+        _, result, _ = await server.until_log()
+        assert _pick(result, "outcome") == ("completed",)
+
+    with caplog.at_level(logging.WARNING, logger="hardware.station.agent"):
+        _with_agent(body)
+    assert any("station.calibrate" in r.getMessage() for r in caplog.records)

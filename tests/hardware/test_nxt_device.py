@@ -16,9 +16,9 @@ from numpy.testing import assert_array_equal
 from hardware.control.references import Chirp, Pulse, Step
 from hardware.control.spec import RunSpec
 from hardware.nxt import replies
-from hardware.nxt.device import NxtDevice, runner_image
+from hardware.nxt.device import IDENTIFY_TONE, NxtDevice, NxtDeviceError
 from hardware.nxt.runner import protocol as rp
-from hardware.nxt.runner.build import SOURCE_PATH
+from hardware.nxt.runner.build import SOURCE_PATH, runner_image
 from hardware.sim.loop import simulate
 from hardware.sim.plant import NxtPlant
 from hardware.sim.vbrick import VirtualBrick
@@ -260,3 +260,48 @@ def test_unreachable_brick_fails_cleanly(cache_dir: Path) -> None:
     outcome = _run(device, PULSE)
     assert outcome.result.outcome == "failed"
     assert outcome.result.reason is not None and "cannot open" in outcome.result.reason
+
+
+def test_identify_beeps_on_an_idle_brick(device: NxtDevice, vbrick: VirtualBrick) -> None:
+    """identify() opens the link if needed and plays 880 Hz for 300 ms (acknowledged)."""
+
+    async def main() -> str:
+        try:
+            return await device.identify()
+        finally:
+            await device.close()
+
+    assert asyncio.run(main()) == "beeped"
+    assert vbrick.tones == [IDENTIFY_TONE] == [(880, 300)]
+
+
+def test_identify_during_a_run_beeps_and_leaves_the_run_alone(
+    device: NxtDevice, vbrick: VirtualBrick
+) -> None:
+    """A beep in the middle of a run goes out beside the runner's traffic; the log is still
+    exactly the simulation's."""
+
+    async def main() -> tuple[str, RunResult]:
+        first_batch = asyncio.Event()
+        run = asyncio.create_task(
+            device.run(PULSE, 1, lambda _: first_batch.set(), asyncio.Event())
+        )
+        try:
+            await asyncio.wait_for(first_batch.wait(), 30)
+            detail = await device.identify()
+            return detail, await run
+        finally:
+            await device.close()
+
+    detail, result = asyncio.run(main())
+    assert detail == "beeped (a run is going)"
+    assert vbrick.tones == [(880, 300)]
+    assert (result.outcome, result.n_samples) == ("completed", 150)
+    assert_array_equal(result.columns, simulate(PULSE, NxtPlant.from_seed(SEED)).columns)
+
+
+def test_identify_on_an_unreachable_brick_says_why(cache_dir: Path) -> None:
+    """Nothing listening: NxtDeviceError naming the brick, for the agent to report."""
+    device = NxtDevice("tcp://127.0.0.1:9", cache_dir=cache_dir)
+    with pytest.raises(NxtDeviceError, match=r"cannot open tcp://127\.0\.0\.1:9"):
+        asyncio.run(device.identify())

@@ -13,7 +13,8 @@ from numpy.testing import assert_array_equal
 
 from hardware.control.references import Pulse, Step
 from hardware.control.spec import RunSpec
-from hardware.nxt.device import NxtDevice, runner_image
+from hardware.nxt.device import NxtDevice
+from hardware.nxt.runner.build import runner_image
 from hardware.sim.loop import simulate
 from hardware.sim.plant import Fault, NxtPlant
 from hardware.sim.vbrick import VirtualBrick

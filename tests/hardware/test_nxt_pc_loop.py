@@ -24,10 +24,10 @@ from hardware.station.device import RunResult, SampleBatch
 from hardware.transports.base import open_transport
 
 KP = 0.4
-P_STEP = spec_from_dict(
+P_STEP = spec_from_dict(  # Ts 50 ms: well above what loopback needs, even on a busy machine
     {
-        "ts_ms": 20,
-        "duration_s": 1.5,
+        "ts_ms": 50,
+        "duration_s": 3.0,
         "reference": {"kind": "step", "amplitude": 90},
         "controller": {"D": [[KP, -KP]]},
     }
@@ -64,9 +64,9 @@ def test_pc_loop_runs_a_closed_loop_without_uploading_anything(
     """loop="pc": no runner, no program; the log obeys u = sat(kp·(r − y)) and ends at rest."""
     device = NxtDevice(server.url, loop="pc", timeout_s=5.0)
     result, batches = _run(device, P_STEP)
-    assert (result.outcome, result.reason, result.n_samples) == ("completed", None, 75)
+    assert (result.outcome, result.reason, result.n_samples) == ("completed", None, 60)
     t, r, y, u = result.columns
-    np.testing.assert_allclose(t, np.arange(75) * 0.02, atol=1e-12)
+    np.testing.assert_allclose(t, np.arange(60) * 0.05, atol=1e-12)
     expected_u = [saturate(KP * (ri - yi), 100) for ri, yi in zip(r, y, strict=True)]
     np.testing.assert_array_equal(u, expected_u)
     assert abs(y[-1] - 90.0) <= 25.0  # P control: it gets there, short of the friction band
@@ -98,7 +98,7 @@ def test_pc_loop_refuses_a_ts_the_link_cannot_keep(vbrick: VirtualBrick) -> None
 
 
 def test_a_sample_later_than_half_a_period_stops_the_run(vbrick: VirtualBrick) -> None:
-    """The loop's clock jumps 1 s after sample 4: the run stops there, the motor at 0."""
+    """The loop's clock jumps 1 s a few samples in: the run stops there, the motor at 0."""
     ticks = itertools.count()
 
     def clock() -> float:

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import os
 import shutil
 import subprocess
 from pathlib import Path
@@ -35,3 +36,19 @@ def build_runner(out_dir: Path, *, nbc: str | None = None) -> Path:
         messages = (result.stdout + result.stderr).strip()
         raise RunnerBuildError(f"nbc failed to compile {SOURCE_PATH.name}:\n{messages}")
     return target
+
+
+def default_cache_dir() -> Path:
+    """Where the compiled runner is cached: ``$XDG_CACHE_HOME/nxtlab/runner`` (or ~/.cache)."""
+    base = os.environ.get("XDG_CACHE_HOME") or str(Path.home() / ".cache")
+    return Path(base) / "nxtlab" / "runner"
+
+
+def runner_image(cache_dir: Path | None = None) -> bytes:
+    """The runner's .rxe bytes, compiled with nbc into ``cache_dir`` unless a compiled file
+    there is at least as new as runner.nxc. Raises :class:`RunnerBuildError`."""
+    cache_dir = cache_dir or default_cache_dir()
+    cached = cache_dir / RUNNER_FILENAME
+    if not cached.is_file() or cached.stat().st_mtime < SOURCE_PATH.stat().st_mtime:
+        cached = build_runner(cache_dir)
+    return cached.read_bytes()
