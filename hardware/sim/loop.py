@@ -7,16 +7,18 @@ resolution (``advance(u, ts_ms)``, exact over the whole period). The plant is st
 end. This is what the server's prediction and bulk simulation use.
 
 Speed: ``ControllerRuntime.run_loop`` takes the samples through a kernel for the controller's
-order, and an :class:`~hardware.sim.plant.NxtPlant` is advanced through
-:func:`hardware.sim.plant_fast.sampling`; both are bit-identical to the plain loop of ``step``
-and ``advance`` (tests/hardware/test_sim_fastpath.py).
+order, and the plant answers through a fused responder (:func:`responder`): for an
+:class:`~hardware.sim.plant.NxtPlant`, :func:`hardware.sim.plant_fast.sampling`; for a plant
+with a ``sampling`` method (:class:`SampledPlant`), that method. The kernels and
+``plant_fast`` are bit-identical to the plain loop of ``step`` and ``advance``
+(tests/hardware/test_sim_fastpath.py); a ``SampledPlant`` promises the same of its own.
 """
 
 from __future__ import annotations
 
 from contextlib import AbstractContextManager, nullcontext
 from functools import partial
-from typing import Protocol
+from typing import Protocol, runtime_checkable
 
 from hardware.control.runtime import ControllerRuntime, RunResult
 from hardware.control.runtime_kernels import Respond
@@ -46,6 +48,18 @@ class Plant(Protocol):
         ...
 
 
+@runtime_checkable
+class SampledPlant(Protocol):
+    """A plant that supplies its own fused responder (the labs' model plant does)."""
+
+    def sampling(self, ts_ms: int) -> AbstractContextManager[Respond]:
+        """A context whose value is ``respond(u)``: exactly (bit for bit, exceptions included)
+        ``advance(u, ts_ms)`` then ``float(angle_deg)``. The plant's state must be current
+        again once the context exits, also after an exception; meanwhile only ``respond`` is
+        called."""
+        ...
+
+
 def simulate(spec: RunSpec, plant: Plant) -> RunResult:
     """Run ``spec`` (already validated) on ``plant`` as fast as possible; station semantics.
 
@@ -67,11 +81,14 @@ def responder(plant: Plant, ts_ms: int) -> AbstractContextManager[Respond]:
     """``respond(u)``: ``plant.advance(u, ts_ms)``, then the reading ``float(plant.angle_deg)``.
 
     For an ``NxtPlant`` (exactly that class: a subclass may override ``advance``) this is the
-    bit-identical fast path :func:`~hardware.sim.plant_fast.sampling`, whose state is written
-    back to the plant when the context exits.
+    bit-identical fast path :func:`~hardware.sim.plant_fast.sampling`; a :class:`SampledPlant`
+    gives its own ``sampling(ts_ms)``. Either writes its state back to the plant when the
+    context exits. Any other plant is called through ``advance`` and ``angle_deg``.
     """
     if type(plant) is NxtPlant:
         return sampling(plant, ts_ms)
+    if isinstance(plant, SampledPlant):
+        return plant.sampling(ts_ms)
     return nullcontext(partial(_advance_and_read, plant, ts_ms))
 
 

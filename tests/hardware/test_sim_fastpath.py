@@ -8,6 +8,7 @@ compared with simulate()'s for equality. Floats are compared by their bytes (so 
 
 from __future__ import annotations
 
+import copy
 import math
 from collections.abc import Callable
 from typing import Any
@@ -19,6 +20,7 @@ from hardware.control.references import Chirp, Pulse, Ramp, Reference, Sine, Ste
 from hardware.control.runtime import ControllerRuntime, dot, samples_to_columns
 from hardware.control.runtime_kernels import tabulate
 from hardware.control.spec import Limits, LtiController, RunSpec
+from hardware.sim.battery import BatteryParams
 from hardware.sim.friction import FrictionParams
 from hardware.sim.loop import simulate
 from hardware.sim.plant import Fault, NxtPlant, PlantParams
@@ -68,6 +70,7 @@ def _specs() -> dict[str, RunSpec]:
         specs[f"pi-{ts}"] = RunSpec(ts, 3.0, Step(90.0, 0.5), _pi(0.4, 0.8, ts / 1000))
         specs[f"lti3-{ts}"] = RunSpec(ts, 3.0, Sine(60.0, 0.5, 0.3, 10.0), _random_lti(3, ts))
         specs[f"limit-{ts}"] = RunSpec(ts, 6.0, Step(100.0), limits=Limits(max_angle_deg=300.0))
+        specs[f"pi-ramp-{ts}"] = RunSpec(ts, 4.0, Ramp(100.0), _pi(0.5, 5.0, ts / 1000))
     specs["nonfinite-1"] = RunSpec(1, 2.0, Step(1.0), UNSTABLE)
     specs["lti2-umax-7"] = RunSpec(7, 3.0, Ramp(40.0, 0.2, -5.0), _random_lti(2, 7), Limits(30))
     specs["pulse-neg-3"] = RunSpec(3, 3.0, Pulse(-35.0, 0.7, 1.3, 0.25, 3.0))
@@ -76,6 +79,7 @@ def _specs() -> dict[str, RunSpec]:
     specs["chirp-1"] = RunSpec(1, 4.0, Chirp(40.0, 0.2, 6.0, 3.0, 0.5, 2.0))
     specs["chirp-pi-5"] = RunSpec(5, 4.0, Chirp(90.0, 0.1, 3.0, 3.5, 0.25), _pi(0.4, 0.8, 0.005))
     specs["pulse2-10"] = RunSpec(10, 6.0, Pulse(20.0, 0.5, 1.0, 0.1, 0.0, 8.0))
+    specs["slow-ramp-neg-7"] = RunSpec(7, 6.0, Ramp(-20.0, 0.3), _pi(0.8, 2.0, 0.007))
     return specs
 
 
@@ -90,6 +94,8 @@ def _plant(name: str) -> NxtPlant:
         return NxtPlant(PlantParams(friction=FrictionParams.off()))
     if name == "sag-only":
         return NxtPlant(PlantParams(friction=FrictionParams.off(), backlash_deg=0.0))
+    if name == "collapsing-battery":  # the terminal voltage and the gain hit their floor of 0
+        return NxtPlant(PlantParams(battery=BatteryParams(internal_ohm=40.0)))
     plant = NxtPlant.from_seed(int(name[-1]))
     if name.startswith("low"):
         plant.set_battery(6.2)
@@ -110,6 +116,7 @@ PLANTS = [
     "no-ripple-load",
     "backlash-only",
     "sag-only",
+    "collapsing-battery",
 ]
 
 
@@ -348,3 +355,59 @@ def test_a_subclass_keeps_its_own_advance() -> None:
     halved = simulate(spec, Braked(PlantParams.linear()))
     assert _same(halved.columns, _reference_simulate(spec, Braked(PlantParams.linear()))[2])
     assert halved.columns[2, -1] < simulate(spec, NxtPlant(PlantParams.linear())).columns[2, -1]
+
+
+def _at_a_boundary_after(plant: NxtPlant, u: int, ts_ms: int) -> NxtPlant:
+    """``plant``, moving forward, shifted (θ, output angle and sector: a white-box edit) so that
+    ``advance(u, ts_ms)`` ends within a few ulps past a friction-sector boundary."""
+    probe = copy.deepcopy(plant)
+    probe.advance(u, ts_ms)
+    boundary = (math.floor(probe.true_angle_deg / 3.0) + 1) * 3.0
+    th = plant._th + (boundary - probe.true_angle_deg)
+    for _ in range(1000):
+        shifted = copy.deepcopy(plant)
+        shifted._th, shifted._out = th, plant._out + (th - plant._th)
+        shifted._sector = shifted._fr.sector(th, 1)
+        probe = copy.deepcopy(shifted)
+        probe.advance(u, ts_ms)
+        gap = boundary - probe.true_angle_deg
+        if gap <= 0.0:
+            assert gap > -1e-12 and boundary - th < 3.0
+            return shifted
+        th = th + gap if gap > 1e-12 else math.nextafter(th, math.inf)
+    raise AssertionError("no state found")
+
+
+def _public_state(plant: NxtPlant) -> bytes:
+    values = [plant.true_angle_deg, plant.speed_deg_s, plant.output_angle_deg, plant.battery_v]
+    return np.array([*values, plant.angle_deg, plant.stuck, plant.power], np.float64).tobytes()
+
+
+def _each_sample_alike(fast: NxtPlant, plain: NxtPlant, powers: list[int], ts_ms: int) -> None:
+    """One sampling context per sample: the whole public state agrees after every one."""
+    for u in powers:
+        with sampling(fast, ts_ms) as respond:
+            y = respond(u)
+        plain.advance(u, ts_ms)
+        assert y == float(plain.angle_deg)
+        assert _public_state(fast) == _public_state(plain)
+
+
+@pytest.mark.parametrize("ts_ms", [2, 5])
+def test_a_sector_crossing_at_the_end_of_a_period(ts_ms: int) -> None:
+    """θ reaches a sector boundary within 1e-13 s of the end of a period: no segment after it."""
+    moving = NxtPlant(PlantParams(battery=BatteryParams(internal_ohm=0.0)))  # one chunk per Ts
+    moving.advance(30, 400)
+    assert moving.speed_deg_s > 100.0
+    fast, plain = _at_a_boundary_after(moving, 30, ts_ms), _at_a_boundary_after(moving, 30, ts_ms)
+    _each_sample_alike(fast, plain, [30, 30, -20], ts_ms)
+    assert _plant_trace(fast) == _plant_trace(plain)
+
+
+@pytest.mark.parametrize("plant_name", ["collapsing-battery", "low-battery1", "seed2"])
+@pytest.mark.parametrize("ts_ms", [1, 4, 10])
+def test_the_state_after_every_sample(plant_name: str, ts_ms: int) -> None:
+    """Battery voltage (down to its floor of 0 V), output angle, speed: equal at every sample."""
+    powers = np.random.default_rng(ts_ms).integers(-100, 101, size=400)
+    powers[100:300] = np.repeat([100, 0, -100, 12, -12], 40)  # stall currents, stick-slip
+    _each_sample_alike(_plant(plant_name), _plant(plant_name), powers.tolist(), ts_ms)
