@@ -43,13 +43,15 @@ class Stability:
 class CriticalGain:
     """The gain at which the loop first becomes unstable as ``vary`` grows from 0, the
     oscillation frequency there [rad/s], or None with ``reason`` ("stable for every gain",
-    "unstable for every gain")."""
+    "unstable for every gain"). When the loop is unstable for small gains and stable in an
+    interval (kp of a PI loop), ``lower`` is that interval's start and ``value`` its end."""
 
     vary: Gain
     value: float | None
     omega_rad_s: float | None
     reason: str
     warnings: tuple[LabWarning, ...] = ()
+    lower: float | None = None
 
 
 @dataclass(frozen=True)
@@ -146,14 +148,27 @@ def critical_gain(
     edges = _boundary_gains(pencil)
     bounds = [0.0, *edges, 2.0 * edges[-1] if edges else 1.0]
     stable_g: float | None = None
+    lower: float | None = None
+    unstable_g: float | None = None
     for lo, hi in itertools.pairwise(bounds):
         probe = (lo + hi) / 2
         if pencil.measure(probe) >= 0.0:
             if stable_g is None:
-                return CriticalGain(vary, None, None, "unstable for gains just above 0", warnings)
+                unstable_g = probe
+                continue
             value = _bisect(pencil, stable_g, probe)
-            return CriticalGain(vary, value, _omega(pencil, value), "", warnings)
+            reason = (
+                "" if lower is None else f"stable only for {vary} in ({lower:.5g}, {value:.5g})"
+            )
+            return CriticalGain(vary, value, _omega(pencil, value), reason, warnings, lower)
+        if stable_g is None and unstable_g is not None:
+            lower = _bisect(pencil, probe, unstable_g)
         stable_g = probe
+    if stable_g is None:
+        return CriticalGain(vary, None, None, "unstable for every gain", warnings)
+    if lower is not None:
+        reason = f"stable for every {vary} above {lower:.5g}"
+        return CriticalGain(vary, None, None, reason, warnings, lower)
     return CriticalGain(vary, None, None, "stable for every gain", warnings)
 
 

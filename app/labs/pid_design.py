@@ -57,6 +57,7 @@ def _stability(
         pole_plane="z" if ts_ms is not None else "s",
         slowest_pole_s=wire.pair(facts.slowest_s),
         kp_critical=wire.num(kp_crit.value),
+        kp_stable_min=wire.num(kp_crit.lower),
         kp_critical_omega_rad_s=wire.num(kp_crit.omega_rad_s),
         kp_critical_reason=kp_crit.reason or None,
         ki_critical=wire.num(ki_crit.value),

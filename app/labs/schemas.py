@@ -129,6 +129,9 @@ class StabilityOut(BaseModel):
     pole_plane: Literal["s", "z"]
     slowest_pole_s: Pair = Field(description="the slowest pole as an s-plane value [rad/s]")
     kp_critical: float | None
+    kp_stable_min: float | None = Field(
+        None, description="with ki > 0 the loop is unstable below this kp (null: no lower bound)"
+    )
     kp_critical_omega_rad_s: float | None
     kp_critical_reason: str | None
     ki_critical: float | None = Field(description="critical ki at this kp")

@@ -66,6 +66,10 @@ def test_discrete_pid_critical_gains_and_phase_margin(labs_api: LabsApi) -> None
     assert_allclose(design["phase_margin_deg"], 65.04, atol=5e-3)
     pi = _post(labs_api.client, PID, labs_api.alice, kp=0.5, ki=5.0, ts_ms=10)
     assert_allclose(pi["ki_critical"], 8.5265, atol=5e-5)
+    # With ki = 5 the loop needs a minimum kp too: the stable kp interval has both ends.
+    assert 0.0 < pi["kp_stable_min"] < 0.5 < pi["kp_critical"] < 6.9640
+    assert pi["kp_critical_reason"].startswith("stable only for kp in")
+    assert design["kp_stable_min"] is None
     continuous = _post(labs_api.client, PID, labs_api.alice, kp=0.5, ki=5.0, ts_ms=None)
     assert_allclose(continuous["ki_critical"], 9.4788, atol=5e-5)
     assert_allclose(continuous["slowest_pole_s"][0], -1.0546, atol=5e-4)

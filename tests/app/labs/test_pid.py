@@ -70,7 +70,24 @@ def test_critical_gains_say_none_when_there_is_none() -> None:
     never = critical_gain(PAPER, vary="kd", gains=PidGains(1.0))
     assert never.value is None and never.reason == "stable for every gain"
     always = critical_gain(PAPER, vary="ki", gains=PidGains(10.0))
-    assert always.value is None and always.reason == "unstable for gains just above 0"
+    assert always.value is None and always.reason == "unstable for every gain"
+
+
+def test_pi_kp_has_a_stable_interval_with_both_ends() -> None:
+    """With ki = 5 fixed the loop is unstable for small kp, stable in an interval, unstable
+    above it: both ends are reported, and the verdict flips just across each."""
+    for ts_ms in (None, 10):
+        crit = critical_gain(PAPER, vary="kp", gains=PidGains(0.0, ki=5.0), ts_ms=ts_ms)
+        assert crit.lower is not None and crit.value is not None
+        assert 0.0 < crit.lower < 0.5 < crit.value
+        assert "stable only for kp in" in crit.reason
+        for kp, stable in [
+            (crit.lower * 0.99, False),
+            (crit.lower * 1.01, True),
+            (crit.value * 0.99, True),
+            (crit.value * 1.01, False),
+        ]:
+            assert stability(PAPER, PidGains(kp, ki=5.0), ts_ms=ts_ms).stable is stable
 
 
 def test_critical_gains_match_a_brute_force_scan() -> None:
