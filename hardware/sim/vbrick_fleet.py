@@ -14,8 +14,6 @@ runner, as with a new real brick.
 
 from __future__ import annotations
 
-import threading
-import time
 from dataclasses import dataclass, field
 from types import TracebackType
 from typing import Final, Self
@@ -24,6 +22,7 @@ from hardware.nxt.runner.protocol import RUNNER_FILENAME
 from hardware.sim.plant import NxtPlant
 from hardware.sim.vbrick import VirtualBrick
 from hardware.sim.vbrick_fs import OK
+from hardware.sim.vbrick_link import RealTimeClock
 from hardware.sim.vbrick_server import LinkProfile, VirtualBrickServer
 
 TICK_S: Final = 0.005
@@ -42,43 +41,12 @@ def install_runner(brick: VirtualBrick, image: bytes = PREINSTALLED_IMAGE) -> No
         raise RuntimeError(f"cannot store {RUNNER_FILENAME} on the virtual brick: 0x{status:02X}")
 
 
-class FleetClock:
-    """Advances all ``bricks`` with the wall clock every ``tick_s`` [s], in one thread."""
-
-    def __init__(self, bricks: list[VirtualBrick], *, tick_s: float = TICK_S) -> None:
-        """Drive ``bricks`` once :meth:`start` is called."""
-        self.bricks, self.tick_s = bricks, tick_s
-        self._stop = threading.Event()
-        self._thread: threading.Thread | None = None
-
-    def start(self) -> None:
-        """Start the thread (once)."""
-        if self._thread is None:
-            self._thread = threading.Thread(target=self._run, name="vbrick-fleet", daemon=True)
-            self._thread.start()
-
-    def stop(self) -> None:
-        """Stop the thread and wait for it."""
-        self._stop.set()
-        if self._thread is not None:
-            self._thread.join()
-
-    def _run(self) -> None:
-        start_s, done_ms = time.monotonic(), 0
-        while not self._stop.wait(self.tick_s):
-            due_ms = int((time.monotonic() - start_s) * 1000)
-            if due_ms > done_ms:
-                for brick in self.bricks:
-                    brick.advance_ms(due_ms - done_ms)
-                done_ms = due_ms
-
-
 @dataclass
 class Fleet:
     """Started servers for ``count`` bricks; :attr:`urls` in order. A context manager."""
 
     servers: list[VirtualBrickServer]
-    clock: FleetClock
+    clock: RealTimeClock
     closed: bool = field(default=False)
 
     @property
@@ -141,6 +109,6 @@ def serve_fleet(
         for server in servers:
             server.close()
         raise
-    clock = FleetClock(bricks)
+    clock = RealTimeClock(bricks, tick_s=TICK_S)
     clock.start()
     return Fleet(servers, clock)

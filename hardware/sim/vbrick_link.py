@@ -16,7 +16,7 @@ import math
 import random
 import threading
 import time
-from collections.abc import Callable, Iterator
+from collections.abc import Callable, Iterator, Sequence
 from dataclasses import dataclass
 from typing import Final
 
@@ -74,11 +74,19 @@ class LatencyModel:
 
 
 class RealTimeClock:
-    """Advances a brick's time with the wall clock on a 1 ms tick, in a background thread."""
+    """Advances bricks' time with the wall clock on a 1 ms tick, in one background thread.
 
-    def __init__(self, brick: VirtualBrick, *, tick_s: float = 0.001) -> None:
-        """Drive ``brick``; ``tick_s`` [s] is the thread's sleep between advances."""
-        self.brick, self.tick_s = brick, tick_s
+    ``brick`` is one brick or several (a fleet shares one thread: each advance integrates and
+    runs every millisecond exactly, so a coarser ``tick_s`` only delays replies, never changes
+    a log).
+    """
+
+    def __init__(
+        self, brick: VirtualBrick | Sequence[VirtualBrick], *, tick_s: float = 0.001
+    ) -> None:
+        """Drive ``brick`` (or each of several); ``tick_s`` [s] is the sleep between advances."""
+        self.bricks = [brick] if isinstance(brick, VirtualBrick) else list(brick)
+        self.tick_s = tick_s
         self._stop = threading.Event()
         self._thread: threading.Thread | None = None
 
@@ -99,7 +107,8 @@ class RealTimeClock:
         while not self._stop.wait(self.tick_s):
             due_ms = int((time.monotonic() - start_s) * 1000)
             if due_ms > done_ms:
-                self.brick.advance_ms(due_ms - done_ms)
+                for brick in self.bricks:
+                    brick.advance_ms(due_ms - done_ms)
                 done_ms = due_ms
 
 
