@@ -22,6 +22,7 @@ from hardware.nxt import lcp, replies, telegrams
 from hardware.nxt.errors import (
     BrickFileNotFoundError,
     MailboxEmptyError,
+    NxtError,
     ProtocolError,
     ReplyTimeoutError,
 )
@@ -229,6 +230,24 @@ class Brick:
         return self._request(
             telegrams.find_next(handle), lambda r: replies.parse_find(r, Opcode.FINDNEXT)
         )
+
+    def list_files(self, pattern: str = "*.*") -> dict[str, int]:
+        """Name → size [bytes] of every file matching ``pattern`` (FINDFIRST, FINDNEXT, CLOSE)."""
+        found: dict[str, int] = {}
+        try:
+            entry = self.find_first(pattern)
+        except BrickFileNotFoundError:
+            return found
+        try:
+            while True:
+                found[entry.name] = entry.size_bytes
+                try:
+                    entry = self.find_next(entry.handle)
+                except BrickFileNotFoundError:
+                    return found
+        finally:
+            with contextlib.suppress(NxtError):
+                self.close(entry.handle)
 
     def upload(self, name: str, data: bytes) -> None:
         """Store ``data`` as ``name``: DELETE (if present), OPENWRITE, WRITE chunks, CLOSE."""

@@ -348,7 +348,7 @@ class NxtDevice:
     def _ensure_runner(self, brick: Brick) -> None:
         """Upload the runner unless exactly this one (its name holds the source's digest) is on
         the brick; an upload also deletes older runners (other ``nxr*.rxe``) to free flash."""
-        programs = _programs(brick)
+        programs = brick.list_files("*.rxe")
         if programs.get(rp.RUNNER_FILENAME, 0) > 0:
             return
         if self._image is None:
@@ -381,26 +381,6 @@ class NxtDevice:
         if transport is not None:
             with contextlib.suppress(NxtError, OSError):
                 transport.close()
-
-
-def _programs(brick: Brick) -> dict[str, int]:
-    """Name → size [bytes] of every ``.rxe`` program on the brick (FINDFIRST/FINDNEXT)."""
-    found: dict[str, int] = {}
-    try:
-        entry = brick.find_first("*.rxe")
-    except BrickFileNotFoundError:
-        return found
-    handle = entry.handle
-    try:
-        while True:
-            found[entry.name] = entry.size_bytes
-            try:
-                entry = brick.find_next(handle)
-            except BrickFileNotFoundError:
-                return found
-    finally:
-        with contextlib.suppress(NxtError):
-            brick.close(handle)
 
 
 async def _relay(source: asyncio.Event, target: threading.Event) -> None:
