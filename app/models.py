@@ -1,7 +1,7 @@
 """Every model, imported so that ``Base.metadata`` is complete (Alembic, tests)."""
 
 from app.core.db import Base
-from app.courses.models import Course, CourseGroup, Team, TeamMember
+from app.courses.models import Course, CourseGroup, CourseStaff, Team, TeamMember
 from app.labs.models import TeamModel
 from app.runs.models import Run, RunData
 from app.stations.models import Station
@@ -12,6 +12,7 @@ __all__ = [
     "Base",
     "Course",
     "CourseGroup",
+    "CourseStaff",
     "Run",
     "RunData",
     "Station",

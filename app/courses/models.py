@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 from datetime import datetime
+from enum import StrEnum
 
 from sqlalchemy import ForeignKey, String, UniqueConstraint
 from sqlalchemy.orm import Mapped, mapped_column
@@ -57,3 +58,26 @@ class TeamMember(Base):
     user_id: Mapped[int] = mapped_column(
         ForeignKey("users.id", ondelete="CASCADE"), primary_key=True, index=True
     )
+
+
+class StaffRole(StrEnum):
+    """What a member of a course's staff may do in that course."""
+
+    INSTRUCTOR = "instructor"
+    """Manages the course: people, teams, worksheets, grading."""
+    ASSISTANT = "assistant"
+    """Sees and grades the course's teams; cannot change the course's people."""
+
+
+class CourseStaff(Base):
+    """A user on a course's teaching staff (instructor or assistant)."""
+
+    __tablename__ = "course_staff"
+
+    course_id: Mapped[int] = mapped_column(
+        ForeignKey("courses.id", ondelete="CASCADE"), primary_key=True
+    )
+    user_id: Mapped[int] = mapped_column(
+        ForeignKey("users.id", ondelete="CASCADE"), primary_key=True, index=True
+    )
+    role: Mapped[str] = mapped_column(String(16), default=StaffRole.ASSISTANT)

@@ -16,6 +16,8 @@ class Role(StrEnum):
 
     STUDENT = "student"
     """Runs experiments and sees their own team's runs."""
+    ASSISTANT = "assistant"
+    """A teaching assistant: sees and grades only the courses they are staff of."""
     INSTRUCTOR = "instructor"
     """Manages courses, stations and sessions; sees every run."""
     ADMIN = "admin"
