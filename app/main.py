@@ -19,14 +19,16 @@ from app.core.deps import get_current_user
 from app.core.errors import install_error_handlers
 from app.core.settings import Settings
 from app.labs.router import router as labs_router
-from app.realtime import agent_ws, viewer_ws
+from app.realtime import agent_ws, viewer_ws, wall_ws
 from app.realtime.agents import AgentRegistry
 from app.realtime.hub import Hub
+from app.realtime.wall import LabWall
 from app.runs.router import router as runs_router
 from app.scheduling.dispatcher import Dispatcher
 from app.stations.router import router as stations_router
 from app.users.router import public_router as auth_public_router
 from app.users.router import router as users_router
+from app.wall.router import router as wall_router
 from app.web.router import router as web_router
 
 FRONTEND = Path(__file__).resolve().parent.parent / "frontend"
@@ -34,7 +36,7 @@ FRONTEND = Path(__file__).resolve().parent.parent / "frontend"
 
 def _api_router() -> APIRouter:
     authenticated = APIRouter(dependencies=[Depends(get_current_user)])
-    for router in (users_router, stations_router, runs_router, labs_router):
+    for router in (users_router, stations_router, runs_router, labs_router, wall_router):
         authenticated.include_router(router)
     return authenticated
 
@@ -62,6 +64,7 @@ def _lifespan(app: FastAPI) -> Any:
         try:
             yield
         finally:
+            await state.wall.stop()
             await state.dispatcher.stop()
             state.engine.dispose()
 
@@ -77,6 +80,7 @@ def create_app(settings: Settings) -> FastAPI:
     app.state.sessions = make_sessionmaker(app.state.engine)
     app.state.hub = Hub(max_frames=settings.viewer_queue_frames)
     app.state.agents = AgentRegistry()
+    app.state.wall = LabWall(hub=app.state.hub, sessions=app.state.sessions, settings=settings)
     app.state.templates = Jinja2Templates(directory=FRONTEND / "templates")
     app.add_middleware(
         SessionMiddleware,
@@ -93,6 +97,7 @@ def create_app(settings: Settings) -> FastAPI:
     app.include_router(_api_router())
     app.include_router(agent_ws.router)
     app.include_router(viewer_ws.router)
+    app.include_router(wall_ws.router)
     app.include_router(web_router)
     app.mount("/static", StaticFiles(directory=FRONTEND / "static"), name="static")
     return app

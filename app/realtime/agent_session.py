@@ -177,15 +177,23 @@ class AgentSession:
         except frames.FrameError as err:
             await self.conn.send({"type": "error", "code": "bad_frame", "message": str(err)})
             return
-        run = await run_in_threadpool(self._finish, run_id, meta, frame)
-        await self.conn.send({"type": "run.ack", "run_id": run_id})
+        stored, run = await run_in_threadpool(self._finish, run_id, meta, frame)
         if self.conn.run_id == run_id:
             self.conn.run_id = None
+        if not stored:
+            # Not this station's run (or no longer one it may finish): nothing is stored, the
+            # run's live viewers go on, and without an ack the agent keeps the result.
+            refused = f"result for run {run_id} refused: the station does not hold that run"
+            await self.conn.send({"type": "error", "code": "result_refused", "message": refused})
+            return
+        await self.conn.send({"type": "run.ack", "run_id": run_id})
         self.hub.end(run_id, end_message(run))
         self.hub.stations_changed(messages.encode({"type": "stations.changed"}))
         self.dispatcher.wake()
 
-    def _finish(self, run_id: int, meta: dict[str, Any], frame: frames.Frame) -> Run | None:
+    def _finish(
+        self, run_id: int, meta: dict[str, Any], frame: frames.Frame
+    ) -> tuple[bool, Run | None]:
         names = [str(c) for c in meta.get("columns", messages.LOG_COLUMNS)]
         if len(names) != frame.columns.shape[0]:
             names = [*messages.LOG_COLUMNS, *(f"x{i}" for i in range(frame.columns.shape[0] - 4))]
@@ -204,4 +212,4 @@ class AgentSession:
                 log.warning(
                     "station %s: result for run %s not accepted", self.conn.station_id, run_id
                 )
-            return db.get(Run, run_id)
+            return stored, db.get(Run, run_id)

@@ -93,6 +93,13 @@ class Viewer:
                 return
 
 
+def fan_out(viewers: set[Viewer], payload: Payload) -> None:
+    """Hand ``payload`` to every viewer, framed once for those with a prepared writer."""
+    wire = prepare(payload) if any(v.writer for v in viewers) else None
+    for viewer in viewers:
+        viewer.push(payload, wire)
+
+
 @dataclass
 class RunChannel:
     """A run's live stream: frames so far (for late joiners) and its viewers."""
@@ -108,6 +115,8 @@ class Hub:
         self.max_frames = max_frames
         self._runs: dict[int, RunChannel] = {}
         self._station_viewers: set[Viewer] = set()
+        self.station_listeners: list[Callable[[], None]] = []
+        """Called on every ``stations_changed`` (the lab wall refreshes its snapshot)."""
 
     def channel(self, run_id: int) -> RunChannel:
         """The run's channel, created on first use."""
@@ -121,9 +130,7 @@ class Hub:
 
     @staticmethod
     def _fan_out(viewers: set[Viewer], payload: Payload) -> None:
-        wire = prepare(payload) if any(v.writer for v in viewers) else None
-        for viewer in viewers:
-            viewer.push(payload, wire)
+        fan_out(viewers, payload)
 
     def notify(self, run_id: int, message: str) -> None:
         """Send a text message (status change) to the run's viewers."""
@@ -166,6 +173,11 @@ class Hub:
             viewer.push(message)
             viewer.close_after_flush()
 
+    def frames_since(self, run_id: int, start: int) -> list[bytes]:
+        """A live run's frames from the ``start``-th on (none once the run has ended)."""
+        chan = self._runs.get(run_id)
+        return chan.frames[start:] if chan else []
+
     def live_frames(self, run_id: int) -> list[bytes]:
         """Frames received so far for a run that is still live."""
         chan = self._runs.get(run_id)
@@ -185,3 +197,5 @@ class Hub:
     def stations_changed(self, message: str) -> None:
         """Broadcast a station status message."""
         self._fan_out(self._station_viewers, message)
+        for listener in self.station_listeners:
+            listener()

@@ -139,7 +139,7 @@ async def _send_stored(websocket: WebSocket, run: Run, data: RunData | None) -> 
 
 async def _close(websocket: WebSocket) -> None:
     if websocket.application_state != WebSocketState.DISCONNECTED:
-        with contextlib.suppress(RuntimeError):
+        with contextlib.suppress(RuntimeError, WebSocketDisconnect):
             await websocket.close()
 
 
@@ -158,3 +158,7 @@ async def stations_socket(websocket: WebSocket) -> None:
     finally:
         state.hub.unsubscribe_stations(viewer)
         await _close(websocket)
+
+
+# Shared with the lab wall's endpoint (app.realtime.wall_ws).
+user_of, send_payload, serve_viewer, close_socket = _user_only, _send, _serve_viewer, _close

@@ -118,17 +118,20 @@ def finish(
     """Store a station's complete log and end the run; idempotent by run id.
 
     Accepted while the run is assigned, running, or interrupted (a result delivered after a
-    reconnect); returns False, storing nothing, for a run that this station does not hold.
+    reconnect); a result delivered again is acknowledged (True) and the first one kept. Returns
+    False, storing nothing, for a run that this station does not hold.
     """
     run = db.get(Run, run_id, with_for_update=True)
-    late_ok = (RunStatus.ASSIGNED, RunStatus.RUNNING, RunStatus.INTERRUPTED)
-    if run is None or run.station_id != station_id or run.status not in late_ok:
+    if run is None or run.station_id != station_id:
         db.rollback()
         return False
     complete_row = db.get(RunData, run_id)
     if complete_row is not None and complete_row.complete:
         db.rollback()
         return True
+    if run.status not in (RunStatus.ASSIGNED, RunStatus.RUNNING, RunStatus.INTERRUPTED):
+        db.rollback()
+        return False
     _store(db, run=run, names=names, columns=columns, complete=True)
     run.status = outcome_status(outcome, reason)
     run.status_reason = reason

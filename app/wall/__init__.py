@@ -1,0 +1,1 @@
+"""The instructor's lab wall: every station live on one page."""
