@@ -131,3 +131,16 @@ def instructor_page(request: Request, db: SessionDep) -> Response:
         response.status_code = 403
         return response
     return _page(request, "instructor.html", user)
+
+
+@router.get("/lab/wall", response_class=HTMLResponse, response_model=None)
+def wall_page(request: Request, db: SessionDep) -> Response:
+    """The instructor's lab wall: every station live on one page (staff only)."""
+    user = _session_user(request, db)
+    if user is None:
+        return _to_login(request)
+    if not user.is_staff:
+        response = _page(request, "forbidden.html", user)
+        response.status_code = 403
+        return response
+    return _page(request, "wall.html", user)

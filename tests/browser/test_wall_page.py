@@ -1,0 +1,69 @@
+"""The lab wall in headless Chromium: every demo station live, a run filling its tile's plot."""
+
+from __future__ import annotations
+
+import tempfile
+from pathlib import Path
+
+import httpx
+import pytest
+from playwright.sync_api import Page, expect
+
+from tests.browser.helpers import log_in
+from tests.support.api import bearer
+from tests.support.live import LiveServer
+
+pytestmark = pytest.mark.browser
+SCREENSHOT = Path(tempfile.gettempdir()) / "wall.png"  # looked at by a person after a run
+RUN = {
+    "ts_ms": 10,
+    "duration_s": 4.0,
+    "label": "wall check",
+    "reference": {"kind": "pulse", "amplitude": 20, "width_s": 2.0, "period_s": 4.0},
+    "controller": {"kind": "open_loop"},
+}
+
+
+def test_the_wall_shows_a_run_live_on_its_station(page: Page, live_server: LiveServer) -> None:
+    log_in(page, "instructor", "instructor", then="/instructor")
+    page.locator("#open-wall").click()
+    page.wait_for_url("**/lab/wall")
+    tiles = page.locator("#tiles .tile")
+    expect(tiles).to_have_count(15)
+    expect(tiles.first.locator(".tile-name")).to_have_text("S01")
+    expect(page.locator("#ws-state")).to_have_attribute("data-state", "live")
+    expect(page.locator("#tiles .tile canvas")).to_have_count(15)
+    tile = page.locator('#tiles .tile:has(.tile-name:text-is("S14"))')
+    expect(tile).to_have_attribute("data-status", "idle")
+
+    headers = bearer(live_server.base_url, "instructor", "instructor")
+    stations = httpx.get(f"{live_server.base_url}/api/v1/stations", headers=headers).json()
+    station_id = next(s["id"] for s in stations if s["name"] == "S14")
+    created = httpx.post(
+        f"{live_server.base_url}/api/v1/runs",
+        json={**RUN, "station_id": station_id},
+        headers=headers,
+    )
+    assert created.status_code == 201, created.text
+    run_id = created.json()["id"]
+
+    expect(tile).to_have_attribute("data-status", "busy", timeout=10_000)
+    expect(tile).to_have_attribute("data-run-id", str(run_id))
+    expect(tile.locator(".tile-run")).to_contain_text(f"#{run_id} wall check")
+    expect(tile.locator(".tile-left")).to_contain_text("s left")
+    page.wait_for_function(
+        "(el) => Number(el.dataset.points) >= 20", arg=tile.element_handle(), timeout=10_000
+    )
+    page.screenshot(path=str(SCREENSHOT), full_page=True)
+    expect(tile).to_have_attribute("data-status", "idle", timeout=20_000)
+    expect(tile.locator(".tile-run")).to_have_text(f"last run #{run_id}")
+    assert int(tile.get_attribute("data-points") or 0) >= 60  # 4 s at 20 samples/s, nearly
+    expect(page.locator("#wall-progress")).to_contain_text("completed")
+
+
+def test_students_get_the_403_page_for_the_wall(page: Page) -> None:
+    log_in(page, "student4", "student", then="/lab")
+    response = page.goto("/lab/wall")
+    assert response is not None
+    assert response.status == 403
+    expect(page.locator("#forbidden h1")).to_contain_text("403")
