@@ -14,8 +14,8 @@ from starlette.websockets import WebSocketDisconnect
 
 from app.realtime import agent_db
 from app.realtime.agents import AgentConnection
-from app.runs import lifecycle
-from app.runs.models import Run
+from app.runs import lifecycle, storage
+from app.runs.models import Run, RunData
 from app.scheduling.dispatcher import end_message
 from hardware.station import frames, messages
 
@@ -57,6 +57,10 @@ class AgentSession:
             connection_id=self.conn.connection_id,
             device=device,
         )
+        if self.conn.run_id is not None:
+            received = await run_in_threadpool(self._resume, self.conn.run_id)
+            if received is not None:
+                self.hub.publish(self.conn.run_id, received)
         await self.dispatcher.reconcile(
             self.conn, pending={p for p in pending or [] if isinstance(p, int)}
         )
@@ -139,6 +143,22 @@ class AgentSession:
         if started:
             self.hub.notify(run_id, messages.encode({"type": "status", "status": "running"}))
             self.hub.stations_changed(messages.encode({"type": "stations.changed"}))
+
+    def _resume(self, run_id: int) -> bytes | None:
+        """The agent still executes a run that was interrupted when it lost us: running again.
+
+        Returns the samples stored at the interruption as one live frame, so that the resumed
+        run's stream (late joiners, a second interruption) starts with them; None when the run
+        was not resumed or had none.
+        """
+        with self.sessions() as db:
+            if not lifecycle.resume(db, run_id=run_id, station_id=self.conn.station_id):
+                return None
+            row = db.get(RunData, run_id)
+            if row is None or row.complete or row.n_samples == 0:
+                return None
+            columns = storage.unpack(row)
+        return frames.encode_frame(run_id=run_id, seq=0, first_index=0, columns=columns)
 
     def _mark_started(self, run_id: int) -> bool:
         with self.sessions() as db:

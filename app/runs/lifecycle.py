@@ -159,6 +159,32 @@ def interrupt(
     return True
 
 
+def resume(db: Session, *, run_id: int, station_id: int) -> bool:
+    """INTERRUPTED → RUNNING when the station's agent comes back still executing the run (the
+    connection, or the server, went away mid-run); the station is held by the run again.
+
+    False, changing nothing, unless the run was this station's and the station is free.
+    """
+    took_station = _changed(
+        db,
+        update(Station)
+        .where(Station.id == station_id, Station.current_run_id.is_(None))
+        .values(current_run_id=run_id),
+    )
+    took_run = took_station and _changed(
+        db,
+        update(Run)
+        .where(Run.id == run_id, Run.station_id == station_id, Run.status == RunStatus.INTERRUPTED)
+        .values(status=RunStatus.RUNNING, status_reason=None, finished_at=None),
+    )
+    if not took_run:
+        db.rollback()
+        return False
+    db.commit()
+    log.info("run %s resumed: station %s is still running it", run_id, station_id)
+    return True
+
+
 def requeue(db: Session, *, run_id: int, reason: str) -> bool:
     """ASSIGNED (never started) → QUEUED, freeing its station."""
     run = db.get(Run, run_id, with_for_update=True)
