@@ -51,6 +51,9 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
         default=536,
         help="TCP MSS the stalled viewers announce (0: the kernel's); see bench/README.md",
     )
+    parser.add_argument(
+        "--wall", type=int, default=0, help="lab wall viewers (/ws/lab) connected in both phases"
+    )
     parser.add_argument("--warmup-s", type=float, default=3.0, help="settling before a phase")
     parser.add_argument(
         "--save", type=Path, help="folder to keep the raw records in (agents.npz, viewers.npz)"
@@ -62,6 +65,8 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
         parser.error("use 1..200 stations and 1..2000 viewers")
     if not 0 <= args.stalled <= 50 or not 1 <= args.seconds <= 300:
         parser.error("use 0..50 stalled viewers and 1..300 s per phase")
+    if not 0 <= args.wall <= 50:
+        parser.error("use 0..50 lab wall viewers")
     if not 1 <= args.rate_hz <= 1000 or not 1 <= args.batch_ms <= 1000:
         parser.error("use 1..1000 Hz and 1..1000 ms batches")
     return args
@@ -190,6 +195,7 @@ def benchmark(args: argparse.Namespace, work: Path) -> str:
                     "stalled": args.stalled,
                     "stalled_mss": args.stalled_mss,
                     "stalled_run": run_ids[0],
+                    "wall": args.wall,
                     "out": str(work / "viewers.npz"),
                 },
                 work,
@@ -212,7 +218,7 @@ def benchmark(args: argparse.Namespace, work: Path) -> str:
             agents.expect("done", timeout_s=30)
             time.sleep(1.5)  # the server ends the runs and flushes the viewers
             viewers.send("stop")
-            viewers.expect("done", timeout_s=30)
+            wall = viewers.expect("done", timeout_s=30).get("wall", {})
             peak = sampler.peak_rss_mb(since=live_since)
             rss = {"idle": sampler.first_rss_mb, "setup": sampler.peak_rss_mb(until=live_since)}
         finally:
@@ -230,6 +236,7 @@ def benchmark(args: argparse.Namespace, work: Path) -> str:
         "assign_first": assign_first,
         "stalled_queues": queues,
         "rss_mb": rss,
+        "wall_received": wall,
     }
     cfg.pop("config")
     cfg.pop("save")

@@ -360,11 +360,27 @@ async def _open_viewer(
     return proto
 
 
+async def _wall_viewer(cfg: dict[str, Any], counts: dict[str, int]) -> None:
+    """A lab wall viewer (``/ws/lab``): counts its messages and the samples they carry."""
+    headers = {"Authorization": f"Bearer {cfg['token']}"}
+    url = cfg["ws_url"] + "/ws/lab"
+    async with connect(url, additional_headers=headers, compression=None, max_size=None) as ws:
+        async for raw in ws:
+            message = json.loads(raw)
+            counts[message["type"]] = counts.get(message["type"], 0) + 1
+            if message["type"] == "samples":
+                counts["points"] = counts.get("points", 0) + sum(
+                    len(run["t"]) for run in message["runs"]
+                )
+
+
 async def run_viewers(cfg: dict[str, Any]) -> None:
     """The viewers role: ``ready`` once all are subscribed; ``stall`` adds stalled ones."""
     commands = await _stdin()
     gate = asyncio.Semaphore(16)
     healthy = await asyncio.gather(*(_open_viewer(cfg, rid, gate=gate) for rid in cfg["assign"]))
+    wall_counts: dict[str, int] = {}
+    walls = [asyncio.create_task(_wall_viewer(cfg, wall_counts)) for _ in range(cfg["wall"])]
     emit("ready", viewers=len(healthy))
     stalled: list[ViewerProtocol] = []
     while (command := await _command(commands)) != "stop":
@@ -380,7 +396,10 @@ async def run_viewers(cfg: dict[str, Any]) -> None:
     _save_viewers(Path(cfg["out"]), healthy, stalled, stopped_at)
     for viewer in [*healthy, *stalled]:
         viewer.close()
-    emit("done")
+    for wall in walls:
+        wall.cancel()
+    await asyncio.gather(*walls, return_exceptions=True)
+    emit("done", wall=wall_counts)
 
 
 def _save_viewers(

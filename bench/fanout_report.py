@@ -143,6 +143,17 @@ def render(result: Result) -> str:
     return "\n".join(lines)
 
 
+def _wall(cfg: dict[str, Any]) -> list[str]:
+    if not cfg.get("wall"):
+        return []
+    got = cfg.get("wall_received") or {}
+    return [
+        f"  {cfg['wall']} lab wall viewer(s) on /ws/lab in both phases: received"
+        f" {got.get('stations', 0)} status and {got.get('samples', 0)} samples messages,"
+        f" {got.get('points', 0)} decimated samples in all"
+    ]
+
+
 def _header(cfg: dict[str, Any]) -> list[str]:
     n = max(1, round(cfg["rate_hz"] * cfg["batch_ms"] / 1000))
     frame_bytes = 20 + 4 * 4 * n
@@ -154,6 +165,7 @@ def _header(cfg: dict[str, Any]) -> list[str]:
         f" ({n} samples, {frame_bytes} B per frame): {per_s:g} frames/s expected from the agents",
         f"  {cfg['viewers']} healthy viewers ({per_run:g} per run on average); phase 2 adds"
         f" {cfg['stalled']} stalled viewer(s) on run {cfg['stalled_run']}",
+        *_wall(cfg),
         f"  {cfg['seconds']:g} s per phase after {cfg['warmup_s']:g} s warm-up; server pid"
         f" {cfg['server_pid']} on 127.0.0.1:{cfg['port']} (sansio + prepared fan-out, no deflate);"
         f" {cfg['cpus']} CPUs",

@@ -15,7 +15,7 @@ import struct
 from collections import deque
 from dataclasses import dataclass
 
-from hardware.station.frames import HEADER_SIZE, FrameError, peek_header
+from hardware.station.frames import FORMAT_VERSION, HEADER, HEADER_SIZE
 
 PERIOD_S = 0.05  # 20 samples per second and station
 HISTORY = 400  # 20 s of decimated samples, for a wall that connects mid-run
@@ -45,8 +45,8 @@ class Decimator:
     def feed(self, payloads: list[bytes]) -> list[Point]:
         """Consume the run's next frames; returns the samples kept from them, in order.
 
-        LOG frames, float64 frames and frames that do not decode are skipped (the wall is a
-        thumbnail; the stored log stays authoritative).
+        LOG frames, float64 frames and frames whose length does not match their header are
+        skipped (the wall is a thumbnail; the stored log stays authoritative).
         """
         kept: list[Point] = []
         for payload in payloads:
@@ -56,12 +56,13 @@ class Decimator:
         return kept
 
     def _frame(self, payload: bytes) -> list[Point]:
-        try:
-            header = peek_header(payload)
-        except FrameError:
+        if len(payload) < HEADER_SIZE:
             return []
-        n = header.n_samples
-        if header.is_log or header.flags != 0 or n == 0 or header.n_columns <= Y_COL:
+        version, flags, n_columns, _run, _seq, _first, n = HEADER.unpack_from(payload)
+        plain_f32 = version == FORMAT_VERSION and flags == 0  # a live frame: neither LOG nor F64
+        if not plain_f32 or n == 0 or n_columns <= Y_COL:
+            return []
+        if len(payload) != HEADER_SIZE + n_columns * n * 4:
             return []
         due = self.next_t - EPS_S
         if _F32.unpack_from(payload, HEADER_SIZE + (n - 1) * 4)[0] < due:

@@ -32,7 +32,10 @@ Server → agent::
 
 An agent keeps each finished run's result until it receives ``run.ack`` for it, and sends it
 again (``run.result`` + LOG frame) after every reconnect: the server treats results
-idempotently by run id.
+idempotently by run id (a result delivered again is acknowledged; the first one is kept). A
+result for a run the station does not hold is refused with ``error`` code ``result_refused``
+and not acknowledged. An agent that reconnects still executing a run (``current_run_id``) that
+the server marked interrupted when the connection was lost gets it back as running.
 
 Optional messages. Version 1 gains messages that an older agent does not know; both sides ignore
 (and log) a message type they do not know, so the version stays 1, and the server never relies
