@@ -9,9 +9,11 @@ import httpx
 import pytest
 from playwright.sync_api import Page, expect
 
+from app.core.db import make_engine, make_sessionmaker
 from tests.browser.helpers import log_in
 from tests.support.api import bearer
-from tests.support.live import LiveServer
+from tests.support.factories import make_lab
+from tests.support.live import LiveServer, free_port, serve, settings_for
 
 pytestmark = pytest.mark.browser
 SCREENSHOT = Path(tempfile.gettempdir()) / "wall.png"  # looked at by a person after a run
@@ -67,3 +69,25 @@ def test_students_get_the_403_page_for_the_wall(page: Page) -> None:
     assert response is not None
     assert response.status == 403
     expect(page.locator("#forbidden h1")).to_contain_text("403")
+
+
+def test_the_wall_reconnects_by_itself_after_a_server_restart(page: Page, sqlite_url: str) -> None:
+    engine = make_engine(sqlite_url)
+    with make_sessionmaker(engine)() as db:
+        make_lab(db)
+    engine.dispose()
+    port = free_port()
+    with serve(settings_for(sqlite_url), port=port) as server:
+        page.goto(f"{server.base_url}/login")
+        page.get_by_label("Username").fill("instructor")
+        page.get_by_label("Password").fill("instructor")
+        page.locator("#login").click()
+        page.goto(f"{server.base_url}/lab/wall")
+        expect(page.locator("#ws-state")).to_have_attribute("data-state", "live")
+        expect(page.locator("#tiles .tile")).to_have_count(2)
+        expect(page.locator("#tiles .tile").first).to_have_attribute("data-status", "offline")
+    expect(page.locator("#ws-state")).to_have_attribute("data-state", "down")
+    with serve(settings_for(sqlite_url), port=port):
+        expect(page.locator("#ws-state")).to_have_attribute("data-state", "live", timeout=15_000)
+        expect(page.locator("#tiles .tile")).to_have_count(2)
+        expect(page.locator("#wall-queue")).to_have_text("Queue: 0 waiting")
