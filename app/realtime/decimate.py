@@ -74,7 +74,8 @@ class Decimator:
             t = times[j]
             r = _F32.unpack_from(payload, HEADER_SIZE + (R_COL * n + j) * 4)[0]
             y = _F32.unpack_from(payload, HEADER_SIZE + (Y_COL * n + j) * 4)[0]
-            kept.append(Point(t, r, y))
+            if math.isfinite(r) and math.isfinite(y):  # JSON (the wall's format) has no NaN
+                kept.append(Point(t, r, y))
             self.next_t = (math.floor((t + EPS_S) / self.period_s) + 1) * self.period_s
             j = bisect.bisect_left(times, self.next_t - EPS_S, j + 1)
         return kept

@@ -48,3 +48,12 @@ def test_logs_and_broken_frames_are_ignored() -> None:
     log = encode_frame(run_id=1, seq=0, first_index=0, columns=np.zeros((4, 10)), is_log=True)
     assert decimator.feed([log, _frames(10, [10])[0][:-4]]) == []
     assert decimator.position == 2
+
+
+def test_a_sample_that_is_not_a_number_is_left_out() -> None:
+    """A NaN angle at a decimation instant is skipped; the next instant is kept as usual."""
+    t = np.arange(10) * 0.01
+    y = np.where(np.arange(10) == 5, np.nan, 1.0)
+    frame = encode_frame(run_id=1, seq=0, first_index=0, columns=[t, t, y, t])
+    kept = Decimator().feed([frame])
+    assert [p.t_s for p in kept] == [0.0]
