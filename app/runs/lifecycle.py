@@ -118,17 +118,20 @@ def finish(
     """Store a station's complete log and end the run; idempotent by run id.
 
     Accepted while the run is assigned, running, or interrupted (a result delivered after a
-    reconnect); returns False, storing nothing, for a run that this station does not hold.
+    reconnect); a result delivered again is acknowledged (True) and the first one kept. Returns
+    False, storing nothing, for a run that this station does not hold.
     """
     run = db.get(Run, run_id, with_for_update=True)
-    late_ok = (RunStatus.ASSIGNED, RunStatus.RUNNING, RunStatus.INTERRUPTED)
-    if run is None or run.station_id != station_id or run.status not in late_ok:
+    if run is None or run.station_id != station_id:
         db.rollback()
         return False
     complete_row = db.get(RunData, run_id)
     if complete_row is not None and complete_row.complete:
         db.rollback()
         return True
+    if run.status not in (RunStatus.ASSIGNED, RunStatus.RUNNING, RunStatus.INTERRUPTED):
+        db.rollback()
+        return False
     _store(db, run=run, names=names, columns=columns, complete=True)
     run.status = outcome_status(outcome, reason)
     run.status_reason = reason
@@ -153,6 +156,32 @@ def interrupt(
         release_station(db, station_id=run.station_id, run_id=run_id)
     db.commit()
     log.warning("run %s interrupted: %s", run_id, reason)
+    return True
+
+
+def resume(db: Session, *, run_id: int, station_id: int) -> bool:
+    """INTERRUPTED → RUNNING when the station's agent comes back still executing the run (the
+    connection, or the server, went away mid-run); the station is held by the run again.
+
+    False, changing nothing, unless the run was this station's and the station is free.
+    """
+    took_station = _changed(
+        db,
+        update(Station)
+        .where(Station.id == station_id, Station.current_run_id.is_(None))
+        .values(current_run_id=run_id),
+    )
+    took_run = took_station and _changed(
+        db,
+        update(Run)
+        .where(Run.id == run_id, Run.station_id == station_id, Run.status == RunStatus.INTERRUPTED)
+        .values(status=RunStatus.RUNNING, status_reason=None, finished_at=None),
+    )
+    if not took_run:
+        db.rollback()
+        return False
+    db.commit()
+    log.info("run %s resumed: station %s is still running it", run_id, station_id)
     return True
 
 
