@@ -18,6 +18,10 @@ from app.core.db import make_engine, make_sessionmaker
 from app.core.deps import get_current_user
 from app.core.errors import install_error_handlers
 from app.core.settings import Settings
+from app.courses.import_router import router as course_import_router
+from app.courses.people_router import router as people_router
+from app.courses.router import router as courses_router
+from app.courses.team_router import router as teams_router
 from app.labs.router import router as labs_router
 from app.realtime import agent_ws, viewer_ws
 from app.realtime.agents import AgentRegistry
@@ -35,6 +39,8 @@ FRONTEND = Path(__file__).resolve().parent.parent / "frontend"
 def _api_router() -> APIRouter:
     authenticated = APIRouter(dependencies=[Depends(get_current_user)])
     for router in (users_router, stations_router, runs_router, labs_router):
+        authenticated.include_router(router)
+    for router in (courses_router, teams_router, course_import_router, people_router):
         authenticated.include_router(router)
     return authenticated
 

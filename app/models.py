@@ -1,7 +1,14 @@
 """Every model, imported so that ``Base.metadata`` is complete (Alembic, tests)."""
 
 from app.core.db import Base
-from app.courses.models import Course, CourseGroup, CourseStaff, Team, TeamMember
+from app.courses.models import (
+    Course,
+    CourseGroup,
+    CourseStaff,
+    CourseStudent,
+    Team,
+    TeamMember,
+)
 from app.labs.models import TeamModel
 from app.runs.models import Run, RunData
 from app.stations.models import Station
@@ -13,6 +20,7 @@ __all__ = [
     "Course",
     "CourseGroup",
     "CourseStaff",
+    "CourseStudent",
     "Run",
     "RunData",
     "Station",

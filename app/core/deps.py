@@ -46,11 +46,10 @@ SessionDep = Annotated[Session, Depends(get_db)]
 
 
 def _user_from_cookie(request: Request, db: Session) -> User | None:
-    user_id = request.session.get("uid")
-    if not isinstance(user_id, int):
+    if "uid" not in request.session:
         return None
-    user = db.get(User, user_id)
-    if user is None or not user.is_active:
+    user = users.session_user(db, session=request.session)
+    if user is None:
         request.session.clear()
         return None
     if request.method not in SAFE_METHODS:

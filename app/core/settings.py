@@ -38,6 +38,7 @@ class Settings(BaseSettings):
     viewer_queue_frames: int = 256
     dispatch_interval_s: float = 1.0
     start_dispatcher: bool = True
+    max_team_size: int = Field(default=2, ge=1, le=10)
 
     @model_validator(mode="after")
     def _refuse_default_secret(self) -> Self:

@@ -60,6 +60,27 @@ class TeamMember(Base):
     )
 
 
+class CourseStudent(Base):
+    """A student on a course's class list, in one of its lab groups (or none yet).
+
+    Team members are always enrolled too; the class list is the course's roster, teams are how
+    its students share stations.
+    """
+
+    __tablename__ = "course_students"
+
+    course_id: Mapped[int] = mapped_column(
+        ForeignKey("courses.id", ondelete="CASCADE"), primary_key=True
+    )
+    user_id: Mapped[int] = mapped_column(
+        ForeignKey("users.id", ondelete="CASCADE"), primary_key=True, index=True
+    )
+    group_id: Mapped[int | None] = mapped_column(
+        ForeignKey("course_groups.id", ondelete="SET NULL"), nullable=True
+    )
+    enrolled_at: Mapped[datetime] = mapped_column(UtcDateTime, default=utcnow)
+
+
 class StaffRole(StrEnum):
     """What a member of a course's staff may do in that course."""
 

@@ -29,9 +29,9 @@ def _viewer_user(websocket: WebSocket, db: Session) -> User | None:
     token = token.strip() if scheme.lower() == "bearer" else websocket.query_params.get("token", "")
     if token:
         return users.user_for_api_token(db, token=token)
-    user_id = websocket.session.get("uid") if "session" in websocket.scope else None
-    user = db.get(User, user_id) if isinstance(user_id, int) else None
-    return user if user is not None and user.is_active else None
+    if "session" not in websocket.scope:
+        return None
+    return users.session_user(db, session=websocket.session)
 
 
 def _load(

@@ -12,6 +12,7 @@ from sqlalchemy.orm import Session
 from app.core.db import utcnow
 from app.core.errors import Conflict, Forbidden, InvalidInput, NotFound, invalid_from_spec
 from app.core.settings import Settings
+from app.courses.access import visible_team_ids
 from app.courses.service import team_ids_for
 from app.labs import team_models
 from app.labs.controller_schemas import PlantIn, StateSpaceControllerIn
@@ -120,10 +121,12 @@ def get_visible(db: Session, *, user: User, run_id: int) -> Run:
 
 
 def can_see(db: Session, *, user: User, run: Run) -> bool:
-    """Staff see every run; students their teams' runs and the runs they created."""
+    """Lab staff see every run, course staff their courses' teams' runs, students their teams'
+    runs; everybody the runs they created."""
     if user.is_staff or run.created_by_id == user.id:
         return True
-    return run.team_id is not None and run.team_id in team_ids_for(db, user=user)
+    teams = visible_team_ids(db, user=user)
+    return run.team_id is not None and (teams is None or run.team_id in teams)
 
 
 def list_visible(
@@ -131,8 +134,8 @@ def list_visible(
 ) -> list[Run]:
     """Runs the user may see, newest first, optionally filtered."""
     query = select(Run).order_by(Run.id.desc()).limit(limit).offset(offset)
-    if not user.is_staff:
-        teams = team_ids_for(db, user=user)
+    teams = visible_team_ids(db, user=user)
+    if teams is not None:
         query = query.where((Run.team_id.in_(teams)) | (Run.created_by_id == user.id))
     if status is not None:
         query = query.where(Run.status == status)

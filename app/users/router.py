@@ -2,13 +2,22 @@
 
 from __future__ import annotations
 
-from fastapi import APIRouter, status
+from fastapi import APIRouter, Request, status
+from fastapi.responses import JSONResponse
 
 from app.core.deps import CurrentUser, SessionDep
 from app.core.errors import Unauthorized
 from app.courses.service import team_ids_for
 from app.users import service
-from app.users.schemas import TokenCreated, TokenRead, TokenRequest, UserRead
+from app.users.schemas import (
+    PasswordChange,
+    PasswordChanged,
+    TokenCreated,
+    TokenNew,
+    TokenRead,
+    TokenRequest,
+    UserRead,
+)
 
 public_router = APIRouter(prefix="/api/v1/auth", tags=["auth"])
 router = APIRouter(prefix="/api/v1", tags=["auth"])
@@ -52,3 +61,29 @@ def revoke_token(token_id: int, db: SessionDep, user: CurrentUser) -> TokenRead:
     token = service.revoke_api_token(db, user=user, token_id=token_id)
     db.commit()
     return TokenRead.model_validate(token, from_attributes=True)
+
+
+@router.post("/auth/tokens", response_model=TokenCreated, status_code=status.HTTP_201_CREATED)
+def create_own_token(body: TokenNew, db: SessionDep, user: CurrentUser) -> JSONResponse:
+    """A new API token for the caller (the settings page); the secret is in this reply only."""
+    token, secret = service.create_api_token(db, user=user, name=body.name)
+    db.commit()
+    reply = TokenCreated(id=token.id, token=secret, prefix=token.prefix, name=token.name)
+    return JSONResponse(
+        reply.model_dump(),
+        status_code=status.HTTP_201_CREATED,
+        headers={"Cache-Control": "no-store"},
+    )
+
+
+@router.post("/auth/password", response_model=PasswordChanged)
+def change_password(
+    body: PasswordChange, request: Request, db: SessionDep, user: CurrentUser
+) -> PasswordChanged:
+    """Change the caller's password (the current one is required). Their other browser
+    sessions end; this one continues; API tokens keep working (revoke them on /settings)."""
+    service.change_password(db, user=user, current=body.current_password, new=body.new_password)
+    db.commit()
+    if request.session.get("uid") == user.id:
+        request.session["epoch"] = user.session_epoch
+    return PasswordChanged()

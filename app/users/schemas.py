@@ -44,3 +44,22 @@ class UserRead(BaseModel):
     display_name: str
     role: str
     team_ids: list[int]
+
+
+class TokenNew(BaseModel):
+    """A new API token for the logged-in caller."""
+
+    name: str = Field(min_length=1, max_length=64, description="a label, e.g. the script's name")
+
+
+class PasswordChange(BaseModel):
+    """Change your own password: the current one, and a new one of 8 characters or more."""
+
+    current_password: str = Field(min_length=1, max_length=256)
+    new_password: str = Field(min_length=1, max_length=256)
+
+
+class PasswordChanged(BaseModel):
+    """The password was changed; your other browser sessions have ended."""
+
+    ok: bool = True

@@ -2,18 +2,29 @@
 
 from __future__ import annotations
 
+from collections.abc import Mapping
 from datetime import timedelta
+from typing import Any
 
-from sqlalchemy import select
+from sqlalchemy import select, update
 from sqlalchemy.orm import Session
 
 from app.core.db import utcnow
-from app.core.errors import Conflict, NotFound
-from app.core.security import hash_password, hash_token, new_token, verify_password
+from app.core.errors import Conflict, InvalidInput, NotFound
+from app.core.security import (
+    hash_generated_password,
+    hash_password,
+    hash_token,
+    needs_rehash,
+    new_password,
+    new_token,
+    verify_password,
+)
 from app.users.models import ApiToken, Role, User
 
 TOKEN_USE_RESOLUTION = timedelta(minutes=1)
 TOKEN_PREFIX = "nxt"  # noqa: S105 - a public prefix, not a secret
+MIN_PASSWORD_LENGTH = 8
 
 
 def get_by_username(db: Session, *, username: str) -> User | None:
@@ -22,7 +33,13 @@ def get_by_username(db: Session, *, username: str) -> User | None:
 
 
 def create(
-    db: Session, *, username: str, password: str, role: Role = Role.STUDENT, display_name: str = ""
+    db: Session,
+    *,
+    username: str,
+    password: str,
+    role: Role = Role.STUDENT,
+    display_name: str = "",
+    email: str | None = None,
 ) -> User:
     """Add a user (argon2-hashed password); raises ``Conflict`` if the name is taken."""
     if get_by_username(db, username=username) is not None:
@@ -32,6 +49,7 @@ def create(
         password_hash=hash_password(password),
         role=role,
         display_name=display_name or username,
+        email=email,
     )
     db.add(user)
     db.flush()
@@ -42,7 +60,56 @@ def authenticate(db: Session, *, username: str, password: str) -> User | None:
     """The active user with these credentials, or None (same cost for unknown names)."""
     user = get_by_username(db, username=username)
     ok = verify_password(user.password_hash if user else None, password)
-    return user if ok and user is not None and user.is_active else None
+    if not ok or user is None or not user.is_active:
+        return None
+    if needs_rehash(user.password_hash):  # a generated password's lighter hash, first login
+        user.password_hash = hash_password(password)
+        db.commit()
+    return user
+
+
+def session_user(db: Session, *, session: Mapping[str, Any]) -> User | None:
+    """The active user of a browser session, or None when the session is anonymous, the user is
+    gone or disabled, or their password changed since the session began (its epoch is stale)."""
+    user_id = session.get("uid")
+    user = db.get(User, user_id) if isinstance(user_id, int) else None
+    if user is None or not user.is_active or session.get("epoch", 0) != user.session_epoch:
+        return None
+    return user
+
+
+def change_password(db: Session, *, user: User, current: str, new: str) -> None:
+    """Set the caller's own password; ``InvalidInput`` (field ``current_password`` or
+    ``new_password``) for a wrong current password or a new one under 8 characters or unchanged.
+    The user's other browser sessions end (the epoch moves on); API tokens stay."""
+    if not verify_password(user.password_hash, current):
+        raise InvalidInput("is not your current password", field="current_password")
+    if len(new) < MIN_PASSWORD_LENGTH:
+        raise InvalidInput(f"needs at least {MIN_PASSWORD_LENGTH} characters", field="new_password")
+    if new == current:
+        raise InvalidInput("is the same as the current password", field="new_password")
+    user.password_hash = hash_password(new)
+    user.session_epoch += 1
+
+
+def reset_password(db: Session, *, user: User) -> tuple[str, int]:
+    """Give ``user`` a new random password, end their browser sessions and revoke their API
+    tokens; returns the password (to hand out once) and how many tokens were revoked."""
+    password = new_password()
+    user.password_hash = hash_generated_password(password)
+    user.session_epoch += 1
+    return password, revoke_all_api_tokens(db, user=user)
+
+
+def revoke_all_api_tokens(db: Session, *, user: User) -> int:
+    """Revoke every unrevoked token of ``user``; returns how many."""
+    query = (
+        update(ApiToken)
+        .where(ApiToken.user_id == user.id, ApiToken.revoked_at.is_(None))
+        .values(revoked_at=utcnow())
+        .execution_options(synchronize_session=False)
+    )
+    return int(db.execute(query).rowcount)  # type: ignore[attr-defined]
 
 
 def create_api_token(db: Session, *, user: User, name: str = "") -> tuple[ApiToken, str]:

@@ -32,9 +32,7 @@ def _page(request: Request, name: str, user: User | None, **context: Any) -> HTM
 
 
 def _session_user(request: Request, db: SessionDep) -> User | None:
-    user_id = request.session.get("uid")
-    user = db.get(User, user_id) if isinstance(user_id, int) else None
-    return user if user is not None and user.is_active else None
+    return users.session_user(db, session=request.session)
 
 
 def _to_login(request: Request) -> RedirectResponse:
@@ -86,7 +84,7 @@ def login(
         response.status_code = 401
         return response
     request.session.clear()
-    request.session.update(uid=user.id, csrf=new_csrf_token())
+    request.session.update(uid=user.id, csrf=new_csrf_token(), epoch=user.session_epoch)
     return RedirectResponse(_safe_next(next, user), status_code=303)
 
 

@@ -1,0 +1,117 @@
+"""Course, group, team, staff and class-list API shapes."""
+
+from __future__ import annotations
+
+from datetime import datetime
+from typing import Literal
+
+from pydantic import BaseModel, Field
+
+from app.courses.models import StaffRole
+
+GROUP_NAME = r"^[A-Za-z0-9][A-Za-z0-9 _.-]{0,31}$"
+"""A group name: 1–32 letters, digits, spaces, ``_ . -``, starting with a letter or digit."""
+USERNAME = r"^[A-Za-z0-9][A-Za-z0-9._@-]{0,63}$"
+"""A username: 1–64 letters, digits and ``. _ @ -``, starting with a letter or digit."""
+
+
+class CourseCreate(BaseModel):
+    """A new course (lab staff only)."""
+
+    code: str = Field(min_length=1, max_length=32, pattern=r"^\S+$", examples=["CTRL3"])
+    title: str = Field(min_length=1, max_length=200, examples=["Control Engineering 3"])
+
+
+class CourseRead(BaseModel):
+    """A course and the caller's part in it."""
+
+    id: int
+    code: str
+    title: str
+    created_at: datetime
+    my_role: Literal["instructor", "assistant", "student"] = Field(
+        description="instructor (lab staff count as instructors), assistant or student"
+    )
+
+
+class GroupWrite(BaseModel):
+    """A lab group's name (``A``–``D`` in the paper)."""
+
+    name: str = Field(pattern=GROUP_NAME, examples=["A"])
+
+
+class GroupRead(BaseModel):
+    """A lab group."""
+
+    id: int
+    course_id: int
+    name: str
+
+
+class MemberRead(BaseModel):
+    """A team member."""
+
+    id: int
+    username: str
+    display_name: str
+
+
+class TeamCreate(BaseModel):
+    """A new team: a name, its group, and its members' usernames (students)."""
+
+    name: str = Field(min_length=1, max_length=64, examples=["Team 1"])
+    group_id: int | None = None
+    members: list[str] = Field(default_factory=list, max_length=10, examples=[["ann", "ben"]])
+
+
+class TeamUpdate(BaseModel):
+    """Rename a team or move it to another group (``group_id: null`` for none)."""
+
+    name: str | None = Field(default=None, min_length=1, max_length=64)
+    group_id: int | None = None
+
+
+class TeamRead(BaseModel):
+    """A team with its group and members."""
+
+    id: int
+    course_id: int
+    name: str
+    group_id: int | None
+    group: str | None
+    members: list[MemberRead]
+
+
+class MemberAdd(BaseModel):
+    """A student to add to a team."""
+
+    username: str = Field(min_length=1, max_length=64)
+
+
+class StaffWrite(BaseModel):
+    """Make a user an instructor or assistant of the course."""
+
+    username: str = Field(min_length=1, max_length=64)
+    role: StaffRole = StaffRole.ASSISTANT
+
+
+class StaffRead(BaseModel):
+    """A member of a course's staff."""
+
+    user_id: int
+    username: str
+    display_name: str
+    role: StaffRole
+
+
+class StudentRead(BaseModel):
+    """A student on a class list."""
+
+    id: int
+    username: str
+    display_name: str
+    email: str | None
+    group_id: int | None
+    group: str | None
+    team_id: int | None
+    team: str | None

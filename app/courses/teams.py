@@ -1,0 +1,148 @@
+"""Teams of a course and their members: one team per student and course, at most N each."""
+
+from __future__ import annotations
+
+from sqlalchemy import delete, func, select
+from sqlalchemy.orm import Session
+
+from app.core.errors import Conflict, InvalidInput, NotFound
+from app.courses import service
+from app.courses.models import Course, CourseGroup, Team, TeamMember
+from app.runs.models import Run
+from app.users.models import Role, User
+
+
+def get(db: Session, *, course: Course, team_id: int) -> Team:
+    """One of the course's teams; ``NotFound`` otherwise."""
+    team = db.get(Team, team_id)
+    if team is None or team.course_id != course.id:
+        raise NotFound(f"course {course.code} has no team {team_id}")
+    return team
+
+
+def list_teams(db: Session, *, course: Course, ids: set[int] | None = None) -> list[Team]:
+    """The course's teams by name (only ``ids`` when given)."""
+    query = select(Team).where(Team.course_id == course.id).order_by(Team.name)
+    if ids is not None:
+        query = query.where(Team.id.in_(ids))
+    return list(db.scalars(query))
+
+
+def members(db: Session, *, team: Team) -> list[User]:
+    """The team's members by username."""
+    query = select(User).join(TeamMember, TeamMember.user_id == User.id)
+    return list(db.scalars(query.where(TeamMember.team_id == team.id).order_by(User.username)))
+
+
+def team_of(db: Session, *, course_id: int, user_id: int) -> Team | None:
+    """The team ``user_id`` is in within the course, or None."""
+    query = (
+        select(Team)
+        .join(TeamMember, TeamMember.team_id == Team.id)
+        .where(Team.course_id == course_id, TeamMember.user_id == user_id)
+    )
+    return db.scalars(query).first()
+
+
+def student_by_username(db: Session, *, username: str, field: str) -> User:
+    """The student account called ``username``; ``InvalidInput`` naming ``field`` otherwise."""
+    user = db.scalars(select(User).where(User.username == username)).first()
+    if user is None:
+        raise InvalidInput(f"no user {username!r}", field=field)
+    if user.role != Role.STUDENT:
+        raise InvalidInput(f"{username!r} is an {user.role}, not a student", field=field)
+    return user
+
+
+def _check_free(db: Session, *, course: Course, user: User, team: Team | None, field: str) -> None:
+    current = team_of(db, course_id=course.id, user_id=user.id)
+    if current is not None and (team is None or current.id != team.id):
+        message = f"{user.username} is already in team {current.name} of this course"
+        raise Conflict(message, field=field)
+
+
+def _check_name(db: Session, *, course: Course, name: str, team_id: int | None) -> None:
+    found = db.scalar(select(Team.id).where(Team.course_id == course.id, Team.name == name))
+    if found is not None and found != team_id:
+        raise Conflict(f"course {course.code} already has a team {name!r}", field="name")
+
+
+def create(
+    db: Session,
+    *,
+    course: Course,
+    name: str,
+    group: CourseGroup | None,
+    usernames: list[str],
+    max_size: int,
+) -> Team:
+    """Add a team; ``Conflict`` for a taken name or a student already in another team of the
+    course, ``InvalidInput`` (field ``members``) for unknown users or more than ``max_size``."""
+    _check_name(db, course=course, name=name, team_id=None)
+    if len(usernames) > max_size:
+        raise InvalidInput(f"a team has at most {max_size} members", field="members")
+    if len(set(usernames)) != len(usernames):
+        raise InvalidInput("a member is named twice", field="members")
+    people = []
+    for i, username in enumerate(usernames):
+        user = student_by_username(db, username=username, field=f"members.{i}")
+        _check_free(db, course=course, user=user, team=None, field=f"members.{i}")
+        people.append(user)
+    return service.create_team(db, course=course, name=name, members=people, group=group)
+
+
+def update(
+    db: Session,
+    *,
+    course: Course,
+    team: Team,
+    name: str | None,
+    group: CourseGroup | None,
+    set_group: bool,
+) -> Team:
+    """Rename a team and/or move it (and its members on the class list) to another group."""
+    if name is not None:
+        _check_name(db, course=course, name=name, team_id=team.id)
+        team.name = name
+    if set_group:
+        team.group_id = group.id if group else None
+        for member in members(db, team=team):
+            row = service.enroll(db, course_id=course.id, user=member, group_id=team.group_id)
+            row.group_id = team.group_id
+    db.flush()
+    return team
+
+
+def delete_team(db: Session, *, team: Team) -> None:
+    """Remove a team that has no runs; ``Conflict`` otherwise (its results must not be lost).
+
+    Its members stay on the class list.
+    """
+    runs = db.scalar(select(func.count()).select_from(Run).where(Run.team_id == team.id))
+    if runs:
+        raise Conflict(f"team {team.name} has {runs} run(s) and cannot be deleted")
+    db.delete(team)
+    db.flush()
+
+
+def add_member(db: Session, *, course: Course, team: Team, username: str, max_size: int) -> User:
+    """Add a student to the team (and to the class list, in the team's group)."""
+    user = student_by_username(db, username=username, field="username")
+    _check_free(db, course=course, user=user, team=team, field="username")
+    present = members(db, team=team)
+    if any(m.id == user.id for m in present):
+        return user
+    if len(present) >= max_size:
+        raise Conflict(f"team {team.name} already has {len(present)} members (at most {max_size})")
+    service.enroll(db, course_id=course.id, user=user, group_id=team.group_id)
+    db.add(TeamMember(team_id=team.id, user_id=user.id))
+    db.flush()
+    return user
+
+
+def remove_member(db: Session, *, team: Team, user_id: int) -> None:
+    """Take a student out of the team (they stay on the class list); ``NotFound`` if absent."""
+    query = delete(TeamMember).where(TeamMember.team_id == team.id, TeamMember.user_id == user_id)
+    if db.execute(query).rowcount == 0:  # type: ignore[attr-defined]
+        raise NotFound(f"user {user_id} is not in team {team.name}")
+    db.flush()
