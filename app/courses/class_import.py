@@ -41,11 +41,12 @@ class RowPlan:
     team: str | None
     changes: list[str] = field(default_factory=list)
     joins_team: bool = False
+    new_account: bool = False
 
     @property
     def action(self) -> Action:
         """``create`` (a new account), ``update`` or ``unchanged``."""
-        if self.user is None:
+        if self.new_account:
             return "create"
         return "update" if self.changes else "unchanged"
 
@@ -78,7 +79,7 @@ class _Course:
         teams = {t.id: t for t in db.scalars(select(Team).where(Team.course_id == course.id))}
         members: dict[int, set[int]] = defaultdict(set)
         pairs = select(TeamMember.team_id, TeamMember.user_id).where(TeamMember.team_id.in_(teams))
-        for team_id, user_id in db.execute(pairs).tuples():
+        for team_id, user_id in db.execute(pairs):
             members[team_id].add(user_id)
         listed = db.scalars(select(CourseStudent).where(CourseStudent.course_id == course.id))
         return cls(
@@ -154,7 +155,8 @@ class _Planner:
     def plan_row(self, row: ClassListRow) -> RowPlan:
         user = self.account(row)
         team = self.team_name(row, user)
-        return RowPlan(row, user, self.group_name(row, user, team), team)
+        group = self.group_name(row, user, team)
+        return RowPlan(row, user, group, team, new_account=user is None)
 
     def is_member(self, p: RowPlan) -> bool:
         team = self.course.teams.get(p.team or "")

@@ -159,13 +159,14 @@ def parse(data: bytes) -> tuple[list[ClassListRow], list[RowError]]:
     reader = csv.reader(lines, delimiter=_delimiter(first), strict=True)
     names: list[str] | None = None
     rows: list[ClassListRow] = []
-    line = 1
+    line = header_line = 1
     try:
         for cells in reader:
             start, line = line, reader.line_num + 1
             if not any(c.strip() for c in cells):
                 continue
             if names is None:
+                header_line = start
                 names, errors = _header(cells, start)
                 if errors:
                     return [], errors
@@ -181,5 +182,6 @@ def parse(data: bytes) -> tuple[list[ClassListRow], list[RowError]]:
     if len(rows) + len(errors) > MAX_ROWS:
         return [], [RowError(line, None, f"more than {MAX_ROWS} students in one file", "invalid")]
     if not rows and not errors:
-        return [], [RowError(line, None, "the header is followed by no students", "missing")]
+        reason = "the header is followed by no students"
+        return [], [RowError(header_line, None, reason, "missing")]
     return rows, errors + _duplicates(rows)

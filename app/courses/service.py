@@ -131,11 +131,8 @@ def list_students(db: Session, *, course: Course) -> list[Student]:
     """The course's class list by username, each with their group and team."""
     groups = {g.id: g for g in list_groups(db, course=course)}
     teams = {t.id: t for t in db.scalars(select(Team).where(Team.course_id == course.id))}
-    team_of = dict(
-        db.execute(
-            select(TeamMember.user_id, TeamMember.team_id).where(TeamMember.team_id.in_(teams))
-        ).tuples()
-    )
+    pairs = select(TeamMember.user_id, TeamMember.team_id).where(TeamMember.team_id.in_(teams))
+    team_of = {user_id: team_id for user_id, team_id in db.execute(pairs)}
     query = (
         select(User, CourseStudent.group_id)
         .join(CourseStudent, CourseStudent.user_id == User.id)
@@ -143,7 +140,7 @@ def list_students(db: Session, *, course: Course) -> list[Student]:
         .order_by(User.username)
     )
     found = []
-    for user, group_id in db.execute(query).tuples():
+    for user, group_id in db.execute(query):
         team = teams.get(team_of[user.id]) if user.id in team_of else None
         found.append(Student(user, groups.get(group_id) if group_id else None, team))
     return found

@@ -19,7 +19,7 @@ def list_staff(db: Session, *, course: Course) -> list[tuple[User, StaffRole]]:
         .where(CourseStaff.course_id == course.id)
         .order_by(User.username)
     )
-    return [(user, StaffRole(role)) for user, role in db.execute(query).tuples()]
+    return [(user, StaffRole(role)) for user, role in db.execute(query)]
 
 
 def set_staff(db: Session, *, course: Course, username: str, role: StaffRole) -> User:
