@@ -31,6 +31,7 @@ from app.scheduling.dispatcher import Dispatcher
 from app.stations.router import router as stations_router
 from app.users.router import public_router as auth_public_router
 from app.users.router import router as users_router
+from app.web.people_pages import router as people_pages_router
 from app.web.router import router as web_router
 
 FRONTEND = Path(__file__).resolve().parent.parent / "frontend"
@@ -100,5 +101,6 @@ def create_app(settings: Settings) -> FastAPI:
     app.include_router(agent_ws.router)
     app.include_router(viewer_ws.router)
     app.include_router(web_router)
+    app.include_router(people_pages_router)
     app.mount("/static", StaticFiles(directory=FRONTEND / "static"), name="static")
     return app

@@ -129,3 +129,7 @@ def instructor_page(request: Request, db: SessionDep) -> Response:
         response.status_code = 403
         return response
     return _page(request, "instructor.html", user)
+
+
+# The page helpers, for the other page modules (app/web/people_pages.py).
+page, session_user, to_login = _page, _session_user, _to_login
