@@ -132,6 +132,7 @@ class _Planner:
         if row.team and current is not None and current.name != row.team:
             reason = f"{row.username} is already in team {current.name!r} of this course"
             self.error(row, "team", reason, "conflict")
+            return current.name  # checked where they are, so the one error is not repeated
         return row.team or (current.name if current else None)
 
     def group_name(self, row: ClassListRow, user: User | None, team: str | None) -> str | None:

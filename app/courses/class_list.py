@@ -146,7 +146,7 @@ def _duplicates(rows: list[ClassListRow]) -> list[RowError]:
 
 
 def parse(data: bytes) -> tuple[list[ClassListRow], list[RowError]]:
-    """The rows of a class list and every problem found in the file on its own.
+    """The good rows of a class list and every problem found in the file on its own.
 
     Line numbers count the file's physical lines from 1 (the header is usually line 1); a row
     with a quoted line break is reported at its first line.
@@ -184,4 +184,6 @@ def parse(data: bytes) -> tuple[list[ClassListRow], list[RowError]]:
     if not rows and not errors:
         reason = "the header is followed by no students"
         return [], [RowError(header_line, None, reason, "missing")]
-    return rows, errors + _duplicates(rows)
+    errors += _duplicates(rows)
+    bad = {e.line for e in errors}
+    return [r for r in rows if r.line not in bad], errors

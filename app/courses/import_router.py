@@ -125,11 +125,9 @@ def _import(
 ) -> ImportResult | JSONResponse:
     course = access.require_course(db, user=user, course_id=course_id, manage=True)
     rows, errors = class_list.parse(data)
-    if errors:
-        return _rejected(errors)
     plan = class_import.plan(db, course=course, rows=rows, options=options)
-    if plan.errors:
-        return _rejected(plan.errors)
+    if errors or plan.errors:
+        return _rejected(sorted(errors + plan.errors, key=lambda e: e.line))
     if dry_run:
         return _result(plan, [], dry_run=True)
     try:

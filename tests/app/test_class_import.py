@@ -169,25 +169,28 @@ def test_every_bad_row_is_listed_and_nothing_changes(
         ]
     )
     students, users = _students(client, people.course_t, staff), _user_count(app)
-    parsed = _problems(_import(client, people.course_t, text, staff))
-    assert parsed == [
+    reply = _import(client, people.course_t, text, staff)
+    assert _problems(reply) == [
         (3, None, "malformed"),
         (4, "username", "missing"),
         (5, "email", "invalid"),
-        (10, "group", "invalid"),
         (6, "username", "duplicate"),
-    ]
-    fixed = text.replace("hal,Hal,,A", "hal,Hal,,A,").replace(",Nobody,,A,", "noah,Noah,,A,")
-    fixed = fixed.replace("not-an-email", "").replace("GINA", "gus").replace("no group!", "B")
-    planned = _problems(_import(client, people.course_t, fixed, staff))
-    assert planned == [
         (7, "team", "conflict"),
         (9, "team", "team_size"),
+        (10, "group", "invalid"),
         (11, "username", "conflict"),
     ]
-    detail = _import(client, people.course_t, fixed, staff).json()["detail"]
-    assert "already in team 'A'" in detail[0]["msg"] and "3 members (at most 2)" in detail[1]["msg"]
-    assert detail[0]["loc"] == ["body", "line", 7, "team"]
+    detail = {d["line"]: d for d in reply.json()["detail"]}
+    assert detail[3]["msg"] == "has 4 cells but the header has 5 columns"
+    assert detail[6]["msg"] == "'GINA' is listed twice (also on line 2)"
+    assert "already in team 'A'" in detail[7]["msg"] and detail[7]["loc"] == [
+        "body",
+        "line",
+        7,
+        "team",
+    ]
+    assert detail[9]["msg"] == "team 'Team 1' would have 3 members (at most 2)"
+    assert "assistant's account" in detail[11]["msg"]
     assert _students(client, people.course_t, staff) == students and _user_count(app) == users
 
 
