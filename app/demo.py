@@ -1,4 +1,4 @@
-"""The demo course: an instructor, four students in two teams, 15 simulated stations."""
+"""The demo course: an instructor, an assistant, four students in two teams, 15 stations."""
 
 from __future__ import annotations
 
@@ -10,7 +10,7 @@ from sqlalchemy import select
 from sqlalchemy.orm import Session
 
 from app.courses import service as courses
-from app.courses.models import Course
+from app.courses.models import Course, CourseStaff, StaffRole
 from app.stations import service as stations
 from app.stations.models import Station
 from app.users import service as users
@@ -20,6 +20,7 @@ COURSE_CODE = "CTRL3"
 N_STATIONS = 15
 DEMO_LOGINS = (
     ("instructor", "instructor", Role.INSTRUCTOR),
+    ("assistant", "assistant", Role.ASSISTANT),
     *((f"student{i}", "student", Role.STUDENT) for i in range(1, 5)),
 )
 
@@ -45,6 +46,9 @@ def seed(db: Session) -> bool:
         for name, pw, role in DEMO_LOGINS
     }
     course = courses.create_course(db, code=COURSE_CODE, title="Control Engineering 3 (demo)")
+    db.add(
+        CourseStaff(course_id=course.id, user_id=people["assistant"].id, role=StaffRole.ASSISTANT)
+    )
     for group_name, team_name, members in DEMO_TEAMS:
         group = courses.create_group(db, course=course, name=group_name)
         team_members = [people[m] for m in members]

@@ -8,6 +8,7 @@ from sqlalchemy.orm import Session
 from app.core.errors import Conflict, InvalidInput, NotFound
 from app.courses import service
 from app.courses.models import Course, CourseGroup, Team, TeamMember
+from app.labs.models import TeamModel
 from app.runs.models import Run
 from app.users.models import Role, User
 
@@ -114,13 +115,17 @@ def update(
 
 
 def delete_team(db: Session, *, team: Team) -> None:
-    """Remove a team that has no runs; ``Conflict`` otherwise (its results must not be lost).
+    """Remove a team without runs or saved models; ``Conflict`` otherwise (its results must
+    not be lost).
 
     Its members stay on the class list.
     """
     runs = db.scalar(select(func.count()).select_from(Run).where(Run.team_id == team.id))
-    if runs:
-        raise Conflict(f"team {team.name} has {runs} run(s) and cannot be deleted")
+    models = db.scalar(
+        select(func.count()).select_from(TeamModel).where(TeamModel.team_id == team.id)
+    )
+    if runs or models:
+        raise Conflict(f"team {team.name} has {runs} run(s) and {models} saved model(s)")
     db.delete(team)
     db.flush()
 

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from collections.abc import Iterator
+
 import pytest
 from fastapi import FastAPI
 from sqlalchemy import select
@@ -16,10 +18,18 @@ from tests.support.people import People, make_people
 
 
 @pytest.fixture
-def people(app: FastAPI, lab: Lab) -> People:
+def db(app: FastAPI, lab: Lab) -> Iterator[Session]:
+    """A session on the app's database; the engine is disposed after (no server runs here to
+    dispose of it, and PostgreSQL connections must not be left to the garbage collector)."""
+    with app.state.sessions() as session:
+        yield session
+    app.state.engine.dispose()
+
+
+@pytest.fixture
+def people(db: Session) -> People:
     """Courses T and U with their teams and staff."""
-    with app.state.sessions() as db:
-        return make_people(db)
+    return make_people(db)
 
 
 def _user(db: Session, username: str) -> User:
