@@ -107,6 +107,12 @@ class _Planner:
         self.course, self.opts, self.rows = _Course.load(db, course), opts, rows
         self.users, self.spellings = _accounts(db, rows)
         self.errors: list[RowError] = []
+        # The first spelling of a group or team name (the course's, else the file's) wins, so
+        # "a" and "A" or "team 1" and "Team 1" are one group and one team.
+        self.spellings_of = {
+            "group": {n.lower(): n for n in self.course.groups},
+            "team": {n.lower(): n for n in self.course.teams},
+        }
         self.team_groups: dict[str, tuple[str | None, int | None]] = {
             name: (self.course.group_name(t.group_id), None)
             for name, t in self.course.teams.items()
@@ -127,36 +133,43 @@ class _Planner:
             self.error(row, "username", reason, "conflict")
         return user
 
-    def team_name(self, row: ClassListRow, user: User | None) -> str | None:
+    def spell(self, kind: str, name: str | None) -> str | None:
+        if name is None:
+            return None
+        return self.spellings_of[kind].setdefault(name.lower(), name)
+
+    def team_name(self, row: ClassListRow, user: User | None, named: str | None) -> str | None:
         current = self.course.team_of.get(user.id) if user else None
-        if row.team and current is not None and current.name != row.team:
+        if named and current is not None and current.name != named:
             reason = f"{row.username} is already in team {current.name!r} of this course"
             self.error(row, "team", reason, "conflict")
             return current.name  # checked where they are, so the one error is not repeated
-        return row.team or (current.name if current else None)
+        return named or (current.name if current else None)
 
-    def group_name(self, row: ClassListRow, user: User | None, team: str | None) -> str | None:
-        if row.group and row.group not in self.course.groups and not self.opts.create_groups:
+    def group_name(
+        self, row: ClassListRow, user: User | None, team: str | None, named: str | None
+    ) -> str | None:
+        if named and named not in self.course.groups and not self.opts.create_groups:
             known = ", ".join(sorted(self.course.groups)) or "none"
-            reason = f"the course has no group {row.group!r} (its groups: {known})"
+            reason = f"the course has no group {named!r} (its groups: {known})"
             self.error(row, "group", reason, "unknown_group")
         if team is not None:
             defined = self.team_groups.get(team)
-            if defined is None and row.group:
-                self.team_groups[team] = (row.group, row.line)
-            elif defined is not None and row.group and row.group != defined[0]:
+            if defined is None and named:
+                self.team_groups[team] = (named, row.line)
+            elif defined is not None and named and named != defined[0]:
                 where = f" (line {defined[1]})" if defined[1] else ""
-                reason = f"team {team!r} is in group {defined[0]!r}{where}, not {row.group!r}"
+                reason = f"team {team!r} is in group {defined[0]!r}{where}, not {named!r}"
                 self.error(row, "group", reason, "conflict")
             if defined is not None:
                 return defined[0]
         listed = self.course.listed.get(user.id) if user else None
-        return row.group or (self.course.group_name(listed.group_id) if listed else None)
+        return named or (self.course.group_name(listed.group_id) if listed else None)
 
     def plan_row(self, row: ClassListRow) -> RowPlan:
         user = self.account(row)
-        team = self.team_name(row, user)
-        group = self.group_name(row, user, team)
+        team = self.team_name(row, user, self.spell("team", row.team))
+        group = self.group_name(row, user, team, self.spell("group", row.group))
         return RowPlan(row, user, group, team, new_account=user is None)
 
     def is_member(self, p: RowPlan) -> bool:
@@ -186,6 +199,9 @@ def plan(
     plans = [planner.plan_row(row) for row in rows]
     planner.check_sizes(plans)
     for p in plans:
+        defined = planner.team_groups.get(p.team or "")
+        if defined is not None:  # a team's group may be named on a later row than this one
+            p.group = defined[0]
         p.joins_team = p.team is not None and not planner.is_member(p)
         p.changes = _changes(planner.course, p)
     groups = {p.group for p in plans if p.group} | {g for g, _ in planner.team_groups.values() if g}

@@ -57,14 +57,17 @@ def create(
 
 
 def authenticate(db: Session, *, username: str, password: str) -> User | None:
-    """The active user with these credentials, or None (same cost for unknown names)."""
+    """The active user with these credentials, or None (same cost for unknown names).
+
+    A password hashed with a lighter profile than the current one (an initial password) is
+    rehashed; the caller commits.
+    """
     user = get_by_username(db, username=username)
     ok = verify_password(user.password_hash if user else None, password)
     if not ok or user is None or not user.is_active:
         return None
     if needs_rehash(user.password_hash):  # a generated password's lighter hash, first login
         user.password_hash = hash_password(password)
-        db.commit()
     return user
 
 

@@ -83,6 +83,7 @@ def login(
         )
         response.status_code = 401
         return response
+    db.commit()  # an initial password's rehash
     request.session.clear()
     request.session.update(uid=user.id, csrf=new_csrf_token(), epoch=user.session_epoch)
     return RedirectResponse(_safe_next(next, user), status_code=303)

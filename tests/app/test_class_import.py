@@ -259,3 +259,18 @@ def test_a_class_of_120_imports_in_one_go(
         ).status_code
         == 200
     )
+
+
+def test_names_that_differ_only_in_case_are_one_group_and_one_team(
+    client: TestClient, people: People, staff: dict[str, str]
+) -> None:
+    """The course's spelling (else the file's first) wins; a team's group may come later."""
+    text = "username,group,team\nm1,,team 5\nm2,c,Team 5\nm3,a,\n"
+    result = _import(client, people.course_u, text, staff).json()
+    assert result["groups_created"] == ["c"] and result["teams_created"] == ["team 5"]
+    students = _students(client, people.course_u, staff)
+    assert {s for s in students if s[0].startswith("m")} == {
+        ("m1", "c", "team 5"),
+        ("m2", "c", "team 5"),
+        ("m3", "A", None),
+    }
