@@ -85,7 +85,7 @@ def _rejected(errors: list[RowError]) -> JSONResponse:
 def _credentials_csv(credentials: list[Credential]) -> str:
     out = io.StringIO()
     writer = csv.writer(out, lineterminator="\n")
-    writer.writerow(["username", "display_name", "password"])
+    writer.writerow(["username", "display_name", "initial_password"])
     writer.writerows([c.username, c.display_name, c.password] for c in credentials)
     return out.getvalue()
 

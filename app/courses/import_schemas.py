@@ -39,7 +39,9 @@ class ImportResult(BaseModel):
     credentials: list[CredentialRead] = Field(
         description="initial passwords of the new accounts (empty for a dry run): shown once"
     )
-    credentials_csv: str = Field(description="the same as CSV: username,display_name,password")
+    credentials_csv: str = Field(
+        description="the same as CSV: username,display_name,initial_password"
+    )
 
 
 class ImportProblem(BaseModel):

@@ -73,7 +73,7 @@ def test_import_creates_students_groups_and_teams_with_initial_passwords(
     assert ("gina", "A", "Team 1") in students and ("kim", "B", "Team 2") in students
     assert ("lou", "B", None) in students
     lines = result["credentials_csv"].splitlines()
-    assert lines[0] == "username,display_name,password" and len(lines) == 5
+    assert lines[0] == "username,display_name,initial_password" and len(lines) == 5
     kim = next(c for c in result["credentials"] if c["username"] == "kim")
     assert kim["display_name"] == "Kim, Karen"
     token = api_token(client, "kim", kim["initial_password"])

@@ -59,7 +59,7 @@ def test_an_instructor_imports_a_class_list_and_resets_a_password(
     expect(page.locator('#teams tr[data-team="Team 7"]')).to_contain_text("Anna Page (pp_anna)")
 
     saved = download(page, page.locator("#import-download")).decode()
-    passwords = {r["username"]: r["password"] for r in csv.DictReader(io.StringIO(saved))}
+    passwords = {r["username"]: r["initial_password"] for r in csv.DictReader(io.StringIO(saved))}
     assert sorted(passwords) == ["pp_anna", "pp_bert", "pp_cleo"]
     assert _token_status(live_server.base_url, "pp_anna", passwords["pp_anna"]) == 201
 
