@@ -7,6 +7,9 @@ import re
 import pytest
 from fastapi import FastAPI
 from fastapi.testclient import TestClient
+from sqlalchemy import select
+
+from app.users.models import User
 
 from tests.conftest import api_token
 from tests.support.factories import Lab
@@ -158,10 +161,6 @@ def test_a_generated_password_is_rehashed_with_the_full_cost_on_first_login(
     app: FastAPI, client: TestClient, people: People
 ) -> None:
     """The lighter hash of an initial password is replaced when its owner logs in."""
-    from sqlalchemy import select
-
-    from app.users.models import User
-
     ivan = api_token(client, "ivan", "pw-ivan")
     erin = _user_id(client, api_token(client, "erin", "pw-erin"))
     password = client.post(f"/api/v1/users/{erin}/password-reset", headers=ivan).json()[
