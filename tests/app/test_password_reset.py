@@ -10,7 +10,6 @@ from fastapi.testclient import TestClient
 from sqlalchemy import select
 
 from app.users.models import User
-
 from tests.conftest import api_token
 from tests.support.factories import Lab
 from tests.support.people import People, make_people
