@@ -18,6 +18,10 @@ from app.core.db import make_engine, make_sessionmaker
 from app.core.deps import get_current_user
 from app.core.errors import install_error_handlers
 from app.core.settings import Settings
+from app.courses.import_router import router as course_import_router
+from app.courses.people_router import router as people_router
+from app.courses.router import router as courses_router
+from app.courses.team_router import router as teams_router
 from app.labs.router import router as labs_router
 from app.realtime import agent_ws, viewer_ws, wall_ws
 from app.realtime.agents import AgentRegistry
@@ -29,6 +33,7 @@ from app.stations.router import router as stations_router
 from app.users.router import public_router as auth_public_router
 from app.users.router import router as users_router
 from app.wall.router import router as wall_router
+from app.web.people_pages import router as people_pages_router
 from app.web.router import router as web_router
 
 FRONTEND = Path(__file__).resolve().parent.parent / "frontend"
@@ -37,6 +42,8 @@ FRONTEND = Path(__file__).resolve().parent.parent / "frontend"
 def _api_router() -> APIRouter:
     authenticated = APIRouter(dependencies=[Depends(get_current_user)])
     for router in (users_router, stations_router, runs_router, labs_router, wall_router):
+        authenticated.include_router(router)
+    for router in (courses_router, teams_router, course_import_router, people_router):
         authenticated.include_router(router)
     return authenticated
 
@@ -99,5 +106,6 @@ def create_app(settings: Settings) -> FastAPI:
     app.include_router(viewer_ws.router)
     app.include_router(wall_ws.router)
     app.include_router(web_router)
+    app.include_router(people_pages_router)
     app.mount("/static", StaticFiles(directory=FRONTEND / "static"), name="static")
     return app
