@@ -28,6 +28,8 @@ from app.stations.router import router as stations_router
 from app.users.router import public_router as auth_public_router
 from app.users.router import router as users_router
 from app.web.router import router as web_router
+from app.worksheets.router import router as worksheets_router
+from app.worksheets.router_review import router as worksheets_review_router
 
 FRONTEND = Path(__file__).resolve().parent.parent / "frontend"
 
@@ -35,6 +37,8 @@ FRONTEND = Path(__file__).resolve().parent.parent / "frontend"
 def _api_router() -> APIRouter:
     authenticated = APIRouter(dependencies=[Depends(get_current_user)])
     for router in (users_router, stations_router, runs_router, labs_router):
+        authenticated.include_router(router)
+    for router in (worksheets_router, worksheets_review_router):
         authenticated.include_router(router)
     return authenticated
 

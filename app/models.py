@@ -6,6 +6,7 @@ from app.labs.models import TeamModel
 from app.runs.models import Run, RunData
 from app.stations.models import Station
 from app.users.models import ApiToken, User
+from app.worksheets.models import Worksheet, WorksheetAnswer, WorksheetTemplate
 
 __all__ = [
     "ApiToken",
@@ -20,4 +21,7 @@ __all__ = [
     "TeamMember",
     "TeamModel",
     "User",
+    "Worksheet",
+    "WorksheetAnswer",
+    "WorksheetTemplate",
 ]

@@ -1,0 +1,1 @@
+"""Worksheets: the paper's lab forms (instruction, observation, conclusion), answers, grading."""

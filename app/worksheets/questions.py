@@ -1,0 +1,167 @@
+"""The content of a worksheet template: sections of typed questions (pydantic, stored as JSON).
+
+Each question has a ``key`` unique in its template; answers are stored under it. Questions with
+a known truth (a number's ``expected`` value, a choice's ``expected`` option) are checked
+automatically; a free-text question's ``model_answer`` guides the grader, who marks it matched.
+"""
+
+from __future__ import annotations
+
+from enum import StrEnum
+from typing import Annotated, Literal, Self
+
+from pydantic import BaseModel, ConfigDict, Field, model_validator
+
+Key = Annotated[str, Field(pattern=r"^[a-z][a-z0-9_]{0,63}$", description="a-z, 0-9, _")]
+Text = Annotated[str, Field(max_length=4000)]
+
+
+class SectionKind(StrEnum):
+    """The three parts of the paper's form (Section IV)."""
+
+    INSTRUCTION = "instruction"
+    """What to do: the experiments to run, with their evidence."""
+    OBSERVATION = "observation"
+    """What the experiments showed."""
+    CONCLUSION = "conclusion"
+    """How the observations relate to the theory."""
+
+
+class TruthSource(StrEnum):
+    """A quantity whose true value may come from the station's calibrated model."""
+
+    PLANT_K = "plant.k"
+    """The gain k of eq. (1) [deg/s per power unit]."""
+    PLANT_WN = "plant.wn_rad_s"
+    """The natural frequency ωn [rad/s]."""
+    PLANT_ZETA = "plant.zeta"
+    """The damping ratio ζ."""
+    PLANT_LAG = "plant.lag_s"
+    """The ramp asymptote's lag 2ζ/ωn [s]."""
+
+
+class _Question(BaseModel):
+    model_config = ConfigDict(extra="forbid", allow_inf_nan=False)
+
+    key: Key
+    prompt: Text = Field(min_length=1)
+    points: float = Field(default=1.0, ge=0, le=100)
+    help: Text = ""
+
+
+class TextQuestion(_Question):
+    """Free text; ``model_answer`` is shown to graders (and to the team once returned)."""
+
+    kind: Literal["text"] = "text"
+    model_answer: Text = ""
+    max_length: int = Field(default=4000, ge=1, le=20000)
+
+
+class NumberQuestion(_Question):
+    """A number in ``unit``; correct within ``tolerance`` (absolute, or relative if
+    ``relative``) of ``expected``, or of the station's calibrated value of ``truth``."""
+
+    kind: Literal["number"] = "number"
+    unit: str = Field(default="", max_length=32)
+    expected: float | None = None
+    tolerance: float = Field(default=0.0, ge=0)
+    relative: bool = False
+    truth: TruthSource | None = None
+
+
+class Option(BaseModel):
+    """One choice of a multiple-choice question."""
+
+    model_config = ConfigDict(extra="forbid")
+
+    key: Key
+    label: Text = Field(min_length=1)
+
+
+class ChoiceQuestion(_Question):
+    """One of ``options``; ``expected`` (an option key) is the correct one, if any."""
+
+    kind: Literal["choice"] = "choice"
+    options: list[Option] = Field(min_length=2, max_length=20)
+    expected: str | None = None
+
+    @model_validator(mode="after")
+    def _expected_is_an_option(self) -> Self:
+        keys = [o.key for o in self.options]
+        if len(set(keys)) != len(keys):
+            raise ValueError("option keys must be unique")
+        if self.expected is not None and self.expected not in keys:
+            raise ValueError(f"expected {self.expected!r} is not one of the options {keys}")
+        return self
+
+
+class RunQuestion(_Question):
+    """Attach one or more of the team's runs (``max_items``) as evidence."""
+
+    kind: Literal["run"] = "run"
+    max_items: int = Field(default=3, ge=1, le=20)
+
+
+class PlotQuestion(_Question):
+    """Attach a plot: one of the team's runs and which of its plots (drawn from the stored data
+    on the review page, so it never goes stale or blurry)."""
+
+    kind: Literal["plot"] = "plot"
+
+
+class ModelQuestion(_Question):
+    """Attach one of the team's saved (fitted) models."""
+
+    kind: Literal["model"] = "model"
+
+
+Question = Annotated[
+    TextQuestion | NumberQuestion | ChoiceQuestion | RunQuestion | PlotQuestion | ModelQuestion,
+    Field(discriminator="kind"),
+]
+PLOT_KINDS = ("angle", "input")
+"""``angle``: reference r and angle y against time; ``input``: the motor power u."""
+
+
+class Section(BaseModel):
+    """One part of the form: its text (the steps, for the instruction part) and questions."""
+
+    model_config = ConfigDict(extra="forbid")
+
+    kind: SectionKind
+    title: str = Field(min_length=1, max_length=200)
+    text: Text = ""
+    steps: list[Text] = Field(default_factory=list, max_length=30)
+    questions: list[Question] = Field(default_factory=list, max_length=60)
+
+
+class TemplateContent(BaseModel):
+    """Everything an instructor edits in a template."""
+
+    model_config = ConfigDict(extra="forbid")
+
+    title: str = Field(min_length=1, max_length=200)
+    intro: Text = ""
+    due_minutes: int = Field(default=90, ge=1, le=7 * 24 * 60, description="time to finish")
+    immediate_feedback: bool = Field(
+        default=False, description="show the automatic checks to the team as they answer"
+    )
+    sections: list[Section] = Field(min_length=1, max_length=10)
+
+    @model_validator(mode="after")
+    def _keys_are_unique(self) -> Self:
+        keys = [q.key for s in self.sections for q in s.questions]
+        repeated = sorted({k for k in keys if keys.count(k) > 1})
+        if repeated:
+            raise ValueError(f"question keys must be unique; repeated: {', '.join(repeated)}")
+        return self
+
+
+def questions_of(sections: list[Section]) -> dict[str, Question]:
+    """Every question by key, in the order of the form."""
+    return {q.key: q for s in sections for q in s.questions}
+
+
+def parse_sections(raw: list[dict[str, object]]) -> list[Section]:
+    """Stored sections (JSON) as models."""
+    return [Section.model_validate(s) for s in raw]
