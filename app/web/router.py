@@ -131,3 +131,22 @@ def instructor_page(request: Request, db: SessionDep) -> Response:
         response.status_code = 403
         return response
     return _page(request, "instructor.html", user)
+
+
+@router.get("/labs/{number}/worksheet", response_class=HTMLResponse, response_model=None)
+def worksheet_page(request: Request, db: SessionDep, number: int) -> Response:
+    """The team's worksheet for lab ``number`` (autosaved as it is filled in)."""
+    user = _session_user(request, db)
+    if user is None:
+        return _to_login(request)
+    if number not in LAB_PAGES:
+        raise HTTPException(status_code=404, detail=f"there is no lab {number}")
+    return _page(request, "worksheet.html", user, lab=number)
+
+
+@router.get("/worksheets/review", response_class=HTMLResponse, response_model=None)
+def review_page(request: Request, db: SessionDep) -> Response:
+    """Course staff review a lab's submissions side by side, grade them and download exports
+    (the API decides which courses the caller may see)."""
+    user = _session_user(request, db)
+    return _page(request, "review.html", user, active="review") if user else _to_login(request)

@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 from datetime import datetime
-from typing import Any
+from typing import Annotated, Any
 
 from pydantic import BaseModel, ConfigDict, Field
 
@@ -38,8 +38,18 @@ class AnswersSave(_In):
     ``client_id`` names the page (a random id per page load)."""
 
     base_revision: int = Field(ge=0)
+    bases: dict[str, Annotated[int, Field(ge=0)]] = Field(
+        default_factory=dict,
+        max_length=100,
+        description="per question: the revision at which the page last saw its value (a page "
+        "that refreshes some answers while others are being edited); default base_revision",
+    )
     client_id: str = Field(default="", max_length=64)
     answers: dict[str, Any] = Field(max_length=100, description="question key → value or null")
+
+    def base_of(self, key: str) -> int:
+        """The revision the page based its value of ``key`` on."""
+        return self.bases.get(key, self.base_revision)
 
 
 class GradeIn(_In):
@@ -148,6 +158,7 @@ class WorksheetSummary(BaseModel):
     """A worksheet in a list."""
 
     id: int
+    course_id: int
     team_id: int
     team_name: str
     group_id: int | None

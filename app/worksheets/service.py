@@ -1,6 +1,7 @@
 """Team worksheets: open, read, list, save answers (merged per question), submit.
 
-A save names the worksheet revision the page last saw (``base_revision``). Each answer row
+A save names the worksheet revision the page last saw (``base_revision``, or per question in
+``bases`` for a page that refreshed some answers while others were being edited). Each answer row
 remembers the revision and page (``client_id``) of its last change, so a save merges with
 every change made since on other questions; the same question changed since by another page
 to another value is a conflict (409 with both versions, nothing saved). Repeating a save is
@@ -164,7 +165,7 @@ def _conflicts(
     found = []
     for key, value in values.items():
         row = rows.get(key)
-        if row is None or row.revision <= body.base_revision or row.value == value:
+        if row is None or row.revision <= body.base_of(key) or row.value == value:
             continue
         if row.client_id and row.client_id == body.client_id:
             continue  # this page's own newer change: its history is linear
@@ -181,11 +182,21 @@ def _conflicts(
     return found
 
 
+def _check_bases(body: AnswersSave, *, revision: int) -> None:
+    ahead = f"is ahead of the worksheet (revision {revision})"
+    if body.base_revision > revision:
+        raise InvalidInput(ahead, field="base_revision")
+    for key, base in body.bases.items():
+        if base > revision:
+            raise InvalidInput(ahead, field=f"bases.{key}")
+
+
 def save(db: Session, *, user: User, worksheet_id: int, body: AnswersSave) -> Worksheet:
     """Store the changed answers as one new revision; see the module docstring for merging.
 
-    Raises ``InvalidInput`` (``answers.<key>``, ``base_revision``), ``Conflict`` when the
-    worksheet is locked, and ``EditConflict`` with both versions of each conflicting answer.
+    Raises ``InvalidInput`` (``answers.<key>``, ``base_revision``, ``bases.<key>``),
+    ``Conflict`` when the worksheet is locked, and ``EditConflict`` with both versions of each
+    conflicting answer.
     """
     ws = require_worksheet(db, user=user, worksheet_id=worksheet_id)
     require_member(db, user=user, ws=ws)
@@ -193,10 +204,7 @@ def save(db: Session, *, user: User, worksheet_id: int, body: AnswersSave) -> Wo
     ws = lock(db, ws)
     if ws.status != WorksheetStatus.OPEN:
         raise Conflict(f"the worksheet is {ws.status}: it is locked")
-    if body.base_revision > ws.revision:
-        raise InvalidInput(
-            f"is ahead of the worksheet (revision {ws.revision})", field="base_revision"
-        )
+    _check_bases(body, revision=ws.revision)
     rows = answer_rows(db, worksheet_id=ws.id)
     conflicts = _conflicts(db, rows=rows, values=values, body=body)
     if conflicts:

@@ -181,6 +181,7 @@ def to_summary(db: Session, *, ws: Worksheet, user: User) -> WorksheetSummary:
     shown = grader or ws.status == WorksheetStatus.RETURNED
     return WorksheetSummary(
         id=ws.id,
+        course_id=ws.course_id,
         team_id=ws.team_id,
         team_name=team.name,
         group_id=team.group_id,

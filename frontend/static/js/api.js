@@ -33,6 +33,10 @@ async function errorFrom(response) {
   } catch {
     body = null;
   }
+  return Object.assign(describe(response, body), { body }); // body: e.g. a 409's details
+}
+
+function describe(response, body) {
   const detail = body && body.detail;
   if (Array.isArray(detail)) {
     const fields = detail.map((d) => ({ field: fieldOf(d.loc), msg: String(d.msg ?? "invalid") }));

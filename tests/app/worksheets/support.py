@@ -15,8 +15,8 @@ from sqlalchemy.orm import Session
 from app.courses import service as courses
 from app.courses.models import Course, CourseStaff, StaffRole, Team
 from app.labs import team_models
-from app.labs.plant import PlantModel
 from app.labs.models import ModelSource
+from app.labs.plant import PlantModel
 from app.users import service as users
 from app.users.models import Role, User
 from tests.app.labs.api import complete_run

@@ -120,10 +120,14 @@ def test_a_run_still_queued_cannot_be_attached(client: TestClient, cast: Cast) -
     ws = open_lab(client, cast["alice"])
     queued = client.post(
         "/api/v1/runs",
-        json={"ts_ms": 10, "duration_s": 1.0, "reference": {"kind": "step", "amplitude": 20},
-              "controller": {"kind": "open_loop"}},
+        json={
+            "ts_ms": 10,
+            "duration_s": 1.0,
+            "reference": {"kind": "step", "amplitude": 20},
+            "controller": {"kind": "open_loop"},
+        },
         headers=cast["alice"],
-    ).json()["id"]  # fmt: skip
+    ).json()["id"]
     reply = save(client, cast["alice"], ws["id"], {"pulse_run": [queued]}, base=0)
     assert error_field(reply) == "answers.pulse_run"
     assert "no stored data" in reply.json()["detail"][0]["msg"]
@@ -185,8 +189,14 @@ def test_only_staff_set_the_deadline(client: TestClient, cast: Cast) -> None:
         headers=cast["ta"],
     )
     assert error_field(past) == "due_at"
-    ws = open_lab(client, cast["ta"], 2, team_id=open_lab(client, cast["alice"])["team_id"],
-                  due_at="2099-01-01T10:00:00Z", session_id=7)  # fmt: skip
+    ws = open_lab(
+        client,
+        cast["ta"],
+        2,
+        team_id=open_lab(client, cast["alice"])["team_id"],
+        due_at="2099-01-01T10:00:00Z",
+        session_id=7,
+    )
     assert ws["due_at"].startswith("2099-01-01T10:00") and ws["session_id"] == 7
 
 

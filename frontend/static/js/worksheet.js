@@ -1,0 +1,220 @@
+// The student's worksheet page: the lab's form (instruction, observation, conclusion) with its
+// questions, autosaved as they type (see autosave.js), evidence pickers listing the team's runs
+// and models, the partner's changes merged in, conflicts shown side by side, and submission.
+
+import { api } from "./api.js";
+import { Autosave } from "./autosave.js";
+import { describe, el, makeField } from "./worksheet-fields.js";
+
+const $ = (id) => document.getElementById(id);
+const form = $("worksheet");
+const lab = Number(form.dataset.lab);
+const fields = new Map(); // key → field
+const questions = new Map(); // key → question
+let ws = null;
+let saver = null;
+const ctx = { worksheetId: 0, evidence: { runs: [], models: [] } };
+
+const STATE_TEXT = {
+  saved: () => "All changes saved",
+  saving: (n) => `Saving… (${n} unsaved)`,
+  offline: (n) => `Offline — ${n} unsaved change${n === 1 ? "" : "s"}, kept on this computer`,
+  error: (n) => `Not saved (${n}): retrying`,
+  conflict: () => "Your partner changed an answer you edited: choose below",
+  locked: () => "Locked: the worksheet was handed in",
+};
+
+function showState(name, n) {
+  const badge = $("save-state");
+  badge.dataset.state = name;
+  badge.textContent = STATE_TEXT[name](n);
+}
+
+function showError(message) {
+  $("ws-error").textContent = message;
+  $("ws-error").hidden = !message;
+}
+
+function checkText(q, correct) {
+  if (correct === true) return q.kind === "number" ? "✓ within the tolerance" : "✓ expected answer";
+  return q.kind === "number" ? "✗ not within the tolerance" : "✗ not the expected answer";
+}
+
+function expectedText(q) {
+  if (q.kind === "number" && q.expected != null) {
+    const tol = q.relative ? `${Math.round(q.tolerance * 100)} %` : `${q.tolerance}`;
+    return `Expected: ${q.expected} ${q.unit || ""} ± ${tol}`;
+  }
+  if (q.kind === "choice" && q.expected) return `Expected: ${describe(q, q.expected)}`;
+  if (q.kind === "text" && q.model_answer) return `Model answer: ${q.model_answer}`;
+  return "";
+}
+
+function questionBlock(q) {
+  const field = makeField(q, (value) => saver && saver.edit(q.key, value), ctx);
+  fields.set(q.key, field);
+  questions.set(q.key, q);
+  const label = el("label", { for: field.id, id: `${field.id}-label`, className: "prompt" }, q.prompt,
+    el("span", { className: "points", text: ` (${q.points} pt)` }));
+  return el("div", { className: "question", "data-key": q.key, "data-kind": q.kind },
+    label,
+    q.help ? el("p", { className: "hint", text: q.help }) : null,
+    field.node,
+    el("p", { className: "field-error", id: `answers.${q.key}-error`, hidden: true }),
+    el("p", { className: "check", hidden: true }),
+    el("div", { className: "conflict", role: "alert", hidden: true }),
+    el("p", { className: "expected hint", hidden: true }),
+    el("p", { className: "grade", hidden: true }));
+}
+
+function render() {
+  $("ws-title").textContent = ws.title;
+  $("ws-team").textContent = `Team ${ws.team_name}`;
+  const sections = ws.sections.map((s) =>
+    el("section", { className: "card ws-section", "data-section": s.kind },
+      el("h2", { text: s.title }),
+      s.text ? el("p", { text: s.text }) : null,
+      s.steps.length ? el("ol", { className: "steps" }, ...s.steps.map((t) => el("li", { text: t }))) : null,
+      ...s.questions.map(questionBlock)));
+  form.replaceChildren(...sections);
+}
+
+function part(key, name) {
+  return form.querySelector(`.question[data-key="${key}"] .${name}`);
+}
+
+/** Show the server's answers, except where this page has edits of its own pending. */
+function apply(next, { values }) {
+  ws = next;
+  const pending = saver ? saver.unsaved() : new Map();
+  for (const [key, field] of fields) {
+    const answer = ws.answers[key];
+    if (values && !pending.has(key)) field.set(answer ? answer.value : null);
+    const check = part(key, "check");
+    check.hidden = !answer || answer.correct == null;
+    if (answer && answer.correct != null) {
+      check.textContent = checkText(questions.get(key), answer.correct);
+      check.dataset.correct = String(answer.correct);
+    }
+    const grade = answer && answer.grade;
+    part(key, "grade").hidden = !grade || grade.points == null && !grade.comment;
+    if (grade) part(key, "grade").textContent = `Grade: ${grade.points ?? "–"} / ${questions.get(key).points}${grade.comment ? ` — ${grade.comment}` : ""}`;
+    const expected = expectedText(questions.get(key));
+    part(key, "expected").hidden = ws.status !== "returned" || !expected;
+    part(key, "expected").textContent = expected;
+    field.disable(!ws.can_edit);
+  }
+  if (saver) saver.observe([...fields.keys()], ws.revision);
+  showStatus();
+}
+
+function showStatus() {
+  const status = $("ws-status");
+  status.textContent = ws.status;
+  status.className = `status status-${ws.status}`;
+  $("ws-due").textContent = new Date(ws.due_at).toLocaleString([], { dateStyle: "medium", timeStyle: "short" });
+  $("ws-due").setAttribute("datetime", ws.due_at);
+  $("submit").disabled = !ws.can_edit;
+  $("submit").hidden = !ws.can_edit;
+  $("ws-total").hidden = ws.total_points == null;
+  $("ws-total").textContent = `Total: ${ws.total_points} / ${ws.max_points} points`;
+  const late = new Date(ws.due_at) < new Date();
+  $("submit-note").textContent = !ws.can_edit
+    ? `Handed in ${ws.submitted_at ? new Date(ws.submitted_at).toLocaleString() : ""}.`
+    : late ? "The deadline has passed: your answers are still saved; ask your instructor to reopen the worksheet."
+      : "Submit before the end of the session; the worksheet is locked afterwards.";
+}
+
+function showConflicts(conflicts, revision) {
+  for (const c of conflicts) {
+    const q = questions.get(c.key);
+    const box = part(c.key, "conflict");
+    const mine = el("button", { type: "button", "data-choice": "mine", text: "Keep mine" });
+    const theirs = el("button", { type: "button", "data-choice": "theirs", text: `Take ${c.theirs_by || "theirs"}'s` });
+    box.replaceChildren(
+      el("p", { text: `${c.theirs_by || "Your partner"} changed this answer while you were editing it.` }),
+      el("div", { className: "versions" },
+        el("div", {}, el("strong", { text: "Yours" }), el("p", { className: "yours", text: describe(q, c.yours) })),
+        el("div", {}, el("strong", { text: `${c.theirs_by || "Theirs"}` }), el("p", { className: "theirs", text: describe(q, c.theirs) }))),
+      el("div", { className: "actions" }, mine, theirs));
+    box.hidden = false;
+    const done = (keepMine) => {
+      box.hidden = true;
+      if (!keepMine) fields.get(c.key).set(c.theirs);
+      saver.resolve(c.key, keepMine, revision);
+    };
+    mine.addEventListener("click", () => done(true));
+    theirs.addEventListener("click", () => done(false));
+  }
+}
+
+function showInvalid(err) {
+  for (const slot of form.querySelectorAll(".field-error")) slot.hidden = true;
+  for (const { field, msg } of err.fields) {
+    const slot = document.getElementById(`${field}-error`);
+    if (slot) {
+      slot.textContent = msg;
+      slot.hidden = false;
+    } else showError(msg);
+  }
+}
+
+async function refreshEvidence() {
+  ctx.evidence = await api(`/api/v1/worksheets/${ws.id}/evidence`);
+  for (const [key, field] of fields) {
+    if (!field.refill) continue;
+    const pending = saver.unsaved();
+    field.refill(pending.has(key) ? pending.get(key) : ws.answers[key]?.value ?? null);
+  }
+  apply(ws, { values: false });
+}
+
+async function submit() {
+  showError("");
+  await saver.flush();
+  if (saver.unsaved().size) {
+    showError("Some answers are not saved yet: wait until the connection is back, then submit.");
+    return;
+  }
+  try {
+    apply(await api(`/api/v1/worksheets/${ws.id}/submit`, { method: "POST", json: { revision: ws.revision } }), { values: true });
+    showState("locked", 0);
+  } catch (err) {
+    showError(err.message);
+  }
+}
+
+async function refresh() {
+  if (document.hidden || !ws || !ws.can_edit && ws.status === "returned") return;
+  try {
+    apply(await api(`/api/v1/worksheets/${ws.id}`), { values: true });
+  } catch {
+    /* offline: the autosave state says so */
+  }
+}
+
+async function start() {
+  try {
+    ws = await api("/api/v1/worksheets", { method: "POST", json: { lab } });
+    ctx.worksheetId = ws.id;
+    ctx.evidence = await api(`/api/v1/worksheets/${ws.id}/evidence`);
+  } catch (err) {
+    showError(err.message);
+    showState("error", 0);
+    return;
+  }
+  render();
+  saver = new Autosave({ worksheetId: ws.id, revision: ws.revision, onState: showState,
+    onSaved: (next) => apply(next, { values: true }), onConflict: showConflicts, onInvalid: showInvalid });
+  apply(ws, { values: true });
+  for (const [key, value] of saver.unsaved()) fields.get(key)?.set(value);
+  form.dataset.worksheetId = String(ws.id);
+  form.dataset.ready = "true";
+  if (saver.unsaved().size) saver.flush();
+  else showState(ws.can_edit ? "saved" : "locked", 0);
+  $("submit").addEventListener("click", submit);
+  $("refresh-evidence").addEventListener("click", refreshEvidence);
+  setInterval(refresh, 15000);
+}
+
+start();
