@@ -71,10 +71,11 @@ def read_gradebook(
     group_id: int | None = None,
     due_from: datetime | None = None,
     due_to: datetime | None = None,
+    session_id: int | None = None,
 ) -> PlainTextResponse:
     """The gradebook: team, group, members, state, deadline, points per question, total."""
     access.require_course(db, user=user, course_id=course_id)
-    sel = _selection(course_id, lab, group_id, due_from, due_to)
+    sel = _selection(course_id, lab, group_id, due_from, due_to, session_id)
     name = f"gradebook-course{course_id}{f'-lab{lab}' if lab else ''}.csv"
     return PlainTextResponse(
         exports.gradebook(db, sel=sel),
@@ -97,10 +98,13 @@ def read_runs_zip(
     group_id: int | None = None,
     due_from: datetime | None = None,
     due_to: datetime | None = None,
+    session_id: int | None = None,
 ) -> StreamingResponse:
     """Every run cited by the selected worksheets: a CSV per run and ``manifest.csv``."""
     access.require_course(db, user=user, course_id=course_id)
-    entries = exports.cited_runs(db, sel=_selection(course_id, lab, group_id, due_from, due_to))
+    entries = exports.cited_runs(
+        db, sel=_selection(course_id, lab, group_id, due_from, due_to, session_id)
+    )
     name = f"runs-course{course_id}{f'-lab{lab}' if lab else ''}.zip"
     return StreamingResponse(
         exports.stream_zip(factory, entries),
@@ -118,9 +122,10 @@ def read_analytics(
     group_id: int | None = None,
     due_from: datetime | None = None,
     due_to: datetime | None = None,
+    session_id: int | None = None,
 ) -> Analytics:
     """Per group: the share of teams that finished in time, the share of submitted worksheets
     with the expected observations, and time on task (the paper's Section IV)."""
     access.require_course(db, user=user, course_id=course_id)
-    sel = _selection(course_id, lab, group_id, due_from, due_to)
+    sel = _selection(course_id, lab, group_id, due_from, due_to, session_id)
     return analytics.report(db, sel=sel, lab=lab)

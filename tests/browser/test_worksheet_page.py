@@ -114,9 +114,12 @@ def test_fill_go_offline_submit_and_grade(
     expect(submission.locator(".summary")).to_have_text("Total: 3 / 16")
     submission.locator('[data-action="return"]').click()
     expect(submission.locator(".status")).to_have_text("returned")
-    expect(review.locator("#gradebook")).to_have_attribute(
-        "href",
-        f"/api/v1/courses/{_worksheet(live_server, student2, ws_id)['course_id']}/gradebook.csv?lab=1",
+    course_id = server_view["course_id"]
+    gradebook = f"/api/v1/courses/{course_id}/gradebook.csv?lab=1"
+    expect(review.locator("#gradebook")).to_have_attribute("href", gradebook)
+    rows = staff.request.get(gradebook).text().splitlines()  # the link, with the staff's cookie
+    assert any(
+        r.startswith("Team 1,A,student1 student2,1,returned,") and ",3,16" in r for r in rows
     )
     staff.close()
 

@@ -89,7 +89,8 @@ function apply(next, { values }) {
   const pending = saver ? saver.unsaved() : new Map();
   for (const [key, field] of fields) {
     const answer = ws.answers[key];
-    if (values && !pending.has(key)) field.set(answer ? answer.value : null);
+    const server = answer ? answer.value : null;
+    if (values && !pending.has(key) && JSON.stringify(field.get()) !== JSON.stringify(server)) field.set(server);
     const check = part(key, "check");
     check.hidden = !answer || answer.correct == null;
     if (answer && answer.correct != null) {
