@@ -39,7 +39,12 @@ from app.core.settings import Settings
 from app.demo import seed
 from app.main import create_app
 
-PAGES = {"/labs/1": "Lab 1 (modelling)", "/labs/2": "Lab 2 (PID)", "/labs/3": "Lab 3 (state space)"}
+PAGES = {
+    "/labs/1": "Lab 1 (modelling)",
+    "/labs/2": "Lab 2 (PID)",
+    "/labs/3": "Lab 3 (state space)",
+    "/labs/1/worksheet": "Lab 1 worksheet",
+}
 TARGET_KB = 150.0
 BASE = "http://testserver"
 IMPORT = re.compile(
