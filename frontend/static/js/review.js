@@ -84,23 +84,30 @@ function card(ws) {
   const total = el("p", { className: "summary", text: `Total: ${ws.total_points ?? "–"} / ${ws.max_points}` });
   const save = el("button", { type: "button", className: "primary", "data-action": "save", text: "Save grades" });
   const back = el("button", { type: "button", "data-action": "return", text: "Return to team" });
+  const reopen = el("button", { type: "button", "data-action": "reopen", text: "Reopen for the team" });
+  const due = el("input", { type: "datetime-local", "aria-label": "New deadline (optional)", "data-reopen-due": "" });
   const note = el("p", { className: "hint", role: "status" });
   const node = el("article", { className: "card submission", "data-worksheet": ws.id, "data-team": ws.team_name },
     el("div", { className: "card-head" }, el("h2", { text: `Team ${ws.team_name}` }), status),
     el("p", { className: "hint", text: ws.submitted_at ? `Submitted ${new Date(ws.submitted_at).toLocaleString()}` : "Not submitted" }),
     total,
     ...ws.sections.flatMap((s) => [el("h3", { text: s.title }), ...s.questions.map((q) => answerCell(ws, q))]),
-    el("div", { className: "actions" }, save, back), note);
+    el("div", { className: "actions" }, save, back),
+    el("div", { className: "actions" }, reopen, due), note);
   const act = async (action) => {
     note.textContent = "…";
     try {
+      const url = `/api/v1/worksheets/${ws.id}`;
       const next = action === "save"
-        ? await api(`/api/v1/worksheets/${ws.id}/grades`, { method: "PUT", json: { grades: collectGrades(node) } })
-        : await api(`/api/v1/worksheets/${ws.id}/return`, { method: "POST" });
+        ? await api(`${url}/grades`, { method: "PUT", json: { grades: collectGrades(node) } })
+        : action === "reopen"
+          ? await api(`${url}/reopen`, { method: "POST", json: due.value ? { due_at: new Date(due.value).toISOString() } : {} })
+          : await api(`${url}/return`, { method: "POST" });
       status.textContent = next.status;
       status.className = `status status-${next.status}`;
       total.textContent = `Total: ${next.total_points ?? "–"} / ${next.max_points}`;
-      note.textContent = action === "save" ? "Grades saved." : "Returned to the team.";
+      note.textContent = { save: "Grades saved.", return: "Returned to the team.", reopen: "Reopened: the team can edit it again." }[action];
+      for (const b of [save, back]) b.disabled = next.status === "open";
       loadAnalytics();
     } catch (err) {
       note.textContent = err.message;
@@ -108,6 +115,7 @@ function card(ws) {
   };
   save.addEventListener("click", () => act("save"));
   back.addEventListener("click", () => act("return"));
+  reopen.addEventListener("click", () => act("reopen"));
   const open = ws.status === "open";
   for (const b of [save, back]) b.disabled = open;
   if (open) note.textContent = "Still open: grade it once the team has submitted.";
