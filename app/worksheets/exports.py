@@ -18,12 +18,13 @@ from collections.abc import Iterator
 from sqlalchemy import select
 from sqlalchemy.orm import Session, sessionmaker
 
-from app.courses.models import CourseGroup, TeamMember
+from app.courses.models import CourseGroup, Team, TeamMember
 from app.runs import storage
 from app.runs.export import to_csv
 from app.runs.models import Run, RunData
 from app.users.models import User
 from app.worksheets import answers
+from app.worksheets.models import Worksheet
 from app.worksheets.questions import parse_sections, questions_of
 from app.worksheets.selection import Selection, teams, worksheets
 from app.worksheets.service import answer_rows
@@ -49,67 +50,50 @@ def _members(db: Session, team_id: int) -> str:
     return " ".join(sorted(db.scalars(query.where(TeamMember.team_id == team_id))))
 
 
+HEAD = ["team", "group", "members", "lab", "status", "due_at", "submitted_at", "in_time"]
+
+
+def _gradebook_row(
+    db: Session, *, ws: Worksheet, team: Team, keys: list[str], group: str
+) -> list[object]:
+    rows = answer_rows(db, worksheet_id=ws.id)
+    questions = questions_of(parse_sections(ws.sections))
+    points = [rows[k].points if k in rows else None for k in keys]
+    graded = [r.points for r in rows.values() if r.points is not None]
+    first = ws.first_submitted_at
+    submitted = ws.submitted_at.isoformat() if ws.submitted_at else ""
+    in_time = "" if first is None else ("yes" if first <= ws.initial_due_at else "no")
+    facts = [team.name, group, _members(db, team.id), ws.lab, ws.status, ws.due_at.isoformat()]
+    return [
+        *facts,
+        submitted,
+        in_time,
+        *("" if p is None else f"{p:g}" for p in points),
+        f"{sum(graded):g}" if graded else "",
+        f"{sum(q.points for q in questions.values()):g}",
+    ]
+
+
 def gradebook(db: Session, *, sel: Selection) -> str:
     """One row per team and lab: state, deadline, points per question (with ``sel.lab``), total.
 
     With a lab selected, teams that never opened its worksheet have a row saying so.
     """
-    groups = dict(db.execute(select(CourseGroup.id, CourseGroup.name)).all())
+    query = select(CourseGroup.id, CourseGroup.name).where(CourseGroup.course_id == sel.course_id)
+    groups: dict[int | None, str] = dict(db.execute(query).all())
     found = worksheets(db, sel)
     keys = list(questions_of(parse_sections(found[0][0].sections))) if found and sel.lab else []
     out = io.StringIO()
     writer = csv.writer(out, lineterminator="\n")
-    writer.writerow(
-        [
-            "team",
-            "group",
-            "members",
-            "lab",
-            "status",
-            "due_at",
-            "submitted_at",
-            "in_time",
-            *keys,
-            "total",
-            "max_points",
-        ]
-    )
-    opened = {ws.team_id for ws, _ in found}
+    writer.writerow([*HEAD, *keys, "total", "max_points"])
     for ws, team in found:
-        rows = answer_rows(db, worksheet_id=ws.id)
-        questions = questions_of(parse_sections(ws.sections))
-        points = [rows[k].points if k in rows else None for k in keys]
-        graded = [r.points for r in rows.values() if r.points is not None]
-        first = ws.first_submitted_at
-        writer.writerow(
-            [
-                team.name,
-                groups.get(team.group_id or 0, ""),
-                _members(db, team.id),
-                ws.lab,
-                ws.status,
-                ws.due_at.isoformat(),
-                ws.submitted_at.isoformat() if ws.submitted_at else "",
-                "" if first is None else ("yes" if first <= ws.initial_due_at else "no"),
-                *("" if p is None else f"{p:g}" for p in points),
-                f"{sum(graded):g}" if graded else "",
-                f"{sum(q.points for q in questions.values()):g}",
-            ]
-        )
-    if sel.lab is not None:
-        for team in teams(db, sel):
-            if team.id not in opened:
-                writer.writerow(
-                    [
-                        team.name,
-                        groups.get(team.group_id or 0, ""),
-                        _members(db, team.id),
-                        sel.lab,
-                        "not opened",
-                        *[""] * (4 + len(keys)),
-                        "",
-                    ]
-                )
+        group = groups.get(team.group_id, "")
+        writer.writerow(_gradebook_row(db, ws=ws, team=team, keys=keys, group=group))
+    opened = {ws.team_id for ws, _ in found}
+    for team in teams(db, sel) if sel.lab is not None else []:
+        if team.id not in opened:
+            facts = [team.name, groups.get(team.group_id, ""), _members(db, team.id), sel.lab]
+            writer.writerow([*facts, "not opened", *[""] * (len(HEAD) - 5 + len(keys) + 2)])
     return out.getvalue()
 
 
