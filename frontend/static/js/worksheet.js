@@ -22,6 +22,7 @@ const STATE_TEXT = {
   error: (n) => `Not saved (${n}): retrying`,
   conflict: () => "Your partner changed an answer you edited: choose below",
   locked: () => "Locked: the worksheet was handed in",
+  returned: () => "Graded and returned",
 };
 
 function showState(name, n) {
@@ -212,7 +213,7 @@ async function start() {
   form.dataset.worksheetId = String(ws.id);
   form.dataset.ready = "true";
   if (saver.unsaved().size) saver.flush();
-  else showState(ws.can_edit ? "saved" : "locked", 0);
+  else showState(ws.can_edit ? "saved" : ws.status === "returned" ? "returned" : "locked", 0);
   $("submit").addEventListener("click", submit);
   $("refresh-evidence").addEventListener("click", refreshEvidence);
   setInterval(refresh, 15000);
