@@ -35,6 +35,8 @@ from app.users.router import router as users_router
 from app.wall.router import router as wall_router
 from app.web.people_pages import router as people_pages_router
 from app.web.router import router as web_router
+from app.worksheets.router import router as worksheets_router
+from app.worksheets.router_review import router as worksheets_review_router
 
 FRONTEND = Path(__file__).resolve().parent.parent / "frontend"
 
@@ -44,6 +46,8 @@ def _api_router() -> APIRouter:
     for router in (users_router, stations_router, runs_router, labs_router, wall_router):
         authenticated.include_router(router)
     for router in (courses_router, teams_router, course_import_router, people_router):
+        authenticated.include_router(router)
+    for router in (worksheets_router, worksheets_review_router):
         authenticated.include_router(router)
     return authenticated
 

@@ -145,5 +145,24 @@ def wall_page(request: Request, db: SessionDep) -> Response:
     return _page(request, "wall.html", user)
 
 
+@router.get("/labs/{number}/worksheet", response_class=HTMLResponse, response_model=None)
+def worksheet_page(request: Request, db: SessionDep, number: int) -> Response:
+    """The team's worksheet for lab ``number`` (autosaved as it is filled in)."""
+    user = _session_user(request, db)
+    if user is None:
+        return _to_login(request)
+    if number not in LAB_PAGES:
+        raise HTTPException(status_code=404, detail=f"there is no lab {number}")
+    return _page(request, "worksheet.html", user, lab=number)
+
+
+@router.get("/worksheets/review", response_class=HTMLResponse, response_model=None)
+def review_page(request: Request, db: SessionDep) -> Response:
+    """Course staff review a lab's submissions side by side, grade them and download exports
+    (the API decides which courses the caller may see)."""
+    user = _session_user(request, db)
+    return _page(request, "review.html", user, active="review") if user else _to_login(request)
+
+
 # The page helpers, for the other page modules (app/web/people_pages.py).
 page, session_user, to_login = _page, _session_user, _to_login
