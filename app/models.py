@@ -4,6 +4,7 @@ from app.core.db import Base
 from app.courses.models import Course, CourseGroup, CourseStaff, Team, TeamMember
 from app.labs.models import TeamModel
 from app.runs.models import Run, RunData
+from app.scheduling.models import LabSession, SessionAssignment
 from app.stations.models import Station
 from app.users.models import ApiToken, User
 
@@ -13,8 +14,10 @@ __all__ = [
     "Course",
     "CourseGroup",
     "CourseStaff",
+    "LabSession",
     "Run",
     "RunData",
+    "SessionAssignment",
     "Station",
     "Team",
     "TeamMember",

@@ -38,6 +38,8 @@ class Settings(BaseSettings):
     viewer_queue_frames: int = 256
     dispatch_interval_s: float = 1.0
     start_dispatcher: bool = True
+    team_queue_quota: int = Field(default=20, ge=1)
+    """Queued + assigned + running runs one team may have at once (NXTLAB_TEAM_QUEUE_QUOTA)."""
 
     @model_validator(mode="after")
     def _refuse_default_secret(self) -> Self:

@@ -129,6 +129,10 @@ class Hub:
         """Send a text message (status change) to the run's viewers."""
         self._fan_out(self.channel(run_id).viewers, message)
 
+    def watched_run_ids(self) -> set[int]:
+        """Runs that have at least one viewer in this process."""
+        return {run_id for run_id, chan in self._runs.items() if chan.viewers}
+
     def subscribe(
         self,
         run_id: int,

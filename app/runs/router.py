@@ -16,19 +16,33 @@ from app.runs.schemas import RunCreate, RunRead
 router = APIRouter(prefix="/api/v1/runs", tags=["runs"])
 
 
+def _reads(request: Request, db: SessionDep, runs: list[Run]) -> list[RunRead]:
+    timeout_s = request.app.state.settings.agent_timeout_s
+    found = service.estimates_for(db, runs=runs, timeout_s=timeout_s)
+    return [service.to_read(db, run=run, estimate=found.get(run.id)) for run in runs]
+
+
 def _read(request: Request, db: SessionDep, run: Run) -> RunRead:
-    online = max(len(request.app.state.agents.station_ids()), 1)
-    return service.to_read(db, run=run, online_stations=online)
+    return _reads(request, db, [run])[0]
 
 
-@router.post("", response_model=RunRead, status_code=status.HTTP_201_CREATED)
+def _wake_dispatcher(request: Request) -> None:
+    request.app.state.loop.call_soon_threadsafe(request.app.state.dispatcher.wake)
+
+
+@router.post(
+    "",
+    response_model=RunRead,
+    status_code=status.HTTP_201_CREATED,
+    responses={409: {"description": "the station is out of service, or the team's quota is full"}},
+)
 def create_run(
     body: RunCreate, request: Request, db: SessionDep, settings: SettingsDep, user: CurrentUser
 ) -> RunRead:
     """Queue an experiment; it starts on the first idle station it may use."""
     run = service.create(db, user=user, body=body, settings=settings)
     db.commit()
-    request.app.state.loop.call_soon_threadsafe(request.app.state.dispatcher.wake)
+    _wake_dispatcher(request)
     return _read(request, db, run)
 
 
@@ -46,7 +60,7 @@ def read_runs(
     found = service.list_visible(
         db, user=user, status=status_filter, station_id=station_id, limit=limit, offset=offset
     )
-    return [_read(request, db, run) for run in found]
+    return _reads(request, db, found)
 
 
 @router.get("/{run_id}", response_model=RunRead)
@@ -62,6 +76,7 @@ def cancel_run(run_id: int, request: Request, db: SessionDep, user: CurrentUser)
     if run.status not in ACTIVE:
         raise Conflict(f"run {run_id} is already {run.status}")
     cancel.request_cancel(db, run=run, state=request.app.state)
+    _wake_dispatcher(request)
     return _read(request, db, run)
 
 

@@ -150,8 +150,15 @@ class RunRead(BaseModel):
     )
     limits: dict[str, Any]
     n_samples: int
-    queue_position: int | None = None
-    estimated_start_at: datetime | None = None
+    queue_position: int | None = Field(
+        default=None, description="1 = dispatched next; null unless queued"
+    )
+    eta: datetime | None = Field(
+        default=None,
+        description="estimated start (UTC) under the queue policy; null when no station in "
+        "service can take the run, or when it is not queued",
+    )
+    estimated_start_at: datetime | None = Field(default=None, description="the same as eta")
     created_at: datetime
     assigned_at: datetime | None
     started_at: datetime | None

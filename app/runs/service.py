@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 from dataclasses import asdict
-from datetime import timedelta
 from typing import Any
 
 from sqlalchemy import func, select
@@ -12,13 +11,16 @@ from sqlalchemy.orm import Session
 from app.core.db import utcnow
 from app.core.errors import Conflict, Forbidden, InvalidInput, NotFound, invalid_from_spec
 from app.core.settings import Settings
+from app.courses.models import Team
 from app.courses.service import team_ids_for
 from app.labs import team_models
 from app.labs.controller_schemas import PlantIn, StateSpaceControllerIn
 from app.labs.controllers import compile_controller
 from app.labs.plant import PlantModel
-from app.runs.models import Run, RunData, RunStatus
+from app.runs.models import ACTIVE, Run, RunData, RunStatus
 from app.runs.schemas import LtiControllerIn, OpenLoop, RunCreate, RunRead
+from app.scheduling import queue_state
+from app.scheduling.forecast import Estimate
 from app.stations.models import Station
 from app.users.models import User
 from hardware.control.errors import SpecError
@@ -85,14 +87,41 @@ def _team_for_new_run(db: Session, *, user: User, team_id: int | None) -> int | 
     return team_id if team_id is not None else teams[0]
 
 
+def _check_station(db: Session, *, station_id: int) -> None:
+    station = db.get(Station, station_id)
+    if station is None:
+        raise InvalidInput(f"no station with id {station_id}", field="station_id")
+    if station.in_maintenance:
+        why = f": {station.maintenance_reason}" if station.maintenance_reason else ""
+        raise Conflict(f"station {station.name} is in maintenance{why}", field="station_id")
+    if station.fault_reason:
+        raise Conflict(
+            f"station {station.name} is faulted: {station.fault_reason}", field="station_id"
+        )
+
+
+def _check_quota(db: Session, *, team_id: int, quota: int) -> None:
+    """Refuse a run past the team's quota of active runs (the new one, flushed, included).
+
+    The caller locked the team row before the insert (PostgreSQL), and on SQLite the flushed
+    insert holds the write lock, so concurrent submissions of one team are counted in turn.
+    """
+    active = (
+        select(func.count()).select_from(Run).where(Run.team_id == team_id, Run.status.in_(ACTIVE))
+    )
+    if int(db.scalar(active) or 0) > quota:
+        raise Conflict(
+            f"your team already has {quota} runs queued or running, its quota "
+            "(NXTLAB_TEAM_QUEUE_QUOTA): wait for one to end or cancel one",
+            field="team_id",
+        )
+
+
 def create(db: Session, *, user: User, body: RunCreate, settings: Settings) -> Run:
-    """Validate and queue a run; raises ``InvalidInput`` naming the bad field."""
+    """Validate and queue a run; raises ``InvalidInput`` naming the bad field, ``Conflict`` for
+    a station out of service or a team over its quota (nothing is stored then)."""
     if body.station_id is not None:
-        station = db.get(Station, body.station_id)
-        if station is None:
-            raise InvalidInput(f"no station with id {body.station_id}", field="station_id")
-        if station.in_maintenance:
-            raise Conflict(f"station {station.name} is in maintenance", field="station_id")
+        _check_station(db, station_id=body.station_id)
     team_id = _team_for_new_run(db, user=user, team_id=body.team_id)
     spec, controller = compile_spec(db, body=body, settings=settings, team_id=team_id)
     run = Run(
@@ -106,9 +135,23 @@ def create(db: Session, *, user: User, body: RunCreate, settings: Settings) -> R
         spec=spec,
         status=RunStatus.QUEUED,
     )
+    _insert_within_quota(db, run=run, quota=settings.team_queue_quota)
+    return run
+
+
+def _insert_within_quota(db: Session, *, run: Run, quota: int) -> None:
+    if run.team_id is None:
+        db.add(run)
+        db.flush()
+        return
+    db.execute(select(Team.id).where(Team.id == run.team_id).with_for_update())
     db.add(run)
     db.flush()
-    return run
+    try:
+        _check_quota(db, team_id=run.team_id, quota=quota)
+    except Conflict:
+        db.rollback()
+        raise
 
 
 def get_visible(db: Session, *, user: User, run_id: int) -> Run:
@@ -141,23 +184,24 @@ def list_visible(
     return list(db.scalars(query))
 
 
-def queue_position(db: Session, *, run: Run) -> int | None:
-    """1 for the next queued run to be dispatched; None when not queued."""
-    if run.status != RunStatus.QUEUED:
-        return None
-    ahead = (
-        select(func.count()).select_from(Run).where(Run.status == RunStatus.QUEUED, Run.id < run.id)
-    )
-    return int(db.scalar(ahead) or 0) + 1
+def estimates_for(db: Session, *, runs: list[Run], timeout_s: float) -> dict[int, Estimate]:
+    """Run id → queue estimate for the queued ones among ``runs`` (one forecast for all)."""
+    queued = [run for run in runs if run.status == RunStatus.QUEUED]
+    if not queued:
+        return {}
+    found = queue_state.estimates(db, now=utcnow(), timeout_s=timeout_s)
+    for run in queued:
+        if run.id not in found:  # beyond the forecast's scan: rank by submission only
+            ahead = select(func.count()).select_from(Run)
+            ahead = ahead.where(Run.status == RunStatus.QUEUED, Run.id < run.id)
+            found[run.id] = Estimate(int(db.scalar(ahead) or 0) + 1, None)
+    return found
 
 
-def to_read(db: Session, *, run: Run, online_stations: int = 1) -> RunRead:
-    """The API view of a run, with its queue position and a rough start estimate."""
-    position = queue_position(db, run=run)
-    eta = None
-    if position is not None:
-        per_station = (position - 1) // max(online_stations, 1)
-        eta = utcnow() + timedelta(seconds=per_station * (run.duration_s + 1.0))
+def to_read(db: Session, *, run: Run, estimate: Estimate | None = None) -> RunRead:
+    """The API view of a run; ``estimate`` gives a queued run's position and start estimate."""
+    position = estimate.position if estimate is not None else None
+    eta = estimate.eta if estimate is not None else None
     spec, request = run.spec, run.request
     return RunRead(
         id=run.id,
@@ -177,6 +221,7 @@ def to_read(db: Session, *, run: Run, online_stations: int = 1) -> RunRead:
         n_samples=run.n_samples,
         queue_position=position,
         estimated_start_at=eta,
+        eta=eta,
         created_at=run.created_at,
         assigned_at=run.assigned_at,
         started_at=run.started_at,

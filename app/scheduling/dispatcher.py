@@ -25,11 +25,12 @@ from app.realtime.hub import Hub
 from app.realtime.partial import assemble
 from app.runs import lifecycle
 from app.runs.models import Run, RunStatus
+from app.scheduling import policy, queue_state
+from app.scheduling.queue_push import QueueNotifier
 from app.stations.models import Station
 from hardware.station import messages
 
 log = logging.getLogger(__name__)
-QUEUE_SCAN = 500
 
 
 @dataclass(frozen=True)
@@ -71,6 +72,7 @@ class Dispatcher:
         self._task: asyncio.Task[None] | None = None
         self._sends: set[asyncio.Task[bool]] = set()
         self._stopping = False
+        self.queue = QueueNotifier(sessions=sessions, hub=hub, timeout_s=settings.agent_timeout_s)
 
     def start(self) -> None:
         """Start the background loop (idempotent)."""
@@ -103,6 +105,7 @@ class Dispatcher:
             try:
                 await self.dispatch_once()
                 await self.watchdog_once()
+                await self.queue.publish()
             except Exception:
                 log.exception("dispatcher pass failed; retrying on the next pass")
 
@@ -111,7 +114,9 @@ class Dispatcher:
         idle = self.registry.idle_station_ids()
         if not idle:
             return 0
-        claimed = await run_in_threadpool(self._claim, idle)
+        claimed, lost = await run_in_threadpool(self._claim, idle)
+        if lost:
+            self.wake()  # a run or station was taken meanwhile: look again with fresh rows
         sent = 0
         for item in claimed:
             conn = self.registry.get(item.station_id)
@@ -130,7 +135,9 @@ class Dispatcher:
         await run_in_threadpool(self._requeue, item.run_id, "station went away before the start")
         return 0
 
-    def _claim(self, idle: set[int]) -> list[Assignment]:
+    def _claim(self, idle: set[int]) -> tuple[list[Assignment], bool]:
+        """Claim what the queue policy picks for the idle stations: (claims, whether a claim
+        was lost to another process, so that the pass should be repeated)."""
         with self.sessions() as db:
             rows = db.execute(
                 select(Station.id, Station.simulated).where(
@@ -141,29 +148,29 @@ class Dispatcher:
                 )
             ).all()
             simulated = {row.id: row.simulated for row in rows}
-            free = set(simulated)
-            queued = db.scalars(
-                select(Run).where(Run.status == RunStatus.QUEUED).order_by(Run.id).limit(QUEUE_SCAN)
-            ).all()
+            if not simulated:
+                return [], False
+            now = utcnow()
+            state = queue_state.load(db, now=now)
+            picks = policy.choose(
+                free=simulated,
+                queued=state.queued,
+                reservations=state.reservations,
+                served=state.served,
+                now=now,
+            )
             claims: list[Assignment] = []
-            for run in queued:
-                station_id = self._pick(run, free)
-                if station_id is None:
-                    continue
+            for queued, station_id in picks:
                 if lifecycle.claim(
-                    db, run_id=run.id, station_id=station_id, simulated=simulated[station_id]
+                    db, run_id=queued.id, station_id=station_id, simulated=simulated[station_id]
                 ):
-                    free.discard(station_id)
-                    claims.append(Assignment(run.id, station_id, run.spec))
-                if not free:
-                    break
-            return claims
+                    claims.append(Assignment(queued.id, station_id, self._spec(db, queued.id)))
+            return claims, len(claims) < len(picks)
 
     @staticmethod
-    def _pick(run: Run, free: set[int]) -> int | None:
-        if run.requested_station_id is not None:
-            return run.requested_station_id if run.requested_station_id in free else None
-        return min(free) if free else None
+    def _spec(db: Session, run_id: int) -> dict[str, Any]:
+        spec = db.scalar(select(Run.spec).where(Run.id == run_id))
+        return spec if spec is not None else {}
 
     def _requeue(self, run_id: int, reason: str) -> None:
         with self.sessions() as db:
