@@ -24,6 +24,7 @@ from app.realtime.agents import AgentRegistry
 from app.realtime.hub import Hub
 from app.runs.router import router as runs_router
 from app.scheduling.dispatcher import Dispatcher
+from app.scheduling.router import router as sessions_router
 from app.stations.router import router as stations_router
 from app.users.router import public_router as auth_public_router
 from app.users.router import router as users_router
@@ -34,7 +35,7 @@ FRONTEND = Path(__file__).resolve().parent.parent / "frontend"
 
 def _api_router() -> APIRouter:
     authenticated = APIRouter(dependencies=[Depends(get_current_user)])
-    for router in (users_router, stations_router, runs_router, labs_router):
+    for router in (users_router, stations_router, runs_router, labs_router, sessions_router):
         authenticated.include_router(router)
     return authenticated
 

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import asyncio
 import contextlib
+from typing import Any
 
 from fastapi import APIRouter, WebSocket
 from sqlalchemy.orm import Session, sessionmaker
@@ -14,7 +15,8 @@ from app.realtime import wsproto
 from app.realtime.hub import Payload, Viewer
 from app.runs import service as runs
 from app.runs import storage
-from app.runs.models import FINISHED, Run, RunData
+from app.runs.models import FINISHED, Run, RunData, RunStatus
+from app.scheduling import queue_push
 from app.scheduling.dispatcher import end_message
 from app.users import service as users
 from app.users.models import User
@@ -100,6 +102,9 @@ def _user_only(factory: sessionmaker[Session], websocket: WebSocket) -> User | N
 async def run_socket(websocket: WebSocket, run_id: int) -> None:
     """Live frames of a run: first what it produced so far, then live ones, then an end message.
 
+    While the run is queued, ``{"type": "queue", "position", "eta"}`` messages say where it
+    stands (first on connecting, then whenever that changes).
+
     A finished run is sent at once from storage (one LOG frame) followed by its end message.
     """
     state = websocket.app.state
@@ -107,8 +112,9 @@ async def run_socket(websocket: WebSocket, run_id: int) -> None:
     run, data = await run_in_threadpool(_load, state.sessions, websocket, run_id)
     if run is not None and run.status not in FINISHED:
         writer = websocket.scope.get("extensions", {}).get(wsproto.EXTENSION)
+        prologue = [_hello(run), *await _queue_prologue(state, run)]
         viewer = state.hub.subscribe(
-            run_id, lambda p: _send(websocket, p), prologue=[_hello(run)], writer=writer
+            run_id, lambda p: _send(websocket, p), prologue=prologue, writer=writer
         )
         # The run may have ended between the load and the subscription: check once more.
         run, data = await run_in_threadpool(_load, state.sessions, websocket, run_id)
@@ -126,6 +132,17 @@ async def run_socket(websocket: WebSocket, run_id: int) -> None:
         await websocket.close(code=CLOSE_POLICY, reason="no such run, or not yours")
         return
     await _send_stored(websocket, run, data)
+
+
+async def _queue_prologue(state: Any, run: Run) -> list[Payload]:
+    """A queued run's viewer first hears where it stands (later changes are pushed)."""
+    if run.status != RunStatus.QUEUED:
+        return []
+    timeout_s = state.settings.agent_timeout_s
+    estimate = await run_in_threadpool(
+        queue_push.estimate_for, state.sessions, run_id=run.id, timeout_s=timeout_s
+    )
+    return [queue_push.queue_message(estimate)] if estimate is not None else []
 
 
 async def _send_stored(websocket: WebSocket, run: Run, data: RunData | None) -> None:

@@ -1,0 +1,62 @@
+"""Lab session API shapes: the calendar entries and who works at which station."""
+
+from __future__ import annotations
+
+from datetime import datetime
+
+from pydantic import AwareDatetime, BaseModel, ConfigDict, Field
+
+
+class _Strict(BaseModel):
+    model_config = ConfigDict(extra="forbid")
+
+
+class SessionCreate(_Strict):
+    """A session of one course group; times are timezone-aware (stored as UTC)."""
+
+    course_id: int
+    group_id: int
+    lab: int = Field(ge=1, le=3, description="which of the three labs: 1, 2 or 3")
+    starts_at: AwareDatetime
+    ends_at: AwareDatetime = Field(description="after starts_at")
+    title: str | None = Field(default=None, max_length=200)
+
+
+class SessionUpdate(_Strict):
+    """Fields to change; the group stays (a new group means a new session)."""
+
+    lab: int | None = Field(default=None, ge=1, le=3)
+    starts_at: AwareDatetime | None = None
+    ends_at: AwareDatetime | None = None
+    title: str | None = Field(default=None, max_length=200)
+
+
+class AssignmentIn(_Strict):
+    """A team of the session's group at a station."""
+
+    team_id: int
+    station_id: int
+
+
+class AssignmentRead(BaseModel):
+    """A team at its station for the session."""
+
+    team_id: int
+    team_name: str
+    station_id: int
+    station_name: str
+
+
+class SessionRead(BaseModel):
+    """A session; a student sees only their own team's assignment."""
+
+    id: int
+    course_id: int
+    group_id: int
+    group_name: str
+    lab: int
+    starts_at: datetime
+    ends_at: datetime
+    title: str | None
+    active: bool = Field(description="the session is on now: its teams' runs go first")
+    assignments: list[AssignmentRead]
