@@ -5,7 +5,8 @@ moment :func:`policy.choose` picks what it would pick for real, and each picked 
 its station for ``start_latency_s + duration_s + end_latency_s``. A run's estimate is the moment
 it would be assigned plus ``start_latency_s`` (the agent's start-up). Runs that no station in
 service can ever take (a requested station that is offline, in maintenance or faulted) get no
-start time and rank last, in round-robin order.
+start time and rank last, in the order the policy would serve them were every station of
+``all_stations`` back in service.
 """
 
 from __future__ import annotations
@@ -49,9 +50,33 @@ def forecast(
     served: Mapping[str, float],
     now: datetime,
     latency: Latency,
+    all_stations: Sequence[int] = (),
 ) -> dict[int, Estimate]:
     """Run id → its estimate. ``stations``: in-service station id → when it is free (≤ now:
-    idle); ``queued`` in submission order; ``served`` as for :func:`policy.choose`."""
+    idle); ``queued`` in submission order; ``served`` as for :func:`policy.choose`;
+    ``all_stations``: every station, to rank the runs that no station in service can take."""
+    starts, remaining, rotation = _simulate(stations, queued, reservations, served, now, latency)
+    estimates = {run_id: Estimate(i + 1, eta) for i, (run_id, eta) in enumerate(starts)}
+    if all_stations and remaining:
+        every = dict.fromkeys(all_stations, now)
+        ranked, rest, _ = _simulate(every, remaining, reservations, rotation, now, latency)
+        order = [run_id for run_id, _ in ranked] + [r.id for r in policy.fair_order(rest, rotation)]
+    else:
+        order = [r.id for r in policy.fair_order(remaining, rotation)]
+    for run_id in order:
+        estimates[run_id] = Estimate(len(estimates) + 1, None)
+    return estimates
+
+
+def _simulate(
+    stations: Mapping[int, datetime],
+    queued: Sequence[QueuedRun],
+    reservations: Sequence[Reservation],
+    served: Mapping[str, float],
+    now: datetime,
+    latency: Latency,
+) -> tuple[list[tuple[int, datetime]], list[QueuedRun], dict[str, float]]:
+    """(run id and start of each run served, in order; the runs left; the rotation after)."""
     free_at = {sid: max(at, now) for sid, at in stations.items()}
     remaining, rotation = list(queued), dict(served)
     boundaries = _events(reservations, now)
@@ -71,10 +96,7 @@ def forecast(
         idle = set(free) - {station for _, station in picks}
         if idle and not _wait(free_at, idle, moment, boundaries):
             break
-    estimates = {run_id: Estimate(i + 1, eta) for i, (run_id, eta) in enumerate(starts)}
-    for run in policy.fair_order(remaining, rotation):
-        estimates[run.id] = Estimate(len(estimates) + 1, None)
-    return estimates
+    return starts, remaining, rotation
 
 
 def _wait(

@@ -121,7 +121,7 @@ def station_free_times(
 ) -> dict[int, datetime]:
     """In-service station id (idle or busy; not offline, maintenance or faulted) → when it is
     expected to be free: now when idle, else its run's expected end."""
-    stations = db.scalars(select(Station)).all()
+    stations = db.scalars(select(Station).order_by(Station.id)).all()
     busy = {s.current_run_id for s in stations if s.current_run_id is not None}
     runs = {r.id: r for r in db.scalars(select(Run).where(Run.id.in_(busy)))} if busy else {}
     free: dict[int, datetime] = {}
@@ -154,4 +154,5 @@ def estimates(db: Session, *, now: datetime, timeout_s: float) -> dict[int, Esti
         served=state.served,
         now=now,
         latency=latency,
+        all_stations=list(db.scalars(select(Station.id))),
     )

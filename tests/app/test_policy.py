@@ -153,7 +153,9 @@ def test_a_session_team_keeps_its_station_against_round_robin() -> None:
     common = {"stations": {1: NOW}, "queued": queue, "served": {}, "now": NOW}
     plain = forecast(reservations=[], latency=NO_LATENCY, **common)  # type: ignore[arg-type]
     held = forecast(
-        reservations=[session(1, "s")], latency=NO_LATENCY, **common  # type: ignore[arg-type]
+        reservations=[session(1, "s")],
+        latency=NO_LATENCY,
+        **common,  # type: ignore[arg-type]
     )
     assert [plain[i].position for i in (1, 2, 3)] == [1, 3, 2]
     assert [held[i].position for i in (1, 2, 3)] == [1, 2, 3]

@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-from collections.abc import Iterator
 from typing import Any
 
 import pytest
@@ -39,9 +38,9 @@ def course(app: FastAPI, lab: Lab) -> dict[str, int]:
 
 
 @pytest.fixture
-def staff(client: TestClient) -> Iterator[Headers]:
+def staff(client: TestClient) -> Headers:
     """The instructor's headers."""
-    yield api_token(client, "instructor", "instructor")
+    return api_token(client, "instructor", "instructor")
 
 
 def new_session(course: dict[str, int], group: str = "g1", **changes: Any) -> dict[str, Any]:
