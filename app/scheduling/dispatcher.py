@@ -96,15 +96,21 @@ class Dispatcher:
         self._wake.set()
 
     async def _loop(self) -> None:
+        interval_s = self.settings.dispatch_interval_s
+        loop, last_watch = asyncio.get_running_loop(), 0.0
         while True:
             with contextlib.suppress(TimeoutError):
-                await asyncio.wait_for(self._wake.wait(), self.settings.dispatch_interval_s)
+                await asyncio.wait_for(self._wake.wait(), interval_s)
             self._wake.clear()
             if self._stopping:
                 return
             try:
                 await self.dispatch_once()
-                await self.watchdog_once()
+                # The watchdog's timeouts are seconds long: once per interval is enough, and
+                # keeping it off the wake-up path keeps a freed station's next start prompt.
+                if loop.time() - last_watch >= interval_s:
+                    last_watch = loop.time()
+                    await self.watchdog_once()
                 await self.queue.publish()
             except Exception:
                 log.exception("dispatcher pass failed; retrying on the next pass")

@@ -9,10 +9,12 @@ very rules that will serve the run:
    Other teams' runs go to a session station only while its team has nothing queued that it
    could take (backfill), so the team waits at most for one run (≤ ``max_duration_s``). A session
    team's run whose own station is busy competes for the other stations like any run.
-2. **Fairness.** The remaining free stations go round robin across teams, least recently served
-   first (a team never served goes first; ties go to the team with the oldest queued run). Each
-   pick serves one run and sends its team to the back of the round, so a team with ten queued
-   runs cannot starve a team with one.
+2. **Fairness.** The remaining free stations go round robin across teams. A team's turn comes at
+   the later of when it was last served and when its oldest queued run was submitted; the
+   earliest turn is served first (ties: the older run). Each pick sends its team to the back,
+   so a team with ten queued runs cannot starve a team with one, and a newcomer joins at the
+   end of the current round rather than jumping ahead of teams that were already waiting —
+   which keeps the start times shown to waiting students steady.
 3. **Requested stations.** A run for a chosen station waits for that station; its team's later
    runs may pass it meanwhile. A run for "any station" takes the lowest-numbered free station
    that no session reserves, and a session's station only as backfill.
@@ -22,7 +24,6 @@ Teams are fairness keys (:func:`team_key`): a run without a team (staff) counts 
 
 from __future__ import annotations
 
-import itertools
 from collections.abc import Iterable, Mapping, Sequence
 from dataclasses import dataclass
 from datetime import datetime
@@ -37,12 +38,14 @@ def team_key(team_id: int | None, created_by_id: int) -> str:
 
 @dataclass(frozen=True)
 class QueuedRun:
-    """A queued run as the policy sees it; ``station_id`` is the requested station or None."""
+    """A queued run as the policy sees it; ``station_id`` is the requested station or None,
+    ``submitted`` its submission time (epoch seconds, or any number on the ``served`` scale)."""
 
     id: int
     team: str
     station_id: int | None
     duration_s: float
+    submitted: float = 0.0
 
 
 @dataclass(frozen=True)
@@ -82,16 +85,21 @@ def _station_for(run: QueuedRun, free: set[int], reserved: Mapping[int, str]) ->
 
 
 class _Round:
-    """The rotation of teams: least recently served first, then the oldest queued run."""
+    """The rotation of teams: a team's turn is the later of its last service and its oldest
+    queued run's submission; the earliest turn first, then the oldest run."""
 
     def __init__(self, served: dict[str, float], teams: dict[str, list[QueuedRun]]) -> None:
         self.served, self.teams = served, teams
         self._clock = max((v for v in served.values() if v != NEVER), default=0.0)
 
+    def turn(self, team: str) -> tuple[float, int]:
+        """When the team's turn is, and its oldest run (the tie-break)."""
+        head = self.teams[team][0]
+        return max(self.served.get(team, NEVER), head.submitted), head.id
+
     def order(self) -> list[str]:
         """Teams with queued runs, next to be served first."""
-        live = [t for t, runs in self.teams.items() if runs]
-        return sorted(live, key=lambda t: (self.served.get(t, NEVER), self.teams[t][0].id))
+        return sorted((t for t, runs in self.teams.items() if runs), key=self.turn)
 
     def serve(self, run: QueuedRun, at: float) -> None:
         """Take ``run`` out of its team's queue and send the team to the back of the round."""
@@ -149,12 +157,13 @@ def _next_pick(
 
 
 def fair_order(queued: Sequence[QueuedRun], served: Mapping[str, float]) -> list[QueuedRun]:
-    """``queued`` in the order round robin would serve it with every station open.
-
-    Round k holds each team's k-th run, teams in rotation order; used to rank runs that no
-    station can serve at the moment.
-    """
-    teams = _by_team(queued)
-    ranked = sorted(teams, key=lambda t: (served.get(t, NEVER), teams[t][0].id))
-    rounds = itertools.zip_longest(*(teams[t] for t in ranked))
-    return [run for round_ in rounds for run in round_ if run is not None]
+    """``queued`` in the order the rotation would serve it with every station open, one run at
+    a time; used to rank runs that no station can serve at the moment."""
+    rotation = _Round(dict(served), _by_team(queued))
+    clock = max((r.submitted for r in queued), default=0.0)
+    ordered: list[QueuedRun] = []
+    while len(ordered) < len(queued):
+        run = rotation.teams[rotation.order()[0]][0]
+        rotation.serve(run, clock)
+        ordered.append(run)
+    return ordered

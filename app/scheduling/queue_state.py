@@ -34,13 +34,26 @@ class QueueState:
 def queued_runs(db: Session, *, limit: int = QUEUE_SCAN) -> list[QueuedRun]:
     """The oldest ``limit`` queued runs, in submission order."""
     rows = db.execute(
-        select(Run.id, Run.team_id, Run.created_by_id, Run.requested_station_id, Run.duration_s)
+        select(
+            Run.id,
+            Run.team_id,
+            Run.created_by_id,
+            Run.requested_station_id,
+            Run.duration_s,
+            Run.created_at,
+        )
         .where(Run.status == RunStatus.QUEUED)
         .order_by(Run.id)
         .limit(limit)
     ).all()
     return [
-        QueuedRun(r.id, team_key(r.team_id, r.created_by_id), r.requested_station_id, r.duration_s)
+        QueuedRun(
+            r.id,
+            team_key(r.team_id, r.created_by_id),
+            r.requested_station_id,
+            r.duration_s,
+            r.created_at.timestamp(),
+        )
         for r in rows
     ]
 

@@ -160,3 +160,16 @@ def test_a_session_team_keeps_its_station_against_round_robin() -> None:
     assert [plain[i].position for i in (1, 2, 3)] == [1, 3, 2]
     assert [held[i].position for i in (1, 2, 3)] == [1, 2, 3]
     assert held[3].eta == NOW + timedelta(seconds=20)
+
+
+def test_a_newcomer_joins_the_end_of_the_round() -> None:
+    """Team a, waiting since t=50 and served at t=100, goes before team n who submitted at t=150;
+    team h, served at t=200, goes after n."""
+    queue = [
+        QueuedRun(1, "h", None, 10.0, submitted=10.0),
+        QueuedRun(2, "a", None, 10.0, submitted=50.0),
+        QueuedRun(3, "n", None, 10.0, submitted=150.0),
+    ]
+    served = {"a": 100.0, "h": 200.0}
+    pairs = choose(free=[1, 2, 3], queued=queue, reservations=[], served=served, now=NOW)
+    assert picked(pairs) == [(2, 1), (3, 2), (1, 3)]
