@@ -6,10 +6,14 @@ import re
 import tempfile
 from pathlib import Path
 
+import httpx
 import pytest
 from playwright.sync_api import Page, expect
 
 from hardware.station.frames import encode_frame
+from tests.support.api import bearer, wait_for_run
+from tests.support.factories import PULSE_RUN
+from tests.support.live import LiveServer
 
 pytestmark = pytest.mark.browser
 
@@ -75,6 +79,27 @@ def test_student_runs_the_pulse_live_and_downloads_the_csv(page: Page) -> None:
     run_id = page.locator("#run-id").inner_text().lstrip("#")
     expect(page.locator(f'#runs tr[data-run-id="{run_id}"]')).to_contain_text("Completed")
     page.screenshot(path=str(SCREENSHOT), full_page=True)
+
+
+def test_a_run_waiting_for_a_busy_station_shows_its_place_and_start(
+    page: Page, live_server: LiveServer
+) -> None:
+    """S15 busy with the instructor's run: the student's run for S15 shows "position 1, starts ≈
+    HH:MM:SS" while it waits, then runs."""
+    staff = bearer(live_server.base_url, "instructor", "instructor")
+    found = httpx.get(f"{live_server.base_url}/api/v1/stations", headers=staff).json()
+    s15 = next(s["id"] for s in found if s["name"] == "S15")
+    body = {**PULSE_RUN, "duration_s": 4.0, "station_id": s15}
+    busy = httpx.post(f"{live_server.base_url}/api/v1/runs", json=body, headers=staff).json()
+    wait_for_run(live_server.base_url, staff, busy["id"], {"running"}, 10)
+    log_in(page, "student4", "student", expect_path="/lab")
+    page.wait_for_function("document.querySelectorAll('#station option').length > 1")
+    page.locator("#duration_s").fill("1")
+    page.select_option("#station", str(s15))
+    page.locator("#start").click()
+    status = page.locator("#run-status")
+    expect(status).to_contain_text(re.compile(r"position 1, starts ≈ \d\d:\d\d:\d\d"))
+    expect(status).to_have_attribute("data-status", "completed", timeout=30_000)
 
 
 def test_bad_input_is_shown_next_to_its_field(page: Page) -> None:

@@ -7,6 +7,7 @@ import { clearErrors, showError } from "./form-errors.js";
 import { LivePlot } from "./live-plot.js";
 import { exportButtons } from "./plot-export.js";
 import { RunStream } from "./run-stream.js";
+import { queueDetail, queueFields } from "./run-watch.js";
 import { loadStations as fillStations } from "./stations.js";
 import { lastFinite, Wheel } from "./wheel.js";
 
@@ -63,12 +64,6 @@ function link(href, label, download = false) {
   a.href = href;
   if (download) a.setAttribute("download", "");
   return a;
-}
-
-function localTime(iso) {
-  if (!iso) return "";
-  const d = new Date(iso);
-  return Number.isNaN(d.getTime()) ? "" : d.toLocaleTimeString();
 }
 
 function localDateTime(iso) {
@@ -167,13 +162,7 @@ function showStation(run) {
 }
 
 function statusDetail(run) {
-  if (run.status === "queued") {
-    const parts = [];
-    if (run.queue_position != null) parts.push(`position ${run.queue_position} in the queue`);
-    const eta = localTime(run.estimated_start_at);
-    if (eta) parts.push(`starts about ${eta}`);
-    return parts.join(", ");
-  }
+  if (run.status === "queued") return queueDetail(run);
   if (run.status === "assigned") return "starting";
   if (run.status === "running") return run.station_id != null ? `live on ${stationName(run.station_id)}` : "live";
   if (run.status !== "completed" && run.status_reason !== run.status && run.status_reason) {
@@ -246,15 +235,18 @@ function watch(run) {
       setStatus(message.status, statusDetail(watched.run));
       if (message.status !== "queued") refreshRun(watched);
     },
+    onQueue: (message) => {
+      watched.run = { ...watched.run, ...queueFields(message) };
+      if (watched.status === "queued") setStatus("queued", statusDetail(watched.run));
+    },
     onEnd: (message) => finish(message),
     onDenied: (reason) => {
       $("run-note").textContent = `Live view refused: ${reason}`;
     },
   });
-  // While queued, poll for the queue position; otherwise poll only when the socket is down.
+  // The socket pushes the queue position and status changes; poll only while it is down.
   watched.poll = setInterval(() => {
-    if (watched.ended) return;
-    if (watched.status === "queued" || !watched.stream.open) refreshRun(watched);
+    if (!watched.ended && !watched.stream.open) refreshRun(watched);
   }, 1000);
 }
 

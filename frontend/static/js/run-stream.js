@@ -1,4 +1,5 @@
-// Client of /ws/runs/{id}: a "run" hello, binary sample frames, "status" messages, then "end".
+// Client of /ws/runs/{id}: a "run" hello, binary sample frames, "status" messages, "queue"
+// messages ({position, eta}) while queued, then "end".
 // Reconnects (a late joiner receives what the run produced so far) until the end arrives.
 
 import { wsUrl } from "./api.js";
@@ -9,8 +10,8 @@ const CLOSE_POLICY = 1008;
 export class RunStream {
   /**
    * @param {number} runId
-   * @param {{onHello?: Function, onFrame?: Function, onStatus?: Function, onEnd?: Function,
-   *          onGap?: Function, onDenied?: Function, onConnection?: Function}} handlers
+   * @param {{onHello?: Function, onFrame?: Function, onStatus?: Function, onQueue?: Function,
+   *          onEnd?: Function, onGap?: Function, onDenied?: Function, onConnection?: Function}} handlers
    */
   constructor(runId, handlers) {
     this.runId = runId;
@@ -63,6 +64,7 @@ export class RunStream {
     }
     if (message.type === "run") this.call("onHello", message);
     else if (message.type === "status") this.call("onStatus", message);
+    else if (message.type === "queue") this.call("onQueue", message);
     else if (message.type === "end") {
       this.ended = true;
       this.call("onEnd", message);

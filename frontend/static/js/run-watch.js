@@ -1,4 +1,4 @@
-// Submit a run and follow it to its end: queue position while queued, live samples over
+// Submit a run and follow it to its end: queue position and start estimate while queued, live samples over
 // /ws/runs/{id} while running, then the complete stored log. Used by the Lab 2 and 3 pages.
 
 import { api } from "./api.js";
@@ -15,20 +15,29 @@ export const STATUS_LABEL = {
   cancelled: "Cancelled",
 };
 
-function localTime(iso) {
+function clockTime(iso) {
   const d = iso ? new Date(iso) : null;
-  return d && !Number.isNaN(d.getTime()) ? d.toLocaleTimeString() : "";
+  if (!d || Number.isNaN(d.getTime())) return "";
+  return [d.getHours(), d.getMinutes(), d.getSeconds()].map((n) => String(n).padStart(2, "0")).join(":");
 }
 
-/** A short explanation of a run's status ("position 2 in the queue, starts about 10:02"). */
+/** Where a queued run stands: "position 2, starts ≈ 10:02:15" (kept live by "queue" messages). */
+export function queueDetail(run) {
+  const parts = [];
+  if (run.queue_position != null) parts.push(`position ${run.queue_position}`);
+  const eta = clockTime(run.eta ?? run.estimated_start_at);
+  parts.push(eta ? `starts ≈ ${eta}` : "no station in service can take it yet");
+  return parts.join(", ");
+}
+
+/** The queue's {"type": "queue"} message as RunRead fields. */
+export function queueFields(message) {
+  return { queue_position: message.position, eta: message.eta, estimated_start_at: message.eta };
+}
+
+/** A short explanation of a run's status ("position 2, starts ≈ 10:02:15"). */
 export function statusDetail(run) {
-  if (run.status === "queued") {
-    const parts = [];
-    if (run.queue_position != null) parts.push(`position ${run.queue_position} in the queue`);
-    const eta = localTime(run.estimated_start_at);
-    if (eta) parts.push(`starts about ${eta}`);
-    return parts.join(", ");
-  }
+  if (run.status === "queued") return queueDetail(run);
   if (run.status === "assigned") return "starting";
   if (run.status === "running") return "live";
   if (run.status !== "completed" && run.status_reason && run.status_reason !== run.status) {
@@ -91,11 +100,13 @@ export class RunWatch {
         this.update(w, { status: message.status });
         if (message.status !== "queued") this.refresh(w);
       },
+      onQueue: (message) => this.update(w, queueFields(message)),
       onEnd: (message) => this.finish(w, message.status, message.reason),
       onDenied: (reason) => this.call("onNote", `Live view refused: ${reason}`),
     });
+    // The socket pushes the queue position and status; poll only while it is down.
     w.poll = setInterval(() => {
-      if (!w.ended && (w.run.status === "queued" || !w.stream.open)) this.refresh(w);
+      if (!w.ended && !w.stream.open) this.refresh(w);
     }, 1000);
   }
 
