@@ -119,8 +119,8 @@ async def _messages_until_started(
 
 
 def test_a_queued_runs_viewer_hears_its_position_and_eta_change(group_lab: GroupLab) -> None:
-    """Carol's run waits behind two teams' runs: her socket says position 2, then 1, each with a
-    start estimate, then that it is assigned."""
+    """Carol's run waits behind the instructor's and Alice's: her socket says position 3, 2, 1,
+    each with a start estimate, then that it is assigned."""
     where = group_lab
     station = [StationConfig(token=where.lab.station_tokens["S01"], name="S01")]
     with serve(settings_for(where.db_url)) as server:
@@ -144,7 +144,7 @@ def test_a_queued_runs_viewer_hears_its_position_and_eta_change(group_lab: Group
         for i, m in enumerate(queue)
         if i == 0 or queue[i - 1]["position"] != m["position"]
     ]
-    assert positions == [2, 1]
+    assert positions == [3, 2, 1]
     assert all(datetime.fromisoformat(m["eta"]) > datetime(2026, 1, 1, tzinfo=UTC) for m in queue)
     kinds = [m["type"] if m["type"] != "status" else m["status"] for m in received]
     assert kinds.index("assigned") > kinds.index("queue")
