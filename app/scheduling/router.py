@@ -14,8 +14,9 @@ from pydantic import AwareDatetime
 from app.core.deps import CurrentUser, SessionDep
 from app.courses import access
 from app.courses.models import CourseGroup
-from app.scheduling import assignments, calendar, service
+from app.scheduling import assignments, calendar, plan_import, service
 from app.scheduling.models import LabSession
+from app.scheduling.plan_import import PlanImport
 from app.scheduling.schemas import (
     AssignmentIn,
     AssignmentRead,
@@ -60,6 +61,20 @@ def create_session(body: SessionCreate, db: SessionDep, user: CurrentUser) -> Se
     session = service.create(db, body=body)
     db.commit()
     return _read(db, user, session)
+
+
+@router.post(
+    "/import",
+    response_model=list[SessionRead],
+    status_code=status.HTTP_201_CREATED,
+    responses=REFUSALS,
+)
+def import_sessions(body: PlanImport, db: SessionDep, user: CurrentUser) -> list[SessionRead]:
+    """Create the sessions of a term-planner result with their stations, all or none."""
+    access.require_course(db, user=user, course_id=body.course_id, manage=True)
+    made = plan_import.import_plan(db, body=body)
+    db.commit()
+    return [_read(db, user, s) for s in made]
 
 
 @router.get("", response_model=list[SessionRead])

@@ -2,9 +2,13 @@
 
 from __future__ import annotations
 
-from datetime import datetime
+from datetime import UTC, datetime
+from typing import Annotated
 
-from pydantic import AwareDatetime, BaseModel, ConfigDict, Field
+from pydantic import AfterValidator, AwareDatetime, BaseModel, ConfigDict, Field
+
+UtcTime = Annotated[AwareDatetime, AfterValidator(lambda at: at.astimezone(UTC))]
+"""A timezone-aware time, given with any offset, kept in UTC."""
 
 
 class _Strict(BaseModel):
@@ -17,8 +21,8 @@ class SessionCreate(_Strict):
     course_id: int
     group_id: int
     lab: int = Field(ge=1, le=3, description="which of the three labs: 1, 2 or 3")
-    starts_at: AwareDatetime
-    ends_at: AwareDatetime = Field(description="after starts_at")
+    starts_at: UtcTime
+    ends_at: UtcTime = Field(description="after starts_at")
     title: str | None = Field(default=None, max_length=200)
 
 
@@ -26,8 +30,8 @@ class SessionUpdate(_Strict):
     """Fields to change; the group stays (a new group means a new session)."""
 
     lab: int | None = Field(default=None, ge=1, le=3)
-    starts_at: AwareDatetime | None = None
-    ends_at: AwareDatetime | None = None
+    starts_at: UtcTime | None = None
+    ends_at: UtcTime | None = None
     title: str | None = Field(default=None, max_length=200)
 
 

@@ -173,3 +173,19 @@ def test_a_newcomer_joins_the_end_of_the_round() -> None:
     served = {"a": 100.0, "h": 200.0}
     pairs = choose(free=[1, 2, 3], queued=queue, reservations=[], served=served, now=NOW)
     assert picked(pairs) == [(2, 1), (3, 2), (1, 3)]
+
+
+def test_with_every_station_offline_the_ranking_still_follows_the_sessions() -> None:
+    """Before the lab opens (no station online), team s's run ranks first on its session's
+    station; neither run has a start time."""
+    queue = runs(("a", None), ("s", None))
+    found = forecast(
+        stations={},
+        queued=queue,
+        reservations=[session(1, "s")],
+        served={},
+        now=NOW,
+        latency=NO_LATENCY,
+        all_stations=[1],
+    )
+    assert {i: (e.position, e.eta) for i, e in found.items()} == {2: (1, None), 1: (2, None)}

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+from datetime import date, time
 from typing import Any
 
 import pytest
@@ -11,6 +12,9 @@ from sqlalchemy import select
 
 from app.courses import service as courses
 from app.courses.models import Course, CourseStaff, StaffRole, Team
+from app.scheduling.plan_import import PlannedSessionIn
+from app.scheduling.planner import plan_term
+from app.scheduling.planner_model import Group, PlanRequest, Window
 from app.users import service as users
 from tests.conftest import api_token
 from tests.support.factories import Lab
@@ -227,3 +231,37 @@ def test_an_assistant_reads_but_cannot_change_sessions(
     gone = client.delete(f"/api/v1/sessions/{session['id']}", headers=staff)
     assert gone.status_code == 200
     assert client.get(f"/api/v1/sessions/{session['id']}", headers=staff).status_code == 404
+
+
+def test_a_term_plan_becomes_the_calendar_all_or_nothing(
+    client: TestClient, staff: Headers, course: dict[str, int]
+) -> None:
+    """The planner's sessions for G1 (2 teams) and G2 (1 team) on 2 stations, Madrid time:
+    stored in UTC with each team at its station; importing it twice is a 409 adding nothing."""
+    request = PlanRequest(
+        groups=(Group("G1", teams=2), Group("G2", teams=1)),
+        stations=2,
+        windows=(Window(1, time(14, 0), 180),),
+        term_start=date(2027, 2, 1),
+    )
+    plan = plan_term(request)
+    body = {
+        "course_id": course["course"],
+        "timezone": "Europe/Madrid",
+        "sessions": [PlannedSessionIn.of(s).model_dump(mode="json") for s in plan.sessions],
+    }
+    reply = client.post("/api/v1/sessions/import", json=body, headers=staff)
+    assert reply.status_code == 201, reply.text
+    made = reply.json()
+    assert len(made) == len(plan.sessions) == 6
+    first = plan.sessions[0]
+    assert made[0]["starts_at"].startswith(f"{first.start:%Y-%m-%d}T13:00:00")  # 14:00 CET
+    assert {(s["group_name"], len(s["assignments"])) for s in made} == {("G1", 2), ("G2", 1)}
+    again = client.post("/api/v1/sessions/import", json=body, headers=staff)
+    assert again.status_code == 409
+    assert again.json()["detail"].startswith("sessions.0: the group already has session")
+    assert len(client.get("/api/v1/sessions", headers=staff).json()) == 6
+    bad = client.post(
+        "/api/v1/sessions/import", json={**body, "timezone": "Mars/Olympus"}, headers=staff
+    )
+    assert bad.json()["detail"][0]["loc"] == ["body", "timezone"]
