@@ -47,7 +47,10 @@ def test_out_of_service_with_a_reason_and_back(client: TestClient, app: FastAPI,
     )
     assert {"battery_mv", "firmware", "last_seen_at"} <= set(listed["S01"])
     asked = client.post("/api/v1/runs", json={**PULSE_RUN, "station_id": s01}, headers=teacher)
-    assert (asked.status_code, asked.json()["detail"]) == (409, "station S01 is in maintenance")
+    assert (asked.status_code, asked.json()["detail"]) == (
+        409,
+        "station S01 is in maintenance: motor cable loose",
+    )
     assert listed["S01"]["last_seen_at"] is not None
     assert (listed["S02"]["status"], listed["S02"]["status_reason"]) == ("offline", None)
     again = {"reason": "brick replaced, firmware update"}
