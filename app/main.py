@@ -29,6 +29,7 @@ from app.realtime.hub import Hub
 from app.realtime.wall import LabWall
 from app.runs.router import router as runs_router
 from app.scheduling.dispatcher import Dispatcher
+from app.scheduling.router import router as sessions_router
 from app.stations.router import router as stations_router
 from app.users.router import public_router as auth_public_router
 from app.users.router import router as users_router
@@ -47,6 +48,7 @@ def _api_router() -> APIRouter:
         authenticated.include_router(router)
     for router in (courses_router, teams_router, course_import_router, people_router):
         authenticated.include_router(router)
+    authenticated.include_router(sessions_router)
     for router in (worksheets_router, worksheets_review_router):
         authenticated.include_router(router)
     return authenticated

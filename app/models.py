@@ -11,6 +11,7 @@ from app.courses.models import (
 )
 from app.labs.models import TeamModel
 from app.runs.models import Run, RunData
+from app.scheduling.models import LabSession, SessionAssignment
 from app.stations.models import Station
 from app.users.models import ApiToken, User
 from app.worksheets.models import Worksheet, WorksheetAnswer, WorksheetTemplate
@@ -22,8 +23,10 @@ __all__ = [
     "CourseGroup",
     "CourseStaff",
     "CourseStudent",
+    "LabSession",
     "Run",
     "RunData",
+    "SessionAssignment",
     "Station",
     "Team",
     "TeamMember",

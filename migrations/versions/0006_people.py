@@ -1,7 +1,7 @@
 """people: class lists (course students), user e-mail and session epoch
 
 Revision ID: 0006
-Revises: 0004
+Revises: 0005
 Create Date: 2026-12-15 05:00:00.000000
 """
 
@@ -13,7 +13,7 @@ from alembic import op
 import app.core.db
 
 revision: str = "0006"
-down_revision: str | None = "0004"
+down_revision: str | None = "0005"
 branch_labels: str | Sequence[str] | None = None
 depends_on: str | Sequence[str] | None = None
 
