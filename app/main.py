@@ -23,7 +23,9 @@ from app.realtime import agent_ws, viewer_ws
 from app.realtime.agents import AgentRegistry
 from app.realtime.hub import Hub
 from app.runs.router import router as runs_router
+from app.runs.twin_runner import TwinRunner
 from app.scheduling.dispatcher import Dispatcher
+from app.stations.health_monitor import HealthMonitor
 from app.stations.router import router as stations_router
 from app.users.router import public_router as auth_public_router
 from app.users.router import router as users_router
@@ -57,11 +59,17 @@ def _lifespan(app: FastAPI) -> Any:
             hub=state.hub,
             settings=state.settings,
         )
+        state.twins = TwinRunner(sessions=state.sessions, hub=state.hub, settings=state.settings)
+        state.health = HealthMonitor(state=state)
         if state.settings.start_dispatcher:
             state.dispatcher.start()
+            state.twins.start()
+            state.health.start()
         try:
             yield
         finally:
+            await state.health.stop()
+            await state.twins.stop()
             await state.dispatcher.stop()
             state.engine.dispose()
 

@@ -4,7 +4,7 @@ from app.core.db import Base
 from app.courses.models import Course, CourseGroup, CourseStaff, Team, TeamMember
 from app.labs.models import TeamModel
 from app.runs.models import Run, RunData
-from app.stations.models import Station
+from app.stations.models import Station, StationCalibration
 from app.users.models import ApiToken, User
 
 __all__ = [
@@ -16,6 +16,7 @@ __all__ = [
     "Run",
     "RunData",
     "Station",
+    "StationCalibration",
     "Team",
     "TeamMember",
     "TeamModel",

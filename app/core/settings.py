@@ -38,6 +38,16 @@ class Settings(BaseSettings):
     viewer_queue_frames: int = 256
     dispatch_interval_s: float = 1.0
     start_dispatcher: bool = True
+    health_interval_s: float = Field(default=3600.0, ge=0)
+    """How often an idle calibrated station gets a health check [s]; 0 disables the checks."""
+    health_retry_s: float = Field(default=300.0, gt=0)
+    """How soon a station faulted by a health check or a lost connection is checked again [s]."""
+    health_tolerance: float = Field(default=0.25, gt=0, lt=1)
+    """Largest relative drift of the gain or final angle from the baseline a check accepts."""
+    twin_max_concurrent: int = Field(default=2, ge=1, le=64)
+    """Simulated-twin runs executing at once on the server; the rest wait queued."""
+    twin_realtime: bool = True
+    """Pace twin runs in real time (live plots as on a station); False runs them at once."""
 
     @model_validator(mode="after")
     def _refuse_default_secret(self) -> Self:

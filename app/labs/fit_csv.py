@@ -1,6 +1,7 @@
 """Samples for a fit from CSV text (``POST /api/v1/fits/csv``, body ``text/csv``).
 
-Accepted: comma-, semicolon- or tab-separated numbers, one sample per line.
+Accepted: comma-, semicolon- or tab-separated numbers, one sample per line; lines starting with
+``#`` are comments (a simulated-twin run's export says so in its first line).
 
 - With a header line: columns named ``u`` and ``y_deg`` (any order, any case), optionally
   ``t_s``; other columns (a run export's ``r``, states) are ignored. A run's CSV export
@@ -69,7 +70,7 @@ def parse(raw: bytes) -> CsvSamples:
         text = raw.decode("utf-8-sig")
     except UnicodeDecodeError as err:
         raise LabInputError("csv", "must be UTF-8 text") from err
-    lines = [line for line in text.splitlines() if line.strip()]
+    lines = [line for line in text.splitlines() if line.strip() and not line.startswith("#")]
     if not lines:
         raise LabInputError("csv", "is empty")
     delimiter = _delimiter(lines[0])

@@ -17,6 +17,7 @@ from app.realtime.agents import AgentConnection
 from app.runs import lifecycle
 from app.runs.models import Run
 from app.scheduling.dispatcher import end_message
+from app.stations import calibration
 from hardware.station import frames, messages
 
 log = logging.getLogger(__name__)
@@ -191,6 +192,8 @@ class AgentSession:
             names = [*messages.LOG_COLUMNS, *(f"x{i}" for i in range(frame.columns.shape[0] - 4))]
         reason = meta.get("reason")
         with self.sessions() as db:
+            before = db.get(Run, run_id)
+            was = before.status if before is not None else None
             stored = lifecycle.finish(
                 db,
                 run_id=run_id,
@@ -204,4 +207,8 @@ class AgentSession:
                 log.warning(
                     "station %s: result for run %s not accepted", self.conn.station_id, run_id
                 )
-            return db.get(Run, run_id)
+            run = db.get(Run, run_id)
+            if stored and run is not None and run.status != was:
+                calibration.record_outcome(db, run=run)  # a calibration or health run's verdict
+                db.commit()
+            return run

@@ -57,6 +57,7 @@ def _hello(run: Run) -> str:
             "columns": list(messages.LOG_COLUMNS),
             "simulated": run.simulated,
             "station_id": run.station_id,
+            "twin_of_station_id": run.twin_of_station_id,
         }
     )
 

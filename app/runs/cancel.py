@@ -21,6 +21,10 @@ def request_cancel(db: Session, *, run: Run, state: Any) -> None:
     """
     if lifecycle.cancel(db, run=run):
         state.loop.call_soon_threadsafe(state.hub.end, run.id, _end_cancelled())
+    elif run.twin_of_station_id is not None:  # running on the server's simulator
+        run.status_reason = "cancel requested"
+        db.commit()
+        state.loop.call_soon_threadsafe(state.twins.cancel, run.id)
     elif run.station_id is not None:
         run.status_reason = "cancel requested"
         db.commit()

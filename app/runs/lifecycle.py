@@ -31,24 +31,20 @@ def _changed(db: Session, statement: Update) -> int:
     return cast("CursorResult[Any]", db.execute(statement)).rowcount
 
 
-def claim(db: Session, *, run_id: int, station_id: int, simulated: bool) -> bool:
+def claim(
+    db: Session, *, run_id: int, station_id: int, simulated: bool, out_of_service_ok: bool = False
+) -> bool:
     """Assign a queued run to an idle station atomically; False if either was taken.
 
     A station taken out of service (maintenance or a fault) is never claimed, even when that
-    happened after the dispatcher chose it. ``simulated`` records whether the station is a
-    simulator, for every export of the run.
+    happened after the dispatcher chose it, unless ``out_of_service_ok`` (the server's own
+    calibration and health runs). ``simulated`` records whether the station is a simulator,
+    for every export of the run.
     """
-    took_station = _changed(
-        db,
-        update(Station)
-        .where(
-            Station.id == station_id,
-            Station.current_run_id.is_(None),
-            Station.in_maintenance.is_(False),
-            Station.fault_reason.is_(None),
-        )
-        .values(current_run_id=run_id),
-    )
+    station_free = [Station.id == station_id, Station.current_run_id.is_(None)]
+    if not out_of_service_ok:
+        station_free += [Station.in_maintenance.is_(False), Station.fault_reason.is_(None)]
+    took_station = _changed(db, update(Station).where(*station_free).values(current_run_id=run_id))
     took_run = took_station and _changed(
         db,
         update(Run)

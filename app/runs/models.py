@@ -31,17 +31,35 @@ class RunStatus(StrEnum):
     """The station went away mid-run; what it had sent is stored."""
 
 
+class RunPurpose(StrEnum):
+    """Why a run exists: a user's experiment, or the server's own test of a station."""
+
+    EXPERIMENT = "experiment"
+    """Submitted by a student, an instructor or a script."""
+    CALIBRATION = "calibration"
+    """The standard pulse test whose fit becomes the station's baseline."""
+    HEALTH = "health"
+    """A short pulse test compared with the station's baseline."""
+
+
 ACTIVE = (RunStatus.QUEUED, RunStatus.ASSIGNED, RunStatus.RUNNING)
 FINISHED = (RunStatus.COMPLETED, RunStatus.FAILED, RunStatus.CANCELLED, RunStatus.INTERRUPTED)
 
 
 class Run(Base):
-    """One experiment: what was asked (``request``), what the station ran (``spec``), outcome."""
+    """One experiment: what was asked (``request``), what the station ran (``spec``), outcome.
+
+    ``purpose`` tells a user's experiment from the server's calibration and health runs (those
+    have no team and no creator for health checks). A run with ``twin_of_station_id`` executes
+    on the server's simulator with that station's calibrated model, never on the station.
+    """
 
     __tablename__ = "runs"
 
     id: Mapped[int] = mapped_column(primary_key=True)
-    created_by_id: Mapped[int] = mapped_column(ForeignKey("users.id"), index=True)
+    created_by_id: Mapped[int | None] = mapped_column(
+        ForeignKey("users.id"), nullable=True, index=True
+    )
     team_id: Mapped[int | None] = mapped_column(
         ForeignKey("teams.id", ondelete="SET NULL"), nullable=True, index=True
     )
@@ -54,6 +72,12 @@ class Run(Base):
     status: Mapped[str] = mapped_column(String(16), default=RunStatus.QUEUED, index=True)
     status_reason: Mapped[str | None] = mapped_column(String(500), nullable=True)
     simulated: Mapped[bool | None] = mapped_column(Boolean, nullable=True)
+    purpose: Mapped[str] = mapped_column(
+        String(16), default=RunPurpose.EXPERIMENT, server_default=RunPurpose.EXPERIMENT.value
+    )
+    twin_of_station_id: Mapped[int | None] = mapped_column(
+        ForeignKey("stations.id", ondelete="SET NULL"), nullable=True
+    )
     label: Mapped[str] = mapped_column(String(200), default="")
     ts_ms: Mapped[int] = mapped_column(Integer)
     duration_s: Mapped[float] = mapped_column(Float)

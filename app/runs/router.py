@@ -10,7 +10,7 @@ from fastapi.responses import JSONResponse, PlainTextResponse
 from app.core.deps import CurrentUser, SessionDep, SettingsDep
 from app.core.errors import Conflict
 from app.runs import cancel, export, service, storage
-from app.runs.models import ACTIVE, Run, RunStatus
+from app.runs.models import ACTIVE, Run, RunPurpose, RunStatus
 from app.runs.schemas import RunCreate, RunRead
 
 router = APIRouter(prefix="/api/v1/runs", tags=["runs"])
@@ -29,6 +29,7 @@ def create_run(
     run = service.create(db, user=user, body=body, settings=settings)
     db.commit()
     request.app.state.loop.call_soon_threadsafe(request.app.state.dispatcher.wake)
+    request.app.state.loop.call_soon_threadsafe(request.app.state.twins.wake)
     return _read(request, db, run)
 
 
@@ -41,10 +42,17 @@ def read_runs(
     station_id: int | None = None,
     limit: Annotated[int, Query(ge=1, le=500)] = 50,
     offset: Annotated[int, Query(ge=0)] = 0,
+    purpose: RunPurpose | None = None,
 ) -> list[RunRead]:
-    """Runs the caller may see, newest first."""
+    """Runs the caller may see, newest first (students: their experiments only)."""
     found = service.list_visible(
-        db, user=user, status=status_filter, station_id=station_id, limit=limit, offset=offset
+        db,
+        user=user,
+        status=status_filter,
+        station_id=station_id,
+        limit=limit,
+        offset=offset,
+        purpose=purpose,
     )
     return [_read(request, db, run) for run in found]
 
@@ -79,9 +87,11 @@ def read_run_data(
     run = service.get_visible(db, user=user, run_id=run_id)
     row = service.stored_data(db, run=run)
     columns, names = storage.unpack(row), list(row.columns)
-    stem = f"nxtlab-run-{run.id}{'-simulated' if run.simulated else ''}"
+    stem = f"nxtlab-run-{run.id}{'-twin' if run.twin_of_station_id else ''}"
+    stem += "-simulated" if run.simulated else ""
     if format == "json":
         return JSONResponse(export.to_json(run, names, columns, row.complete))
+    twin_label = export.twin_label(run)
     if format == "mat":
         return Response(
             export.to_mat(run, names, columns),
@@ -89,7 +99,7 @@ def read_run_data(
             headers={"Content-Disposition": f'attachment; filename="{stem}.mat"'},
         )
     return PlainTextResponse(
-        export.to_csv(names, columns),
+        export.to_csv(names, columns, comment=twin_label),
         media_type="text/csv",
         headers={"Content-Disposition": f'attachment; filename="{stem}.csv"'},
     )

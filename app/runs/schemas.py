@@ -118,9 +118,15 @@ class LimitsIn(_Strict):
 
 
 class RunCreate(_Strict):
-    """An experiment to queue. ``station_id`` null means any idle station."""
+    """An experiment to queue. ``station_id`` null means any idle station.
+
+    ``simulate`` runs it on the station's simulated twin instead (its calibrated model on the
+    server's simulator; any station's when ``station_id`` is null): it never occupies the
+    station, and every export labels it.
+    """
 
     station_id: int | None = None
+    simulate: bool = False
     team_id: int | None = None
     label: str = Field(default="", max_length=200)
     ts_ms: int = Field(ge=1, le=1000, description="sample period, whole milliseconds")
@@ -128,6 +134,19 @@ class RunCreate(_Strict):
     reference: Reference
     controller: Controller
     limits: LimitsIn = Field(default_factory=LimitsIn)
+
+
+class TwinRead(BaseModel):
+    """The model a simulated-twin run executes: the station's baseline, or the paper's model
+    (``calibration_id`` null) when the station has none. ``label`` is what exports say."""
+
+    station_id: int
+    station_name: str
+    calibration_id: int | None
+    k: float
+    zeta: float
+    wn_rad_s: float
+    label: str
 
 
 class RunRead(BaseModel):
@@ -141,6 +160,13 @@ class RunRead(BaseModel):
     requested_station_id: int | None
     team_id: int | None
     simulated: bool | None
+    purpose: str = Field(
+        default="experiment", description="experiment, or the server's calibration / health run"
+    )
+    twin_of_station_id: int | None = Field(
+        default=None, description="set for a run on that station's simulated twin"
+    )
+    twin: TwinRead | None = None
     ts_ms: int
     duration_s: float
     reference: dict[str, Any]

@@ -17,7 +17,8 @@ from app.labs import team_models
 from app.labs.controller_schemas import PlantIn, StateSpaceControllerIn
 from app.labs.controllers import compile_controller
 from app.labs.plant import PlantModel
-from app.runs.models import Run, RunData, RunStatus
+from app.runs import twin
+from app.runs.models import Run, RunData, RunPurpose, RunStatus
 from app.runs.schemas import LtiControllerIn, OpenLoop, RunCreate, RunRead
 from app.stations.models import Station
 from app.users.models import User
@@ -87,6 +88,8 @@ def _team_for_new_run(db: Session, *, user: User, team_id: int | None) -> int | 
 
 def create(db: Session, *, user: User, body: RunCreate, settings: Settings) -> Run:
     """Validate and queue a run; raises ``InvalidInput`` naming the bad field."""
+    if body.simulate:
+        return _create_twin_run(db, user=user, body=body, settings=settings)
     if body.station_id is not None:
         station = db.get(Station, body.station_id)
         if station is None:
@@ -111,6 +114,33 @@ def create(db: Session, *, user: User, body: RunCreate, settings: Settings) -> R
     return run
 
 
+def _create_twin_run(db: Session, *, user: User, body: RunCreate, settings: Settings) -> Run:
+    """Queue ``body`` on a station's simulated twin (app/runs/twin.py); the station stays free."""
+    station = twin.choose_station(db, station_id=body.station_id)
+    team_id = _team_for_new_run(db, user=user, team_id=body.team_id)
+    spec, controller = compile_spec(db, body=body, settings=settings, team_id=team_id)
+    model = twin.twin_of(db, station=station)
+    run = Run(
+        created_by_id=user.id,
+        team_id=team_id,
+        label=body.label,
+        ts_ms=body.ts_ms,
+        duration_s=body.duration_s,
+        request={
+            **body.model_dump(mode="json"),
+            "controller": controller,
+            "twin": model.model_dump(mode="json"),
+        },
+        spec=spec,
+        status=RunStatus.QUEUED,
+        simulated=True,
+        twin_of_station_id=station.id,
+    )
+    db.add(run)
+    db.flush()
+    return run
+
+
 def get_visible(db: Session, *, user: User, run_id: int) -> Run:
     """A run the user may see; ``NotFound`` for other teams' runs (their existence is private)."""
     run = db.get(Run, run_id)
@@ -121,19 +151,34 @@ def get_visible(db: Session, *, user: User, run_id: int) -> Run:
 
 def can_see(db: Session, *, user: User, run: Run) -> bool:
     """Staff see every run; students their teams' runs and the runs they created."""
-    if user.is_staff or run.created_by_id == user.id:
+    if user.is_staff:
+        return True
+    if run.purpose != RunPurpose.EXPERIMENT:
+        return False
+    if run.created_by_id == user.id:
         return True
     return run.team_id is not None and run.team_id in team_ids_for(db, user=user)
 
 
 def list_visible(
-    db: Session, *, user: User, status: str | None, station_id: int | None, limit: int, offset: int
+    db: Session,
+    *,
+    user: User,
+    status: str | None,
+    station_id: int | None,
+    limit: int,
+    offset: int,
+    purpose: str | None = None,
 ) -> list[Run]:
-    """Runs the user may see, newest first, optionally filtered."""
+    """Runs the user may see, newest first, optionally filtered. Students see experiments only
+    (never the server's calibration and health runs)."""
     query = select(Run).order_by(Run.id.desc()).limit(limit).offset(offset)
     if not user.is_staff:
         teams = team_ids_for(db, user=user)
         query = query.where((Run.team_id.in_(teams)) | (Run.created_by_id == user.id))
+        query = query.where(Run.purpose == RunPurpose.EXPERIMENT)
+    if purpose is not None:
+        query = query.where(Run.purpose == purpose)
     if status is not None:
         query = query.where(Run.status == status)
     if station_id is not None:
@@ -145,8 +190,15 @@ def queue_position(db: Session, *, run: Run) -> int | None:
     """1 for the next queued run to be dispatched; None when not queued."""
     if run.status != RunStatus.QUEUED:
         return None
+    lane = (  # twin runs wait for a simulator slot, the others for a station
+        Run.twin_of_station_id.is_not(None)
+        if run.twin_of_station_id is not None
+        else Run.twin_of_station_id.is_(None)
+    )
     ahead = (
-        select(func.count()).select_from(Run).where(Run.status == RunStatus.QUEUED, Run.id < run.id)
+        select(func.count())
+        .select_from(Run)
+        .where(Run.status == RunStatus.QUEUED, Run.id < run.id, lane)
     )
     return int(db.scalar(ahead) or 0) + 1
 
@@ -168,6 +220,9 @@ def to_read(db: Session, *, run: Run, online_stations: int = 1) -> RunRead:
         requested_station_id=run.requested_station_id,
         team_id=run.team_id,
         simulated=run.simulated,
+        purpose=run.purpose,
+        twin_of_station_id=run.twin_of_station_id,
+        twin=twin.stored_twin(request),
         ts_ms=run.ts_ms,
         duration_s=run.duration_s,
         reference=spec["reference"],

@@ -24,7 +24,9 @@ from app.realtime.agents import AgentConnection, AgentRegistry
 from app.realtime.hub import Hub
 from app.realtime.partial import assemble
 from app.runs import lifecycle
-from app.runs.models import Run, RunStatus
+from app.runs.models import Run, RunPurpose, RunStatus
+from app.scheduling import system_runs
+from app.stations import calibration
 from app.stations.models import Station
 from hardware.station import messages
 
@@ -132,6 +134,11 @@ class Dispatcher:
 
     def _claim(self, idle: set[int]) -> list[Assignment]:
         with self.sessions() as db:
+            # -- hook: the server's calibration and health runs go first, also on stations in
+            #    maintenance or faulted (app/scheduling/system_runs.py); the rest is for users.
+            system = [Assignment(*c) for c in system_runs.claim(db, idle)]
+            idle = idle - {a.station_id for a in system}
+            # -- end of hook
             rows = db.execute(
                 select(Station.id, Station.simulated).where(
                     Station.id.in_(idle),
@@ -143,9 +150,16 @@ class Dispatcher:
             simulated = {row.id: row.simulated for row in rows}
             free = set(simulated)
             queued = db.scalars(
-                select(Run).where(Run.status == RunStatus.QUEUED).order_by(Run.id).limit(QUEUE_SCAN)
+                select(Run)
+                .where(
+                    Run.status == RunStatus.QUEUED,
+                    Run.purpose == RunPurpose.EXPERIMENT,
+                    Run.twin_of_station_id.is_(None),  # twins run on the server (runs/twin.py)
+                )
+                .order_by(Run.id)
+                .limit(QUEUE_SCAN)
             ).all()
-            claims: list[Assignment] = []
+            claims: list[Assignment] = system
             for run in queued:
                 station_id = self._pick(run, free)
                 if station_id is None:
@@ -170,10 +184,19 @@ class Dispatcher:
             lifecycle.requeue(db, run_id=run_id, reason=reason)
 
     def interrupt_live(self, run_id: int, reason: str) -> Run | None:
-        """Interrupt a run, storing the live samples received so far (worker thread)."""
+        """Interrupt a run, storing the live samples received so far (worker thread).
+
+        A calibrated station that lost a run is faulted until a health check passes.
+        """
         names, columns = assemble(self.hub.live_frames(run_id))
         with self.sessions() as db:
-            lifecycle.interrupt(db, run_id=run_id, reason=reason, partial=(names, columns))
+            if lifecycle.interrupt(db, run_id=run_id, reason=reason, partial=(names, columns)):
+                run = db.get(Run, run_id)
+                if run is not None:
+                    calibration.record_outcome(db, run=run)
+                    if self.settings.health_interval_s > 0:
+                        calibration.fault_after_lost_run(db, run=run)
+                    db.commit()
             return db.get(Run, run_id)
 
     async def agent_lost(self, conn: AgentConnection) -> None:

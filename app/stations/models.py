@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from datetime import datetime
 
-from sqlalchemy import Boolean, ForeignKey, Integer, String
+from sqlalchemy import Boolean, Float, ForeignKey, Integer, String
 from sqlalchemy.orm import Mapped, mapped_column
 
 from app.core.db import Base, UtcDateTime, utcnow
@@ -38,3 +38,31 @@ class Station(Base):
         ForeignKey("runs.id", use_alter=True, ondelete="SET NULL"), nullable=True
     )
     created_at: Mapped[datetime] = mapped_column(UtcDateTime, default=utcnow)
+    last_health_at: Mapped[datetime | None] = mapped_column(UtcDateTime, nullable=True)
+    last_health_ok: Mapped[bool | None] = mapped_column(Boolean, nullable=True)
+    last_health_detail: Mapped[str | None] = mapped_column(String(500), nullable=True)
+
+
+class StationCalibration(Base):
+    """One successful calibration: the Lab 1 fit of a standard pulse run on the station.
+
+    The station's baseline is its newest calibration (highest id); older rows are its history.
+    ``k`` [°/(s·power unit)], ``zeta`` [-], ``wn_rad_s`` [rad/s], ``deadzone`` [power units],
+    ``residual_rms_deg`` [deg].
+    """
+
+    __tablename__ = "station_calibrations"
+
+    id: Mapped[int] = mapped_column(primary_key=True)
+    station_id: Mapped[int] = mapped_column(
+        ForeignKey("stations.id", ondelete="CASCADE"), index=True
+    )
+    run_id: Mapped[int | None] = mapped_column(
+        ForeignKey("runs.id", ondelete="SET NULL"), nullable=True
+    )
+    k: Mapped[float] = mapped_column(Float)
+    zeta: Mapped[float] = mapped_column(Float)
+    wn_rad_s: Mapped[float] = mapped_column(Float)
+    deadzone: Mapped[float] = mapped_column(Float)
+    residual_rms_deg: Mapped[float] = mapped_column(Float)
+    fitted_at: Mapped[datetime] = mapped_column(UtcDateTime, default=utcnow)

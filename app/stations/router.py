@@ -12,11 +12,15 @@ from starlette.concurrency import run_in_threadpool
 from app.core.deps import CurrentUser, SessionDep, SettingsDep, StaffUser
 from app.core.errors import Conflict
 from app.runs import cancel
-from app.stations import service
+from app.runs.models import Run, RunPurpose
+from app.stations import calibration, service
+from app.stations.models import Station
 from app.stations.schemas import (
+    CalibrationQueued,
     StationAborted,
     StationCreate,
     StationCreated,
+    StationDetail,
     StationIdentified,
     StationMaintenance,
     StationRead,
@@ -31,18 +35,77 @@ NO_REPLY: dict[int | str, dict[str, Any]] = {
 
 @router.get("", response_model=list[StationRead])
 def read_stations(db: SessionDep, settings: SettingsDep, _user: CurrentUser) -> list[StationRead]:
-    """Every station with its derived status."""
-    timeout = settings.agent_timeout_s
-    return [service.to_read(s, timeout_s=timeout) for s in service.list_stations(db)]
+    """Every station with its derived status, baseline and last health check."""
+    timeout, baselines = settings.agent_timeout_s, calibration.baselines(db)
+    return [
+        service.to_read_with_health(s, baseline=baselines.get(s.id), timeout_s=timeout)
+        for s in service.list_stations(db)
+    ]
 
 
-@router.get("/{station_id}", response_model=StationRead)
+@router.get("/{station_id}", response_model=StationDetail)
 def read_station(
     station_id: int, db: SessionDep, settings: SettingsDep, _user: CurrentUser
-) -> StationRead:
-    """One station."""
+) -> StationDetail:
+    """One station, with its calibration history (newest first)."""
     station = service.get(db, station_id=station_id)
-    return service.to_read(station, timeout_s=settings.agent_timeout_s)
+    history = calibration.history(db, station_id=station_id)
+    read = _read(db, station, settings.agent_timeout_s)
+    return StationDetail(
+        **read.model_dump(), calibrations=[service.baseline_read(c) for c in history]
+    )
+
+
+@router.post(
+    "/{station_id}/calibrate",
+    response_model=CalibrationQueued,
+    status_code=status.HTTP_202_ACCEPTED,
+)
+def calibrate_station(
+    station_id: int, request: Request, db: SessionDep, staff: StaffUser
+) -> CalibrationQueued:
+    """Queue the standard pulse test on the station (instructors), also in maintenance; its fit
+    becomes the baseline. A test without motion faults the station ("calibration: …")."""
+    station = service.get(db, station_id=station_id)
+    run = calibration.queue(db, station=station, purpose=RunPurpose.CALIBRATION, user=staff)
+    return _queued(request, db, run.id, station)
+
+
+@router.post(
+    "/{station_id}/health-check",
+    response_model=CalibrationQueued,
+    status_code=status.HTTP_202_ACCEPTED,
+)
+def check_station_health(
+    station_id: int, request: Request, db: SessionDep, settings: SettingsDep, staff: StaffUser
+) -> CalibrationQueued:
+    """Queue a health check now (instructors); 409 for a station without a baseline."""
+    station = service.get(db, station_id=station_id)
+    if calibration.baseline(db, station_id=station_id) is None:
+        raise Conflict(f"station {station.name} has no baseline yet: calibrate it first")
+    run = calibration.queue(
+        db,
+        station=station,
+        purpose=RunPurpose.HEALTH,
+        user=staff,
+        tolerance=settings.health_tolerance,
+    )
+    return _queued(request, db, run.id, station)
+
+
+def _queued(request: Request, db: Session, run_id: int, station: Station) -> CalibrationQueued:
+    db.commit()
+    request.app.state.loop.call_soon_threadsafe(request.app.state.dispatcher.wake)
+    run = db.get(Run, run_id)
+    assert run is not None
+    return CalibrationQueued(
+        run_id=run.id, station_id=station.id, purpose=run.purpose, status=run.status
+    )
+
+
+def _read(db: Session, station: Station, timeout_s: float) -> StationRead:
+    baseline = calibration.baseline(db, station_id=station.id)
+    return service.to_read_with_health(station, baseline=baseline, timeout_s=timeout_s)
 
 
 @router.post("", response_model=StationCreated, status_code=status.HTTP_201_CREATED)
@@ -70,7 +133,7 @@ def take_station_out_of_service(
     service.take_out_of_service(db, station=station, reason=body.reason)
     db.commit()
     _stations_changed(request)
-    return service.to_read(station, timeout_s=settings.agent_timeout_s)
+    return _read(db, station, settings.agent_timeout_s)
 
 
 @router.post("/{station_id}/return", response_model=StationRead)
@@ -82,7 +145,7 @@ def return_station_to_service(
     service.return_to_service(db, station=station)
     db.commit()
     _stations_changed(request)
-    return service.to_read(station, timeout_s=settings.agent_timeout_s)
+    return _read(db, station, settings.agent_timeout_s)
 
 
 @router.post("/{station_id}/identify", response_model=StationIdentified, responses=NO_REPLY)

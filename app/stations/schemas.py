@@ -20,6 +20,31 @@ class StationCreate(BaseModel):
     kind: Literal["sim", "nxt"] = "sim"
 
 
+class BaselineRead(BaseModel):
+    """A calibration: the Lab 1 fit of the standard pulse run ``run_id`` on the station.
+
+    ``k`` [°/(s·power unit)], ``zeta`` [-], ``wn_rad_s`` [rad/s], ``deadzone`` [power units],
+    ``residual_rms_deg`` [deg].
+    """
+
+    id: int
+    run_id: int | None
+    k: float
+    zeta: float
+    wn_rad_s: float
+    deadzone: float
+    residual_rms_deg: float
+    fitted_at: datetime
+
+
+class HealthRead(BaseModel):
+    """The last health check (or calibration): when, whether it passed, the figures."""
+
+    checked_at: datetime | None
+    ok: bool | None
+    detail: str | None
+
+
 class StationRead(BaseModel):
     """A station with its derived status.
 
@@ -39,6 +64,25 @@ class StationRead(BaseModel):
     firmware: str | None
     last_seen_at: datetime | None
     current_run_id: int | None
+    baseline: BaselineRead | None = Field(
+        default=None, description="the newest calibration (the model health checks compare with)"
+    )
+    health: HealthRead | None = None
+
+
+class StationDetail(StationRead):
+    """One station with its calibration history, newest first."""
+
+    calibrations: list[BaselineRead]
+
+
+class CalibrationQueued(BaseModel):
+    """A calibration or health run queued on a station; follow it at ``/api/v1/runs/{run_id}``."""
+
+    run_id: int
+    station_id: int
+    purpose: str
+    status: str
 
 
 class StationCreated(StationRead):

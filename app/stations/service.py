@@ -11,8 +11,8 @@ from app.core.db import utcnow
 from app.core.errors import Conflict, NotFound
 from app.core.security import hash_token, new_token
 from app.runs.models import ACTIVE, Run
-from app.stations.models import Station
-from app.stations.schemas import StationRead, StationStatus
+from app.stations.models import Station, StationCalibration
+from app.stations.schemas import BaselineRead, HealthRead, StationRead, StationStatus
 
 TOKEN_PREFIX = "nxs"  # noqa: S105 - a public prefix, not a secret
 
@@ -52,6 +52,30 @@ def to_read(station: Station, *, timeout_s: float) -> StationRead:
         last_seen_at=station.last_seen_at,
         current_run_id=station.current_run_id,
     )
+
+
+def baseline_read(row: StationCalibration) -> BaselineRead:
+    """The API view of a calibration."""
+    return BaselineRead.model_validate(row, from_attributes=True)
+
+
+def health_read(station: Station) -> HealthRead:
+    """The API view of the station's last health check."""
+    return HealthRead(
+        checked_at=station.last_health_at,
+        ok=station.last_health_ok,
+        detail=station.last_health_detail,
+    )
+
+
+def to_read_with_health(
+    station: Station, *, baseline: StationCalibration | None, timeout_s: float
+) -> StationRead:
+    """:func:`to_read` with the station's baseline and last health check."""
+    read = to_read(station, timeout_s=timeout_s)
+    read.baseline = baseline_read(baseline) if baseline is not None else None
+    read.health = health_read(station)
+    return read
 
 
 def list_stations(db: Session) -> list[Station]:
