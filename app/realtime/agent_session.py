@@ -192,8 +192,6 @@ class AgentSession:
             names = [*messages.LOG_COLUMNS, *(f"x{i}" for i in range(frame.columns.shape[0] - 4))]
         reason = meta.get("reason")
         with self.sessions() as db:
-            before = db.get(Run, run_id)
-            was = before.status if before is not None else None
             stored = lifecycle.finish(
                 db,
                 run_id=run_id,
@@ -202,13 +200,10 @@ class AgentSession:
                 reason=str(reason) if reason else None,
                 names=names,
                 columns=frame.columns,
+                then=calibration.on_finished,  # a calibration or health run's verdict
             )
             if not stored:
                 log.warning(
                     "station %s: result for run %s not accepted", self.conn.station_id, run_id
                 )
-            run = db.get(Run, run_id)
-            if stored and run is not None and run.status != was:
-                calibration.record_outcome(db, run=run)  # a calibration or health run's verdict
-                db.commit()
-            return run
+            return db.get(Run, run_id)

@@ -7,6 +7,7 @@ processes can never move one run twice, and a station is claimed only while it h
 from __future__ import annotations
 
 import logging
+from collections.abc import Callable
 from typing import Any, cast
 
 from sqlalchemy import CursorResult, Update, update
@@ -110,11 +111,13 @@ def finish(
     reason: str | None,
     names: list[str],
     columns: FloatArray,
+    then: Callable[[Session, Run], None] | None = None,
 ) -> bool:
     """Store a station's complete log and end the run; idempotent by run id.
 
     Accepted while the run is assigned, running, or interrupted (a result delivered after a
     reconnect); returns False, storing nothing, for a run that this station does not hold.
+    ``then(db, run)`` runs in the same transaction when the run's status changed.
     """
     run = db.get(Run, run_id, with_for_update=True)
     late_ok = (RunStatus.ASSIGNED, RunStatus.RUNNING, RunStatus.INTERRUPTED)
@@ -130,14 +133,22 @@ def finish(
     run.status_reason = reason
     run.finished_at = run.finished_at or utcnow()
     release_station(db, station_id=station_id, run_id=run_id)
+    if then is not None:
+        then(db, run)
     db.commit()
     return True
 
 
 def interrupt(
-    db: Session, *, run_id: int, reason: str, partial: tuple[list[str], FloatArray] | None
+    db: Session,
+    *,
+    run_id: int,
+    reason: str,
+    partial: tuple[list[str], FloatArray] | None,
+    then: Callable[[Session, Run], None] | None = None,
 ) -> bool:
-    """RUNNING/ASSIGNED → INTERRUPTED, keeping whatever samples were received."""
+    """RUNNING/ASSIGNED → INTERRUPTED, keeping whatever samples were received; ``then(db,
+    run)`` runs in the same transaction."""
     run = db.get(Run, run_id, with_for_update=True)
     if run is None or run.status not in (RunStatus.RUNNING, RunStatus.ASSIGNED):
         db.rollback()
@@ -147,6 +158,8 @@ def interrupt(
     run.status, run.status_reason, run.finished_at = RunStatus.INTERRUPTED, reason, utcnow()
     if run.station_id is not None:
         release_station(db, station_id=run.station_id, run_id=run_id)
+    if then is not None:
+        then(db, run)
     db.commit()
     log.warning("run %s interrupted: %s", run_id, reason)
     return True

@@ -186,17 +186,16 @@ class Dispatcher:
     def interrupt_live(self, run_id: int, reason: str) -> Run | None:
         """Interrupt a run, storing the live samples received so far (worker thread).
 
-        A calibrated station that lost a run is faulted until a health check passes.
+        A calibrated station that lost a run is faulted until a health check passes (when
+        health checks are on).
         """
         names, columns = assemble(self.hub.live_frames(run_id))
+        checks = self.settings.health_interval_s > 0
+        then = calibration.on_lost if checks else calibration.on_finished
         with self.sessions() as db:
-            if lifecycle.interrupt(db, run_id=run_id, reason=reason, partial=(names, columns)):
-                run = db.get(Run, run_id)
-                if run is not None:
-                    calibration.record_outcome(db, run=run)
-                    if self.settings.health_interval_s > 0:
-                        calibration.fault_after_lost_run(db, run=run)
-                    db.commit()
+            lifecycle.interrupt(
+                db, run_id=run_id, reason=reason, partial=(names, columns), then=then
+            )
             return db.get(Run, run_id)
 
     async def agent_lost(self, conn: AgentConnection) -> None:

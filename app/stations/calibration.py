@@ -14,6 +14,7 @@ stays until a calibration passes or an instructor returns the station to service
 
 from __future__ import annotations
 
+import logging
 from typing import Any
 
 import numpy as np
@@ -30,6 +31,7 @@ from app.stations.models import Station, StationCalibration
 from app.users.models import User
 from hardware.control.spec import spec_from_dict
 
+log = logging.getLogger(__name__)
 PULSE_20 = {"kind": "pulse", "amplitude": 20.0}
 REQUESTS: dict[str, dict[str, Any]] = {
     RunPurpose.CALIBRATION: {
@@ -125,10 +127,32 @@ def queue(
     return run
 
 
+def on_finished(db: Session, run: Run) -> None:
+    """``lifecycle.finish``'s hook: a calibration's or health check's verdict.
+
+    Runs in the transaction that stores the station's result: an unexpected error of the
+    verdict is logged and recorded, never allowed to lose the result.
+    """
+    try:
+        with db.begin_nested():
+            record_outcome(db, run=run)
+    except Exception as err:
+        log.exception("run %s: the %s verdict failed", run.id, run.purpose)
+        station = db.get(Station, run.station_id) if run.station_id is not None else None
+        if station is not None:
+            _record_health(station, False, f"{run.purpose}: the verdict failed: {err}")
+
+
+def on_lost(db: Session, run: Run) -> None:
+    """``lifecycle.interrupt``'s hook: the verdict, and a calibrated station faulted."""
+    on_finished(db, run)
+    fault_after_lost_run(db, run=run)
+
+
 def record_outcome(db: Session, *, run: Run) -> None:
     """Apply a finished calibration or health run to its station (no-op for experiments).
 
-    Call once per status change of the run (the caller commits).
+    Call once per status change of the run, in its transaction (the caller commits).
     """
     station = db.get(Station, run.station_id) if run.station_id is not None else None
     if station is None or run.purpose == RunPurpose.EXPERIMENT:

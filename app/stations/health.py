@@ -43,8 +43,11 @@ class Verdict:
     detail: str
 
 
-def fit_pulse_test(u: FloatArray, y_deg: FloatArray, ts_ms: int) -> Fitted:
-    """The Lab 1 fit of a pulse test; raises ``PulseTestFailed`` for no motion or a failed fit."""
+def fit_pulse_test(
+    u: FloatArray, y_deg: FloatArray, ts_ms: int, *, zeta: float | None = None
+) -> Fitted:
+    """The Lab 1 fit of a pulse test (``zeta`` given: ζ fixed); raises ``PulseTestFailed``
+    for no motion or a failed fit."""
     moved = float(np.max(y_deg) - np.min(y_deg)) if len(y_deg) else 0.0
     if moved < MIN_MOTION_DEG:
         raise PulseTestFailed(
@@ -52,8 +55,8 @@ def fit_pulse_test(u: FloatArray, y_deg: FloatArray, ts_ms: int) -> Fitted:
             "(motor unplugged or blocked?)"
         )
     try:
-        result = fit_model(u=u, y_deg=y_deg, ts_ms=ts_ms)
-    except LabInputError as err:
+        result = fit_model(u=u, y_deg=y_deg, ts_ms=ts_ms, zeta=zeta)
+    except (LabInputError, ValueError, ArithmeticError) as err:
         raise PulseTestFailed(f"the fit failed: {err}") from err
     return Fitted(result.model, result.residual_rms_deg)
 
@@ -64,10 +67,11 @@ def judge(
     """Compare a health test (``u``, ``y_deg`` every ``ts_ms``) with ``baseline``.
 
     Fails when the fitted gain or the final angle differs from the baseline's by more than
-    ``tolerance`` (relative, e.g. 0.25), or when the motor did not move.
+    ``tolerance`` (relative, e.g. 0.25), or when the motor did not move. ζ is fixed at the
+    baseline's: a short test determines the gain well, ζ and ωn apart less so.
     """
     try:
-        fitted = fit_pulse_test(u, y_deg, ts_ms)
+        fitted = fit_pulse_test(u, y_deg, ts_ms, zeta=baseline.zeta)
     except PulseTestFailed as err:
         return Verdict(False, f"health check: {err}")
     k, k0 = fitted.model.k, baseline.k

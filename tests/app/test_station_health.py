@@ -1,0 +1,219 @@
+"""Calibration and health checks end to end: REST, dispatcher, agent websocket, simulated motor."""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Callable, Iterator
+from typing import Any
+
+import httpx
+import pytest
+
+from app.core.db import make_engine, make_sessionmaker
+from hardware.sim.plant import Fault, NxtPlant, params_for_model
+from hardware.station.agent import StationConfig
+from hardware.station.sim_device import SimDevice
+from tests.support.api import bearer, wait_for_run
+from tests.support.factories import PULSE_RUN, Lab, make_lab
+from tests.support.live import Agents, LiveServer, serve, settings_for, wait_online
+
+PAPER_K = 8.34
+
+
+@pytest.fixture
+def lab_db(db_url: str) -> tuple[str, Lab]:
+    """A fresh database with a small lab."""
+    engine = make_engine(db_url)
+    with make_sessionmaker(engine)() as db:
+        lab = make_lab(db)
+    engine.dispose()
+    return db_url, lab
+
+
+@pytest.fixture
+def motor() -> SimDevice:
+    """S01's simulated motor (nominal plant), unpaced, reachable by the test for faults."""
+    return SimDevice(name="S01", realtime=False)
+
+
+@pytest.fixture
+def station(lab_db: tuple[str, Lab], motor: SimDevice) -> Iterator[tuple[LiveServer, Lab]]:
+    """A live server (health checks on, retried every 0.3 s when faulted) with S01 connected."""
+    db_url, lab = lab_db
+    settings = settings_for(db_url, health_interval_s=3600, health_retry_s=0.3)
+    with serve(settings) as server:
+        config = StationConfig(
+            token=lab.station_tokens["S01"], name="S01", device_factory=lambda: motor
+        )
+        agents = Agents(server.ws_url, [config])
+        try:
+            wait_online(server, 1)
+            yield server, lab
+        finally:
+            agents.stop()
+
+
+def _get(server: LiveServer, headers: dict[str, str], path: str) -> Any:
+    reply = httpx.get(f"{server.base_url}/api/v1{path}", headers=headers)
+    assert reply.status_code == 200, reply.text
+    return reply.json()
+
+
+def _post(server: LiveServer, headers: dict[str, str], path: str) -> httpx.Response:
+    return httpx.post(f"{server.base_url}/api/v1{path}", headers=headers)
+
+
+def _calibrate(server: LiveServer, teacher: dict[str, str], station_id: int) -> dict[str, Any]:
+    reply = _post(server, teacher, f"/stations/{station_id}/calibrate")
+    assert reply.status_code == 202, reply.text
+    run = wait_for_run(server.base_url, teacher, reply.json()["run_id"], {"completed"}, 30)
+    return run
+
+
+def _wait_station(
+    server: LiveServer,
+    headers: dict[str, str],
+    station_id: int,
+    wanted: Callable[[dict[str, Any]], bool],
+    timeout_s: float = 30,
+) -> dict[str, Any]:
+    deadline = time.monotonic() + timeout_s
+    found = _get(server, headers, f"/stations/{station_id}")
+    while not wanted(found) and time.monotonic() < deadline:
+        time.sleep(0.05)
+        found = _get(server, headers, f"/stations/{station_id}")
+    assert wanted(found), f"station never reached the state wanted: {found}"
+    return found
+
+
+def test_calibration_stores_the_fitted_baseline(station: tuple[LiveServer, Lab]) -> None:
+    """The standard pulse test on the nominal motor fits k ≈ 8.34; the list shows it."""
+    server, lab = station
+    teacher = bearer(server.base_url, "instructor", "instructor")
+    s01 = lab.station_ids["S01"]
+    run = _calibrate(server, teacher, s01)
+    assert (run["purpose"], run["station_id"], run["ts_ms"], run["duration_s"]) == (
+        "calibration",
+        s01,
+        10,
+        10.0,
+    )
+    assert run["reference"]["amplitude"] == 20.0
+    detail = _get(server, teacher, f"/stations/{s01}")
+    baseline = detail["baseline"]
+    assert baseline["run_id"] == run["id"]
+    assert baseline["k"] == pytest.approx(PAPER_K, rel=0.02)
+    assert baseline["wn_rad_s"] == pytest.approx(40.0, rel=0.15)
+    assert baseline["residual_rms_deg"] < 2.0
+    assert [c["id"] for c in detail["calibrations"]] == [baseline["id"]]
+    assert detail["health"]["ok"] is True
+    assert (detail["status"], detail["fault_reason"]) == ("idle", None)
+    listed = {s["name"]: s for s in _get(server, teacher, "/stations")}
+    assert listed["S01"]["baseline"]["k"] == baseline["k"]
+    assert listed["S02"]["baseline"] is None
+    again = _calibrate(server, teacher, s01)
+    history = _get(server, teacher, f"/stations/{s01}")["calibrations"]
+    assert [c["run_id"] for c in history] == [again["id"], run["id"]]
+
+
+def test_a_station_in_maintenance_can_be_calibrated_and_stays_out(
+    station: tuple[LiveServer, Lab],
+) -> None:
+    """An instructor calibrates a repaired station before returning it; students still wait."""
+    server, lab = station
+    teacher = bearer(server.base_url, "instructor", "instructor")
+    s01 = lab.station_ids["S01"]
+    reason = {"reason": "motor replaced"}
+    httpx.post(f"{server.base_url}/api/v1/stations/{s01}/maintenance", json=reason, headers=teacher)
+    _calibrate(server, teacher, s01)
+    detail = _get(server, teacher, f"/stations/{s01}")
+    assert (detail["status"], detail["status_reason"]) == ("maintenance", "motor replaced")
+    assert detail["baseline"]["k"] == pytest.approx(PAPER_K, rel=0.02)
+
+
+def test_calibrating_an_unplugged_motor_faults_the_station(
+    station: tuple[LiveServer, Lab], motor: SimDevice
+) -> None:
+    """No motion during the pulse test: no baseline, and the station is faulted saying why."""
+    server, lab = station
+    teacher = bearer(server.base_url, "instructor", "instructor")
+    s01 = lab.station_ids["S01"]
+    motor.plant.set_fault(Fault.UNPLUGGED)
+    _calibrate(server, teacher, s01)
+    detail = _get(server, teacher, f"/stations/{s01}")
+    assert detail["status"] == "faulted"
+    assert detail["status_reason"].startswith("calibration: no motion")
+    assert (detail["baseline"], detail["calibrations"]) == (None, [])
+    motor.plant.set_fault(Fault.NONE)
+    _calibrate(server, teacher, s01)
+    assert _get(server, teacher, f"/stations/{s01}")["status"] == "idle"
+
+
+def test_health_check_faults_an_unplugged_motor_and_returns_it_when_fixed(
+    station: tuple[LiveServer, Lab], motor: SimDevice
+) -> None:
+    """The brick answers but the motor is unplugged: faulted with the reason; plugged back in,
+    the next periodic check returns the station to service by itself."""
+    server, lab = station
+    teacher = bearer(server.base_url, "instructor", "instructor")
+    alice = bearer(server.base_url, "alice", "pw-alice")
+    s01 = lab.station_ids["S01"]
+    _calibrate(server, teacher, s01)
+    motor.plant.set_fault(Fault.UNPLUGGED)
+    queued = _post(server, teacher, f"/stations/{s01}/health-check")
+    assert queued.status_code == 202, queued.text
+    check = wait_for_run(server.base_url, teacher, queued.json()["run_id"], {"completed"}, 30)
+    faulted = _get(server, teacher, f"/stations/{s01}")
+    assert faulted["status"] == "faulted"
+    assert faulted["status_reason"].startswith("health check: no motion")
+    assert faulted["health"]["ok"] is False
+    stuck = httpx.post(
+        f"{server.base_url}/api/v1/runs", json={**PULSE_RUN, "station_id": s01}, headers=alice
+    ).json()
+    motor.plant.set_fault(Fault.NONE)
+    back = _wait_station(server, teacher, s01, lambda s: s["fault_reason"] is None)
+    assert back["health"]["ok"] is True
+    assert back["health"]["detail"].startswith("gain ")
+    wait_for_run(server.base_url, alice, stuck["id"], {"completed"}, 30)  # served after all
+    mine = [r["id"] for r in _get(server, alice, "/runs?limit=500")]
+    assert mine == [stuck["id"]]
+    assert httpx.get(f"{server.base_url}/api/v1/runs/{check['id']}", headers=alice).status_code == (
+        404
+    )
+    purposes = {r["purpose"] for r in _get(server, teacher, "/runs?limit=500")}
+    assert purposes == {"calibration", "health", "experiment"}
+    health_runs = _get(server, teacher, "/runs?purpose=health&limit=500")
+    assert len(health_runs) >= 2 and {r["purpose"] for r in health_runs} == {"health"}
+
+
+def test_health_check_names_the_gain_drift(
+    station: tuple[LiveServer, Lab], motor: SimDevice
+) -> None:
+    """A motor that turns at half its calibrated gain is faulted with both figures."""
+    server, lab = station
+    teacher = bearer(server.base_url, "instructor", "instructor")
+    s01 = lab.station_ids["S01"]
+    _calibrate(server, teacher, s01)
+    baseline_k = _get(server, teacher, f"/stations/{s01}")["baseline"]["k"]
+    motor.plant = NxtPlant(params_for_model(PAPER_K / 2, 40.0))
+    queued = _post(server, teacher, f"/stations/{s01}/health-check").json()
+    wait_for_run(server.base_url, teacher, queued["run_id"], {"completed"}, 30)
+    reason = _get(server, teacher, f"/stations/{s01}")["status_reason"]
+    assert reason.startswith("health check: gain 4."), reason
+    assert reason.endswith(f"vs baseline {baseline_k:.2f}, beyond 25 %")
+
+
+def test_health_checks_need_staff_and_a_baseline(station: tuple[LiveServer, Lab]) -> None:
+    """Students may not calibrate or check (403); a check without a baseline is 409; 404s."""
+    server, lab = station
+    teacher = bearer(server.base_url, "instructor", "instructor")
+    alice = bearer(server.base_url, "alice", "pw-alice")
+    s01 = lab.station_ids["S01"]
+    assert _post(server, alice, f"/stations/{s01}/calibrate").status_code == 403
+    assert _post(server, alice, f"/stations/{s01}/health-check").status_code == 403
+    refused = _post(server, teacher, f"/stations/{s01}/health-check")
+    assert (refused.status_code, refused.json()["detail"]) == (
+        409,
+        "station S01 has no baseline yet: calibrate it first",
+    )
+    assert _post(server, teacher, "/stations/999/calibrate").status_code == 404
