@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import time
 from collections.abc import Callable, Iterator
+from dataclasses import dataclass
 from typing import Any
 
 import httpx
@@ -36,21 +37,41 @@ def motor() -> SimDevice:
     return SimDevice(name="S01", realtime=False)
 
 
+@dataclass
+class Setup:
+    """The live server, the lab, and S01's current agent (a test may replace it)."""
+
+    server: LiveServer
+    lab: Lab
+    agents: Agents
+
+    def connect(self, motor: SimDevice) -> None:
+        """Start a new agent for S01 on ``motor``."""
+        token = self.lab.station_tokens["S01"]
+        config = StationConfig(token=token, name="S01", device_factory=lambda: motor)
+        self.agents = Agents(self.server.ws_url, [config])
+
+
 @pytest.fixture
-def station(lab_db: tuple[str, Lab], motor: SimDevice) -> Iterator[tuple[LiveServer, Lab]]:
+def setup(lab_db: tuple[str, Lab], motor: SimDevice) -> Iterator[Setup]:
     """A live server (health checks on, retried every 0.3 s when faulted) with S01 connected."""
     db_url, lab = lab_db
     settings = settings_for(db_url, health_interval_s=3600, health_retry_s=0.3)
     with serve(settings) as server:
-        config = StationConfig(
-            token=lab.station_tokens["S01"], name="S01", device_factory=lambda: motor
-        )
-        agents = Agents(server.ws_url, [config])
+        token = lab.station_tokens["S01"]
+        config = StationConfig(token=token, name="S01", device_factory=lambda: motor)
+        found = Setup(server, lab, Agents(server.ws_url, [config]))
         try:
             wait_online(server, 1)
-            yield server, lab
+            yield found
         finally:
-            agents.stop()
+            found.agents.stop()
+
+
+@pytest.fixture
+def station(setup: Setup) -> tuple[LiveServer, Lab]:
+    """The live server and the lab of :func:`setup`."""
+    return setup.server, setup.lab
 
 
 def _get(server: LiveServer, headers: dict[str, str], path: str) -> Any:
@@ -217,3 +238,30 @@ def test_health_checks_need_staff_and_a_baseline(station: tuple[LiveServer, Lab]
         "station S01 has no baseline yet: calibrate it first",
     )
     assert _post(server, teacher, "/stations/999/calibrate").status_code == 404
+
+
+def test_a_station_lost_mid_run_returns_to_service_after_a_passing_check(
+    setup: Setup, motor: SimDevice
+) -> None:
+    """The agent vanishes mid-run: the run is interrupted and the calibrated station faulted;
+    once it is back, a health check passes and the station is in service again by itself."""
+    server, lab = setup.server, setup.lab
+    teacher = bearer(server.base_url, "instructor", "instructor")
+    alice = bearer(server.base_url, "alice", "pw-alice")
+    s01 = lab.station_ids["S01"]
+    _calibrate(server, teacher, s01)
+    motor.realtime = True
+    body = {**PULSE_RUN, "station_id": s01}
+    run = httpx.post(f"{server.base_url}/api/v1/runs", json=body, headers=alice).json()
+    wait_for_run(server.base_url, alice, run["id"], {"running"}, 20)
+    setup.agents.kill()
+    lost = wait_for_run(server.base_url, alice, run["id"], {"interrupted"}, 20)
+    assert lost["status_reason"] == "station disconnected during the run"
+    faulted = _get(server, teacher, f"/stations/{s01}")
+    assert faulted["fault_reason"] == f"lost run {run['id']}: station disconnected during the run"
+    motor.realtime = False
+    setup.connect(motor)
+    back = _wait_station(server, teacher, s01, lambda s: s["status"] == "idle")
+    assert back["health"]["ok"] is True and back["fault_reason"] is None
+    checks = _get(server, teacher, f"/runs?purpose=health&station_id={s01}")
+    assert [r["status"] for r in checks] == ["completed"]
