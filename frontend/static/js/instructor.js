@@ -39,6 +39,43 @@ function summary(list) {
   return `${line} (${list.length} stations)`;
 }
 
+function baselineText(baseline) {
+  if (!baseline) return "not calibrated";
+  return `k ${baseline.k.toFixed(2)} · ωn ${baseline.wn_rad_s.toFixed(1)}`;
+}
+
+function healthBadge(health) {
+  const span = document.createElement("span");
+  if (!health || health.ok == null) {
+    span.textContent = "–";
+    return span;
+  }
+  span.className = health.ok ? "health-ok" : "health-failed";
+  span.textContent = `${health.ok ? "passed" : "failed"} ${ago(health.checked_at)}`;
+  span.title = health.detail || "";
+  return span;
+}
+
+function calibrateButton(station) {
+  const button = document.createElement("button");
+  button.type = "button";
+  button.textContent = "Calibrate";
+  button.title = "Run the standard pulse test and store its fit as the baseline";
+  button.addEventListener("click", async () => {
+    button.disabled = true;
+    try {
+      const queued = await api(`/api/v1/stations/${station.id}/calibrate`, { method: "POST" });
+      button.textContent = `Run #${queued.run_id} queued`;
+    } catch (err) {
+      button.textContent = "Calibrate";
+      button.disabled = false;
+      $("stations-error").textContent = `Cannot calibrate ${station.name}: ${err.message}`;
+      $("stations-error").hidden = false;
+    }
+  });
+  return button;
+}
+
 function render(list) {
   const rows = list.map((s) => {
     const tr = document.createElement("tr");
@@ -61,6 +98,9 @@ function render(list) {
       cell(s.battery_mv == null ? "–" : String(s.battery_mv), "num"),
       cell(s.current_run_id == null ? "–" : `#${s.current_run_id}`),
       cell(lastSeen),
+      cell(baselineText(s.baseline)),
+      cell(healthBadge(s.health)),
+      cell(calibrateButton(s)),
     );
     return tr;
   });

@@ -7,7 +7,7 @@ import { clearErrors, showError } from "./form-errors.js";
 import { LivePlot } from "./live-plot.js";
 import { exportButtons } from "./plot-export.js";
 import { RunStream } from "./run-stream.js";
-import { loadStations as fillStations } from "./stations.js";
+import { loadStations as fillStations, runPlace, twinChoice } from "./stations.js";
 import { lastFinite, Wheel } from "./wheel.js";
 
 const FINISHED = new Set(["completed", "failed", "cancelled", "interrupted"]);
@@ -27,6 +27,7 @@ const select = $("station");
 const startButton = $("start");
 const cancelButton = $("cancel");
 const stations = new Map(); // id → station
+const twin = twinChoice(select);
 let current = null; // the run being watched: {id, status, run, stream, poll}
 
 const wheel = new Wheel($("wheel"));
@@ -97,6 +98,7 @@ async function loadStations() {
   }
   stations.clear();
   for (const [id, s] of found) stations.set(id, s);
+  twin.update(stations);
   if (current) showStation(current.run);
 }
 
@@ -118,6 +120,7 @@ function requestBody() {
   if (second !== null) reference.amplitude2 = second; // two heights: the fit finds the dead zone
   return {
     station_id: select.value === "" ? null : Number(select.value),
+    simulate: twin.checked(),
     ts_ms: numberOf("ts_ms"),
     duration_s: numberOf("duration_s"),
     reference,
@@ -161,6 +164,11 @@ function setStatus(status, detail = "") {
 }
 
 function showStation(run) {
+  const place = runPlace(run, stationName);
+  if (place) {
+    $("run-station").textContent = place.charAt(0).toUpperCase() + place.slice(1);
+    return;
+  }
   const name = stationName(run.station_id ?? run.requested_station_id);
   const sim = run.simulated ? " (simulated)" : "";
   $("run-station").textContent = name ? `Station ${name}${sim}` : "Any idle station";
@@ -175,6 +183,7 @@ function statusDetail(run) {
     return parts.join(", ");
   }
   if (run.status === "assigned") return "starting";
+  if (run.status === "running" && run.twin_of_station_id != null) return "live on the simulated twin";
   if (run.status === "running") return run.station_id != null ? `live on ${stationName(run.station_id)}` : "live";
   if (run.status !== "completed" && run.status_reason !== run.status && run.status_reason) {
     return run.status_reason;

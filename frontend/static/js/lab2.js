@@ -9,7 +9,7 @@ import { clearErrors, showError } from "./form-errors.js";
 import { complex, num, poles, showWarnings } from "./format.js";
 import { GainSets, PRESETS } from "./gain-sets.js";
 import { MotorPanel } from "./motor-panel.js";
-import { chosenStation, keepStationsFresh } from "./stations.js";
+import { chosenStation, keepStationsFresh, twinChoice } from "./stations.js";
 
 const $ = (id) => document.getElementById(id);
 const form = $("design-form");
@@ -226,6 +226,7 @@ function runBody() {
   const { body, design } = last;
   return {
     station_id: chosenStation($("station")),
+    simulate: twin.checked(),
     ts_ms: design.ts_ms,
     duration_s: body.duration_s,
     reference: body.reference,
@@ -241,6 +242,7 @@ const motor = new MotorPanel($("motor"), {
   label: () => (last ? gainsText(last.design) : ""),
 });
 
-keepStationsFresh($("station"));
+const twin = twinChoice($("station"));
+keepStationsFresh($("station"), 5000, (found) => twin.update(found));
 gainSets.set(PRESETS.fig5a.others);
 picker.ready.then(predict);

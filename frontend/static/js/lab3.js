@@ -8,7 +8,7 @@ import { linkContinuous, numberOf, PlantPicker, plantUsed, sampleTime } from "./
 import { clearErrors, showError } from "./form-errors.js";
 import { matrixTable, num, poles, showWarnings, vector } from "./format.js";
 import { MotorPanel } from "./motor-panel.js";
-import { chosenStation, keepStationsFresh } from "./stations.js";
+import { chosenStation, keepStationsFresh, twinChoice } from "./stations.js";
 
 const $ = (id) => document.getElementById(id);
 const form = $("design-form");
@@ -185,6 +185,7 @@ function runBody(letter) {
   };
   return {
     station_id: chosenStation($("station")),
+    simulate: twin.checked(),
     ts_ms: design.ts_ms,
     duration_s: body.duration_s,
     reference: body.reference,
@@ -218,5 +219,6 @@ $("run-all").addEventListener("click", () => {
   for (const letter of ["a", "b", "c"]) panels[letter].run();
 });
 
-keepStationsFresh($("station"));
+const twin = twinChoice($("station"));
+keepStationsFresh($("station"), 5000, (found) => twin.update(found));
 picker.ready.then(compute);

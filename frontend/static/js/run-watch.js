@@ -20,8 +20,16 @@ function localTime(iso) {
   return d && !Number.isNaN(d.getTime()) ? d.toLocaleTimeString() : "";
 }
 
-/** A short explanation of a run's status ("position 2 in the queue, starts about 10:02"). */
+/** A short explanation of a run's status ("position 2 in the queue, starts about 10:02");
+ * a run on a simulated twin always says so. */
 export function statusDetail(run) {
+  const detail = plainDetail(run);
+  if (run.twin_of_station_id == null) return detail;
+  const twin = run.twin ? run.twin.label : "simulated twin";
+  return detail ? `${twin} — ${detail}` : twin;
+}
+
+function plainDetail(run) {
   if (run.status === "queued") {
     const parts = [];
     if (run.queue_position != null) parts.push(`position ${run.queue_position} in the queue`);
