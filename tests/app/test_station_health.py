@@ -87,8 +87,7 @@ def _post(server: LiveServer, headers: dict[str, str], path: str) -> httpx.Respo
 def _calibrate(server: LiveServer, teacher: dict[str, str], station_id: int) -> dict[str, Any]:
     reply = _post(server, teacher, f"/stations/{station_id}/calibrate")
     assert reply.status_code == 202, reply.text
-    run = wait_for_run(server.base_url, teacher, reply.json()["run_id"], {"completed"}, 30)
-    return run
+    return wait_for_run(server.base_url, teacher, reply.json()["run_id"], {"completed"}, 30)
 
 
 def _wait_station(

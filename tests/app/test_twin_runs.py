@@ -180,7 +180,7 @@ def test_twin_runs_stream_live_wait_their_turn_and_leave_the_station_free(
 
 def test_a_running_twin_can_be_cancelled(paced: tuple[LiveServer, Lab]) -> None:
     """Cancel stops the simulation: the run ends cancelled with the samples so far."""
-    server, lab = paced
+    server, _lab = paced
     alice = bearer(server.base_url, "alice", "pw-alice")
     run = _submit(server, alice, {**PULSE_RUN, "simulate": True})
     wait_for_run(server.base_url, alice, run["id"], {"running"}, 10)

@@ -1,0 +1,88 @@
+"""The health-check verdict on simulated pulse tests, and the dispatcher's priority for it."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from fastapi import FastAPI
+
+from app.labs.plant import PlantModel
+from app.realtime.agents import AgentRegistry
+from app.realtime.hub import Hub
+from app.runs.models import Run, RunPurpose
+from app.runs.schemas import RunCreate
+from app.runs.service import create
+from app.scheduling.dispatcher import Dispatcher
+from app.stations import calibration, health
+from app.stations.models import Station
+from app.users.models import User
+from hardware.control.spec import spec_from_dict
+from hardware.sim.loop import simulate
+from hardware.sim.plant import Fault, NxtPlant, params_for_model
+from tests.support.factories import PULSE_RUN, Lab
+
+HEALTH_SPEC = spec_from_dict(dict(calibration.REQUESTS["health"]))
+
+
+def _test_on(plant: NxtPlant) -> tuple[np.ndarray, np.ndarray]:
+    columns = simulate(HEALTH_SPEC, plant).columns
+    return columns[3], columns[2]
+
+
+def _baseline() -> PlantModel:
+    """The nominal motor's fit of the standard calibration run."""
+    spec = spec_from_dict(dict(calibration.REQUESTS["calibration"]))
+    columns = simulate(spec, NxtPlant()).columns
+    return health.fit_pulse_test(columns[3], columns[2], 10).model
+
+
+@pytest.mark.parametrize(
+    ("k_factor", "ok"), [(1.0, True), (0.85, True), (0.5, False), (1.4, False)]
+)
+def test_the_verdict_follows_the_gain(k_factor: float, ok: bool) -> None:
+    """Within 25 % of the baseline's gain a check passes; half or 1.4 times the gain fails."""
+    u, y = _test_on(NxtPlant(params_for_model(8.34 * k_factor, 40.0)))
+    verdict = health.judge(baseline=_baseline(), u=u, y_deg=y, ts_ms=10, tolerance=0.25)
+    assert verdict.ok is ok, verdict.detail
+    if not ok:
+        assert verdict.detail.startswith("health check: gain ")
+        assert verdict.detail.endswith("beyond 25 %")
+
+
+@pytest.mark.parametrize("fault", [Fault.UNPLUGGED, Fault.STALL])
+def test_a_motor_that_does_not_turn_is_no_motion(fault: Fault) -> None:
+    """Unplugged or blocked: no fit is attempted, the verdict says there was no motion."""
+    plant = NxtPlant()
+    plant.set_fault(fault)
+    u, y = _test_on(plant)
+    verdict = health.judge(baseline=_baseline(), u=u, y_deg=y, ts_ms=10, tolerance=0.25)
+    assert not verdict.ok
+    assert verdict.detail.startswith("health check: no motion: the encoder moved 0°")
+
+
+def test_system_runs_go_first_even_on_a_faulted_station(app: FastAPI, lab: Lab) -> None:
+    """A student's run queued earlier waits while S01's health run is claimed on it, though a
+    fault keeps students' runs off S01; a calibration is claimed in maintenance."""
+    s01 = lab.station_ids["S01"]
+    dispatcher = Dispatcher(
+        sessions=app.state.sessions,
+        registry=AgentRegistry(),
+        hub=Hub(),
+        settings=app.state.settings,
+    )
+    with app.state.sessions() as db:
+        alice = db.query(User).filter_by(username="alice").one()
+        body = RunCreate.model_validate({**PULSE_RUN, "station_id": s01})
+        student = create(db, user=alice, body=body, settings=app.state.settings)
+        station = db.get(Station, s01)
+        assert station is not None
+        station.fault_reason = "health check: gain 4.1 °/(s·unit) vs baseline 8.3, beyond 25 %"
+        check = calibration.queue(db, station=station, purpose=RunPurpose.HEALTH, user=None)
+        db.commit()
+        ids = (student.id, check.id)
+    claimed = dispatcher._claim({s01})
+    assert [(a.run_id, a.station_id) for a in claimed] == [(ids[1], s01)]
+    with app.state.sessions() as db:
+        assert db.get(Run, ids[0]).status == "queued"
+        assert db.get(Run, ids[1]).status == "assigned"
+        assert db.get(Station, s01).current_run_id == ids[1]
