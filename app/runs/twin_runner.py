@@ -144,9 +144,10 @@ class TwinRunner:
         except Exception as err:  # a simulator fault must become a result, never a stuck run
             log.exception("twin run %s failed", job.run_id)
             result = RunResult.failed(f"simulator error: {err}")
+        try:
+            run = await asyncio.to_thread(self._store, job, result)
         finally:
-            self._jobs.pop(job.run_id, None)
-        run = await asyncio.to_thread(self._store, job, result)
+            self._jobs.pop(job.run_id, None)  # the slot is free once the result is stored
         self.hub.end(job.run_id, end_message(run))
         self.wake()
 

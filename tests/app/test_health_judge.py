@@ -2,9 +2,13 @@
 
 from __future__ import annotations
 
+from collections.abc import Iterator
+
 import numpy as np
 import pytest
 from fastapi import FastAPI
+from sqlalchemy import select
+from sqlalchemy.orm import Session
 
 from app.labs.plant import PlantModel
 from app.realtime.agents import AgentRegistry
@@ -60,29 +64,56 @@ def test_a_motor_that_does_not_turn_is_no_motion(fault: Fault) -> None:
     assert verdict.detail.startswith("health check: no motion: the encoder moved 0°")
 
 
-def test_system_runs_go_first_even_on_a_faulted_station(app: FastAPI, lab: Lab) -> None:
-    """A student's run queued earlier waits while S01's health run is claimed on it, though a
-    fault keeps students' runs off S01; a calibration is claimed in maintenance."""
-    s01 = lab.station_ids["S01"]
-    dispatcher = Dispatcher(
+@pytest.fixture
+def dispatcher(app: FastAPI, lab: Lab) -> Iterator[Dispatcher]:
+    """A dispatcher on the app's database with no agents (claims are called directly); the
+    engine is disposed afterwards (no lifespan runs here)."""
+    yield Dispatcher(
         sessions=app.state.sessions,
         registry=AgentRegistry(),
         hub=Hub(),
         settings=app.state.settings,
     )
+    app.state.engine.dispose()
+
+
+def _queue(db: Session, app: FastAPI, station_id: int, purpose: RunPurpose | None) -> int:
+    """A student's run (``purpose`` None) or a system run on the station; its id."""
+    station = db.get(Station, station_id)
+    assert station is not None
+    if purpose is not None:
+        return calibration.queue(db, station=station, purpose=purpose, user=None).id
+    alice = db.scalars(select(User).where(User.username == "alice")).one()
+    body = RunCreate.model_validate({**PULSE_RUN, "station_id": station_id})
+    return create(db, user=alice, body=body, settings=app.state.settings).id
+
+
+def test_system_runs_go_first_even_on_stations_out_of_service(
+    app: FastAPI, lab: Lab, dispatcher: Dispatcher
+) -> None:
+    """Students' runs queued earlier wait: S01's health run is claimed though S01 is faulted,
+    S02's calibration though S02 is in maintenance; a health run waits out maintenance."""
+    s01, s02 = lab.station_ids["S01"], lab.station_ids["S02"]
     with app.state.sessions() as db:
-        alice = db.query(User).filter_by(username="alice").one()
-        body = RunCreate.model_validate({**PULSE_RUN, "station_id": s01})
-        student = create(db, user=alice, body=body, settings=app.state.settings)
-        station = db.get(Station, s01)
-        assert station is not None
-        station.fault_reason = "health check: gain 4.1 °/(s·unit) vs baseline 8.3, beyond 25 %"
-        check = calibration.queue(db, station=station, purpose=RunPurpose.HEALTH, user=None)
+        students = [_queue(db, app, s, None) for s in (s01, s02)]
+        faulted, repaired = db.get(Station, s01), db.get(Station, s02)
+        assert faulted is not None and repaired is not None
+        faulted.fault_reason = "health check: gain 4.1 °/(s·unit) vs baseline 8.3, beyond 25 %"
+        repaired.in_maintenance = True
+        check = _queue(db, app, s01, RunPurpose.HEALTH)
+        calibrate = _queue(db, app, s02, RunPurpose.CALIBRATION)
         db.commit()
-        ids = (student.id, check.id)
-    claimed = dispatcher._claim({s01})
-    assert [(a.run_id, a.station_id) for a in claimed] == [(ids[1], s01)]
+    claimed = dispatcher._claim({s01, s02})
+    assert sorted((a.run_id, a.station_id) for a in claimed) == [(check, s01), (calibrate, s02)]
     with app.state.sessions() as db:
-        assert db.get(Run, ids[0]).status == "queued"
-        assert db.get(Run, ids[1]).status == "assigned"
-        assert db.get(Station, s01).current_run_id == ids[1]
+        assert [db.get(Run, r).status for r in students] == ["queued", "queued"]
+        assert db.get(Station, s01).current_run_id == check
+        db.get(Station, s01).current_run_id = None
+        db.get(Run, check).status = "completed"
+        db.get(Station, s02).current_run_id = None
+        db.get(Run, calibrate).status = "completed"
+        waiting = _queue(db, app, s02, RunPurpose.HEALTH)
+        db.commit()
+    assert dispatcher._claim({s02}) == []
+    with app.state.sessions() as db:
+        assert db.get(Run, waiting).status == "queued"
