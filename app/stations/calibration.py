@@ -103,6 +103,11 @@ def queue(
     server's own checks) judged with ``tolerance`` (relative); ``Conflict`` when one is pending.
     """
     pending = active_system_run(db, station_id=station.id)
+    if _superseded(pending, purpose):
+        assert pending is not None
+        pending.status, pending.finished_at = RunStatus.CANCELLED, utcnow()
+        pending.status_reason = "superseded by a calibration"
+        pending = None
     if pending is not None:
         raise Conflict(
             f"station {station.name} already has a {pending.purpose} run ({pending.id}, "
@@ -147,6 +152,17 @@ def on_lost(db: Session, run: Run) -> None:
     """``lifecycle.interrupt``'s hook: the verdict, and a calibrated station faulted."""
     on_finished(db, run)
     fault_after_lost_run(db, run=run)
+
+
+def _superseded(pending: Run | None, purpose: RunPurpose) -> bool:
+    """A calibration replaces a health check that has not started (e.g. one queued just before
+    the station went into maintenance)."""
+    return (
+        pending is not None
+        and purpose == RunPurpose.CALIBRATION
+        and pending.purpose == RunPurpose.HEALTH
+        and pending.status == RunStatus.QUEUED
+    )
 
 
 def record_outcome(db: Session, *, run: Run) -> None:

@@ -10,6 +10,7 @@ from fastapi import FastAPI
 from sqlalchemy import select
 from sqlalchemy.orm import Session
 
+from app.core.errors import Conflict
 from app.labs.plant import PlantModel
 from app.realtime.agents import AgentRegistry
 from app.realtime.hub import Hub
@@ -117,3 +118,23 @@ def test_system_runs_go_first_even_on_stations_out_of_service(
     assert dispatcher._claim({s02}) == []
     with app.state.sessions() as db:
         assert db.get(Run, waiting).status == "queued"
+
+
+def test_a_calibration_replaces_a_health_check_not_started(
+    app: FastAPI, lab: Lab, dispatcher: Dispatcher
+) -> None:
+    """A health check queued before the station went into maintenance does not block the
+    instructor's calibration: it is cancelled, saying why; a second calibration is a conflict."""
+    s01 = lab.station_ids["S01"]
+    with app.state.sessions() as db:
+        check = _queue(db, app, s01, RunPurpose.HEALTH)
+        calibrate = _queue(db, app, s01, RunPurpose.CALIBRATION)
+        db.commit()
+        replaced = db.get(Run, check)
+        assert replaced is not None
+        assert (replaced.status, replaced.status_reason) == (
+            "cancelled",
+            "superseded by a calibration",
+        )
+        with pytest.raises(Conflict, match=f"already has a calibration run \\({calibrate}, queued"):
+            _queue(db, app, s01, RunPurpose.CALIBRATION)
