@@ -19,6 +19,7 @@ from typing import Any, cast
 
 from sqlalchemy import CursorResult, select, update
 from sqlalchemy.orm import Session, sessionmaker
+from starlette.concurrency import run_in_threadpool
 
 from app.core.db import utcnow
 from app.core.settings import Settings
@@ -110,7 +111,7 @@ class TwinRunner:
         free = self.settings.twin_max_concurrent - len(self._jobs)
         if free <= 0:
             return 0
-        claimed = await asyncio.to_thread(self._claim, free)
+        claimed = await run_in_threadpool(self._claim, free)
         for run_id, spec, model in claimed:
             job = _Job(run_id)
             self._jobs[run_id] = job
@@ -140,12 +141,12 @@ class TwinRunner:
 
     async def _execute(self, job: _Job, spec: RunSpec, model: TwinRead) -> None:
         try:
-            result = await asyncio.to_thread(self._simulate, job, spec, model)
+            result = await run_in_threadpool(self._simulate, job, spec, model)
         except Exception as err:  # a simulator fault must become a result, never a stuck run
             log.exception("twin run %s failed", job.run_id)
             result = RunResult.failed(f"simulator error: {err}")
         try:
-            run = await asyncio.to_thread(self._store, job, result)
+            run = await run_in_threadpool(self._store, job, result)
         finally:
             self._jobs.pop(job.run_id, None)  # the slot is free once the result is stored
         self.hub.end(job.run_id, end_message(run))
