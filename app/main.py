@@ -28,8 +28,10 @@ from app.realtime.agents import AgentRegistry
 from app.realtime.hub import Hub
 from app.realtime.wall import LabWall
 from app.runs.router import router as runs_router
+from app.runs.twin_runner import TwinRunner
 from app.scheduling.dispatcher import Dispatcher
 from app.scheduling.router import router as sessions_router
+from app.stations.health_monitor import HealthMonitor
 from app.stations.router import router as stations_router
 from app.users.router import public_router as auth_public_router
 from app.users.router import router as users_router
@@ -72,12 +74,18 @@ def _lifespan(app: FastAPI) -> Any:
             hub=state.hub,
             settings=state.settings,
         )
+        state.twins = TwinRunner(sessions=state.sessions, hub=state.hub, settings=state.settings)
+        state.health = HealthMonitor(state=state)
         if state.settings.start_dispatcher:
             state.dispatcher.start()
+            state.twins.start()
+            state.health.start()
         try:
             yield
         finally:
             await state.wall.stop()
+            await state.health.stop()
+            await state.twins.stop()
             await state.dispatcher.stop()
             state.engine.dispose()
 

@@ -12,7 +12,7 @@ from app.courses.models import (
 from app.labs.models import TeamModel
 from app.runs.models import Run, RunData
 from app.scheduling.models import LabSession, SessionAssignment
-from app.stations.models import Station
+from app.stations.models import Station, StationCalibration
 from app.users.models import ApiToken, User
 from app.worksheets.models import Worksheet, WorksheetAnswer, WorksheetTemplate
 
@@ -28,6 +28,7 @@ __all__ = [
     "RunData",
     "SessionAssignment",
     "Station",
+    "StationCalibration",
     "Team",
     "TeamMember",
     "TeamModel",

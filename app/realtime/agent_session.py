@@ -17,6 +17,7 @@ from app.realtime.agents import AgentConnection
 from app.runs import lifecycle, storage
 from app.runs.models import Run, RunData
 from app.scheduling.dispatcher import end_message
+from app.stations import calibration
 from hardware.station import frames, messages
 
 log = logging.getLogger(__name__)
@@ -227,6 +228,7 @@ class AgentSession:
                 reason=str(reason) if reason else None,
                 names=names,
                 columns=frame.columns,
+                then=calibration.on_finished,  # a calibration or health run's verdict
             )
             if not stored:
                 log.warning(

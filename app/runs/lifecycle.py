@@ -7,6 +7,7 @@ processes can never move one run twice, and a station is claimed only while it h
 from __future__ import annotations
 
 import logging
+from collections.abc import Callable
 from typing import Any, cast
 
 from sqlalchemy import CursorResult, Update, update
@@ -31,24 +32,20 @@ def _changed(db: Session, statement: Update) -> int:
     return cast("CursorResult[Any]", db.execute(statement)).rowcount
 
 
-def claim(db: Session, *, run_id: int, station_id: int, simulated: bool) -> bool:
+def claim(
+    db: Session, *, run_id: int, station_id: int, simulated: bool, out_of_service_ok: bool = False
+) -> bool:
     """Assign a queued run to an idle station atomically; False if either was taken.
 
     A station taken out of service (maintenance or a fault) is never claimed, even when that
-    happened after the dispatcher chose it. ``simulated`` records whether the station is a
-    simulator, for every export of the run.
+    happened after the dispatcher chose it, unless ``out_of_service_ok`` (the server's own
+    calibration and health runs). ``simulated`` records whether the station is a simulator,
+    for every export of the run.
     """
-    took_station = _changed(
-        db,
-        update(Station)
-        .where(
-            Station.id == station_id,
-            Station.current_run_id.is_(None),
-            Station.in_maintenance.is_(False),
-            Station.fault_reason.is_(None),
-        )
-        .values(current_run_id=run_id),
-    )
+    station_free = [Station.id == station_id, Station.current_run_id.is_(None)]
+    if not out_of_service_ok:
+        station_free += [Station.in_maintenance.is_(False), Station.fault_reason.is_(None)]
+    took_station = _changed(db, update(Station).where(*station_free).values(current_run_id=run_id))
     took_run = took_station and _changed(
         db,
         update(Run)
@@ -114,12 +111,14 @@ def finish(
     reason: str | None,
     names: list[str],
     columns: FloatArray,
+    then: Callable[[Session, Run], None] | None = None,
 ) -> bool:
     """Store a station's complete log and end the run; idempotent by run id.
 
     Accepted while the run is assigned, running, or interrupted (a result delivered after a
     reconnect); a result delivered again is acknowledged (True) and the first one kept. Returns
     False, storing nothing, for a run that this station does not hold.
+    ``then(db, run)`` runs in the same transaction when the run's status changed.
     """
     run = db.get(Run, run_id, with_for_update=True)
     if run is None or run.station_id != station_id:
@@ -137,14 +136,22 @@ def finish(
     run.status_reason = reason
     run.finished_at = run.finished_at or utcnow()
     release_station(db, station_id=station_id, run_id=run_id)
+    if then is not None:
+        then(db, run)
     db.commit()
     return True
 
 
 def interrupt(
-    db: Session, *, run_id: int, reason: str, partial: tuple[list[str], FloatArray] | None
+    db: Session,
+    *,
+    run_id: int,
+    reason: str,
+    partial: tuple[list[str], FloatArray] | None,
+    then: Callable[[Session, Run], None] | None = None,
 ) -> bool:
-    """RUNNING/ASSIGNED → INTERRUPTED, keeping whatever samples were received."""
+    """RUNNING/ASSIGNED → INTERRUPTED, keeping whatever samples were received; ``then(db,
+    run)`` runs in the same transaction."""
     run = db.get(Run, run_id, with_for_update=True)
     if run is None or run.status not in (RunStatus.RUNNING, RunStatus.ASSIGNED):
         db.rollback()
@@ -154,6 +161,8 @@ def interrupt(
     run.status, run.status_reason, run.finished_at = RunStatus.INTERRUPTED, reason, utcnow()
     if run.station_id is not None:
         release_station(db, station_id=run.station_id, run_id=run_id)
+    if then is not None:
+        then(db, run)
     db.commit()
     log.warning("run %s interrupted: %s", run_id, reason)
     return True

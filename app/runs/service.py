@@ -18,7 +18,8 @@ from app.labs import team_models
 from app.labs.controller_schemas import PlantIn, StateSpaceControllerIn
 from app.labs.controllers import compile_controller
 from app.labs.plant import PlantModel
-from app.runs.models import ACTIVE, Run, RunData, RunStatus
+from app.runs import twin
+from app.runs.models import ACTIVE, Run, RunData, RunPurpose, RunStatus
 from app.runs.schemas import LtiControllerIn, OpenLoop, RunCreate, RunRead
 from app.scheduling import queue_state
 from app.scheduling.forecast import Estimate
@@ -121,6 +122,8 @@ def _check_quota(db: Session, *, team_id: int, quota: int) -> None:
 def create(db: Session, *, user: User, body: RunCreate, settings: Settings) -> Run:
     """Validate and queue a run; raises ``InvalidInput`` naming the bad field, ``Conflict`` for
     a station out of service or a team over its quota (nothing is stored then)."""
+    if body.simulate:
+        return _create_twin_run(db, user=user, body=body, settings=settings)
     if body.station_id is not None:
         _check_station(db, station_id=body.station_id)
     team_id = _team_for_new_run(db, user=user, team_id=body.team_id)
@@ -155,6 +158,32 @@ def _insert_within_quota(db: Session, *, run: Run, quota: int) -> None:
         raise
 
 
+def _create_twin_run(db: Session, *, user: User, body: RunCreate, settings: Settings) -> Run:
+    """Queue ``body`` on a station's simulated twin (app/runs/twin.py); the station stays free."""
+    station = twin.choose_station(db, station_id=body.station_id)
+    team_id = _team_for_new_run(db, user=user, team_id=body.team_id)
+    spec, controller = compile_spec(db, body=body, settings=settings, team_id=team_id)
+    model = twin.twin_of(db, station=station)
+    run = Run(
+        created_by_id=user.id,
+        team_id=team_id,
+        label=body.label,
+        ts_ms=body.ts_ms,
+        duration_s=body.duration_s,
+        request={
+            **body.model_dump(mode="json"),
+            "controller": controller,
+            "twin": model.model_dump(mode="json"),
+        },
+        spec=spec,
+        status=RunStatus.QUEUED,
+        simulated=True,
+        twin_of_station_id=station.id,
+    )
+    _insert_within_quota(db, run=run, quota=settings.team_queue_quota)
+    return run
+
+
 def get_visible(db: Session, *, user: User, run_id: int) -> Run:
     """A run the user may see; ``NotFound`` for other teams' runs (their existence is private)."""
     run = db.get(Run, run_id)
@@ -165,21 +194,36 @@ def get_visible(db: Session, *, user: User, run_id: int) -> Run:
 
 def can_see(db: Session, *, user: User, run: Run) -> bool:
     """Lab staff see every run, course staff their courses' teams' runs, students their teams'
-    runs; everybody the runs they created."""
-    if user.is_staff or run.created_by_id == user.id:
+    runs; everybody the runs they created. Calibration and health runs: lab staff only."""
+    if user.is_staff:
+        return True
+    if run.purpose != RunPurpose.EXPERIMENT:
+        return False
+    if run.created_by_id == user.id:
         return True
     teams = visible_team_ids(db, user=user)
     return run.team_id is not None and (teams is None or run.team_id in teams)
 
 
 def list_visible(
-    db: Session, *, user: User, status: str | None, station_id: int | None, limit: int, offset: int
+    db: Session,
+    *,
+    user: User,
+    status: str | None,
+    station_id: int | None,
+    limit: int,
+    offset: int,
+    purpose: str | None = None,
 ) -> list[Run]:
-    """Runs the user may see, newest first, optionally filtered."""
+    """Runs the user may see, newest first, optionally filtered. Students see experiments only
+    (never the server's calibration and health runs)."""
     query = select(Run).order_by(Run.id.desc()).limit(limit).offset(offset)
     teams = visible_team_ids(db, user=user)
     if teams is not None:
         query = query.where((Run.team_id.in_(teams)) | (Run.created_by_id == user.id))
+        query = query.where(Run.purpose == RunPurpose.EXPERIMENT)
+    if purpose is not None:
+        query = query.where(Run.purpose == purpose)
     if status is not None:
         query = query.where(Run.status == status)
     if station_id is not None:
@@ -194,9 +238,14 @@ def estimates_for(db: Session, *, runs: list[Run], timeout_s: float) -> dict[int
         return {}
     found = queue_state.estimates(db, now=utcnow(), timeout_s=timeout_s)
     for run in queued:
-        if run.id not in found:  # beyond the forecast's scan: rank by submission only
+        if run.id not in found:  # a twin run, or beyond the forecast's scan: rank in its lane
+            lane = (  # twin runs wait for a simulator slot, the others for a station
+                Run.twin_of_station_id.is_not(None)
+                if run.twin_of_station_id is not None
+                else Run.twin_of_station_id.is_(None)
+            )
             ahead = select(func.count()).select_from(Run)
-            ahead = ahead.where(Run.status == RunStatus.QUEUED, Run.id < run.id)
+            ahead = ahead.where(Run.status == RunStatus.QUEUED, Run.id < run.id, lane)
             found[run.id] = Estimate(int(db.scalar(ahead) or 0) + 1, None)
     return found
 
@@ -215,6 +264,9 @@ def to_read(db: Session, *, run: Run, estimate: Estimate | None = None) -> RunRe
         requested_station_id=run.requested_station_id,
         team_id=run.team_id,
         simulated=run.simulated,
+        purpose=run.purpose,
+        twin_of_station_id=run.twin_of_station_id,
+        twin=twin.stored_twin(request),
         ts_ms=run.ts_ms,
         duration_s=run.duration_s,
         reference=spec["reference"],

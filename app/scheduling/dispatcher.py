@@ -25,8 +25,9 @@ from app.realtime.hub import Hub
 from app.realtime.partial import assemble
 from app.runs import lifecycle
 from app.runs.models import Run, RunStatus
-from app.scheduling import policy, queue_state
+from app.scheduling import policy, queue_state, system_runs
 from app.scheduling.queue_push import QueueNotifier
+from app.stations import calibration
 from app.stations.models import Station
 from hardware.station import messages
 
@@ -145,6 +146,11 @@ class Dispatcher:
         """Claim what the queue policy picks for the idle stations: (claims, whether a claim
         was lost to another process, so that the pass should be repeated)."""
         with self.sessions() as db:
+            # -- hook: the server's calibration and health runs go first, also on stations in
+            #    maintenance or faulted (app/scheduling/system_runs.py); the rest is for users.
+            system = [Assignment(*c) for c in system_runs.claim(db, idle)]
+            idle = idle - {a.station_id for a in system}
+            # -- end of hook
             rows = db.execute(
                 select(Station.id, Station.simulated).where(
                     Station.id.in_(idle),
@@ -155,7 +161,7 @@ class Dispatcher:
             ).all()
             simulated = {row.id: row.simulated for row in rows}
             if not simulated:
-                return [], False
+                return system, False
             now = utcnow()
             state = queue_state.load(db, now=now)
             picks = policy.choose(
@@ -165,13 +171,13 @@ class Dispatcher:
                 served=state.served,
                 now=now,
             )
-            claims: list[Assignment] = []
+            claims: list[Assignment] = list(system)
             for queued, station_id in picks:
                 if lifecycle.claim(
                     db, run_id=queued.id, station_id=station_id, simulated=simulated[station_id]
                 ):
                     claims.append(Assignment(queued.id, station_id, self._spec(db, queued.id)))
-            return claims, len(claims) < len(picks)
+            return claims, len(claims) - len(system) < len(picks)
 
     @staticmethod
     def _spec(db: Session, run_id: int) -> dict[str, Any]:
@@ -183,10 +189,18 @@ class Dispatcher:
             lifecycle.requeue(db, run_id=run_id, reason=reason)
 
     def interrupt_live(self, run_id: int, reason: str) -> Run | None:
-        """Interrupt a run, storing the live samples received so far (worker thread)."""
+        """Interrupt a run, storing the live samples received so far (worker thread).
+
+        A calibrated station that lost a run is faulted until a health check passes (when
+        health checks are on).
+        """
         names, columns = assemble(self.hub.live_frames(run_id))
+        checks = self.settings.health_interval_s > 0
+        then = calibration.on_lost if checks else calibration.on_finished
         with self.sessions() as db:
-            lifecycle.interrupt(db, run_id=run_id, reason=reason, partial=(names, columns))
+            lifecycle.interrupt(
+                db, run_id=run_id, reason=reason, partial=(names, columns), then=then
+            )
             return db.get(Run, run_id)
 
     async def agent_lost(self, conn: AgentConnection) -> None:

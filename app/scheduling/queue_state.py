@@ -10,7 +10,7 @@ from datetime import UTC, datetime, timedelta
 from sqlalchemy import func, select
 from sqlalchemy.orm import Session
 
-from app.runs.models import Run, RunStatus
+from app.runs.models import Run, RunPurpose, RunStatus
 from app.scheduling.forecast import Estimate, Latency, forecast
 from app.scheduling.models import LabSession, SessionAssignment
 from app.scheduling.policy import QueuedRun, Reservation, team_key
@@ -42,7 +42,8 @@ def queued_runs(db: Session, *, limit: int = QUEUE_SCAN) -> list[QueuedRun]:
             Run.duration_s,
             Run.created_at,
         )
-        .where(Run.status == RunStatus.QUEUED)
+        .where(Run.status == RunStatus.QUEUED, Run.purpose == RunPurpose.EXPERIMENT)
+        .where(Run.twin_of_station_id.is_(None))  # twins wait for a simulator slot (runs/twin.py)
         .order_by(Run.id)
         .limit(limit)
     ).all()

@@ -25,6 +25,7 @@ function clockTime(iso) {
 export function queueDetail(run) {
   const parts = [];
   if (run.queue_position != null) parts.push(`position ${run.queue_position}`);
+  if (run.twin_of_station_id != null) return parts.join(""); // waits for a simulator slot
   const eta = clockTime(run.eta ?? run.estimated_start_at);
   parts.push(eta ? `starts ≈ ${eta}` : "no station in service can take it yet");
   return parts.join(", ");
@@ -35,8 +36,16 @@ export function queueFields(message) {
   return { queue_position: message.position, eta: message.eta, estimated_start_at: message.eta };
 }
 
-/** A short explanation of a run's status ("position 2, starts ≈ 10:02:15"). */
+/** A short explanation of a run's status ("position 2, starts ≈ 10:02:15"); a run on a
+ * simulated twin always says so. */
 export function statusDetail(run) {
+  const detail = plainDetail(run);
+  if (run.twin_of_station_id == null) return detail;
+  const twin = run.twin ? run.twin.label : "simulated twin";
+  return detail ? `${twin} — ${detail}` : twin;
+}
+
+function plainDetail(run) {
   if (run.status === "queued") return queueDetail(run);
   if (run.status === "assigned") return "starting";
   if (run.status === "running") return "live";
