@@ -56,7 +56,7 @@ def speed_metrics(zeta: float, wn_rad_s: float) -> SpeedMetrics:
     """Rise, settling and overshoot of the speed step for ``zeta`` > 0, ``wn_rad_s`` > 0."""
     z = validate.positive("zeta", zeta)
     wn = validate.positive("wn_rad_s", wn_rad_s)
-    peak_x = math.pi / math.sqrt(1.0 - z**2) if z < 1.0 else 60.0 / z + 60.0
+    peak_x = math.pi / math.sqrt(1.0 - z**2) if z < 1.0 else 60.0 / z + 60.0 * z
     rise_x = _crossing(z, 0.9, peak_x) - _crossing(z, 0.1, peak_x)
     overshoot = 100.0 * math.exp(-math.pi * z / math.sqrt(1.0 - z**2)) if z < 1.0 else 0.0
     return SpeedMetrics(rise_x / wn, _settling_x(z) / wn, overshoot)

@@ -2,8 +2,8 @@
 
 The truth of a number is the question's ``expected`` value (the paper's nominal value, which
 an instructor may override per question in the template), unless the question names a
-``truth`` quantity and the station's calibrated model knows it: :func:`station_value` is the one
-place where that model plugs in.
+``truth`` quantity and the calibrated model of the station the team used knows it
+(:func:`station_value`).
 """
 
 from __future__ import annotations
@@ -11,8 +11,11 @@ from __future__ import annotations
 import math
 from typing import Any
 
+from sqlalchemy import select
 from sqlalchemy.orm import Session
 
+from app.runs.models import Run, RunPurpose, RunStatus
+from app.stations import calibration
 from app.worksheets.models import Worksheet
 from app.worksheets.questions import ChoiceQuestion, NumberQuestion, Question, TruthSource
 
@@ -20,12 +23,35 @@ from app.worksheets.questions import ChoiceQuestion, NumberQuestion, Question, T
 def station_value(db: Session, *, worksheet: Worksheet, quantity: TruthSource) -> float | None:
     """The calibrated value of ``quantity`` for the station the team used, or None.
 
-    Stations have no calibrated model yet, so this is always None and the question's
-    ``expected`` value is the truth. When calibrated station models exist, look up the station of
-    the team's runs in this lab (e.g. the newest completed run of ``worksheet.team_id``) and
-    return its model's k, ωn, ζ or 2ζ/ωn here; nothing else needs to change.
+    The station is the one of the team's newest completed experiment (a simulated twin's run
+    counts for the station it is the twin of, whose baseline it ran); its current calibration
+    baseline (app/stations/calibration.py) gives k, ωn, ζ or the lag 2ζ/ωn. None when the team
+    has no such run or the station was never calibrated: the question's ``expected`` applies.
     """
-    return None
+    row = db.execute(
+        select(Run.station_id, Run.twin_of_station_id)
+        .where(
+            Run.team_id == worksheet.team_id,
+            Run.status == RunStatus.COMPLETED,
+            Run.purpose == RunPurpose.EXPERIMENT,
+            (Run.station_id.is_not(None)) | (Run.twin_of_station_id.is_not(None)),
+        )
+        .order_by(Run.id.desc())
+        .limit(1)
+    ).first()
+    if row is None:
+        return None
+    station_id = row.twin_of_station_id if row.twin_of_station_id is not None else row.station_id
+    model = calibration.baseline(db, station_id=station_id)
+    if model is None:
+        return None
+    values = {
+        TruthSource.PLANT_K: model.k,
+        TruthSource.PLANT_WN: model.wn_rad_s,
+        TruthSource.PLANT_ZETA: model.zeta,
+        TruthSource.PLANT_LAG: 2.0 * model.zeta / model.wn_rad_s,
+    }
+    return float(values[quantity])
 
 
 def expected_number(db: Session, *, worksheet: Worksheet, question: NumberQuestion) -> float | None:

@@ -104,7 +104,7 @@ def test_system_runs_go_first_even_on_stations_out_of_service(
         check = _queue(db, app, s01, RunPurpose.HEALTH)
         calibrate = _queue(db, app, s02, RunPurpose.CALIBRATION)
         db.commit()
-    claimed = dispatcher._claim({s01, s02})
+    claimed, _retry = dispatcher._claim({s01, s02})
     assert sorted((a.run_id, a.station_id) for a in claimed) == [(check, s01), (calibrate, s02)]
     with app.state.sessions() as db:
         assert [db.get(Run, r).status for r in students] == ["queued", "queued"]
@@ -115,7 +115,7 @@ def test_system_runs_go_first_even_on_stations_out_of_service(
         db.get(Run, calibrate).status = "completed"
         waiting = _queue(db, app, s02, RunPurpose.HEALTH)
         db.commit()
-    assert dispatcher._claim({s02}) == []
+    assert dispatcher._claim({s02})[0] == []
     with app.state.sessions() as db:
         assert db.get(Run, waiting).status == "queued"
 

@@ -187,16 +187,20 @@ def test_health_check_faults_an_unplugged_motor_and_returns_it_when_fixed(
     assert faulted["status"] == "faulted"
     assert faulted["status_reason"].startswith("health check: no motion")
     assert faulted["health"]["ok"] is False
-    stuck = httpx.post(
+    refused = httpx.post(
         f"{server.base_url}/api/v1/runs", json={**PULSE_RUN, "station_id": s01}, headers=alice
-    ).json()
+    )
+    assert refused.status_code == 409 and "faulted: health check" in refused.json()["detail"]
     motor.plant.set_fault(Fault.NONE)
     back = _wait_station(server, teacher, s01, lambda s: s["fault_reason"] is None)
     assert back["health"]["ok"] is True
     assert back["health"]["detail"].startswith("gain ")
-    wait_for_run(server.base_url, alice, stuck["id"], {"completed"}, 30)  # served after all
+    served = httpx.post(
+        f"{server.base_url}/api/v1/runs", json={**PULSE_RUN, "station_id": s01}, headers=alice
+    ).json()
+    wait_for_run(server.base_url, alice, served["id"], {"completed"}, 30)  # back in service
     mine = [r["id"] for r in _get(server, alice, "/runs?limit=500")]
-    assert mine == [stuck["id"]]
+    assert mine == [served["id"]]
     assert httpx.get(f"{server.base_url}/api/v1/runs/{check['id']}", headers=alice).status_code == (
         404
     )

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 import pytest
 from numpy.testing import assert_allclose
@@ -57,6 +59,19 @@ def test_settling_formula_advice_gives_the_wrong_wn() -> None:
     assert "27.7" in advice.message
     assert_allclose(4.6 / speed_metrics(1.0, 40.0).settling_s, 27.72, atol=0.01)
     assert formula_advice(0.5, 40.0) == []
+
+
+@pytest.mark.parametrize("zeta", [2.0, 20.0, 100.0])
+def test_heavily_overdamped_speed_is_first_order(zeta: float) -> None:
+    """Far past ζ = 1 (a fit may stop at its bound ζ = 20) the slow pole dominates: the speed
+    rises 10–90 % in ln 9·τ and settles to 1 % in ln 100·τ, τ = 1/(ωn(ζ − √(ζ² − 1)));
+    the advice is still given (it once failed to find the 90 % crossing)."""
+    wn = 40.0
+    tau = 1.0 / (wn * (zeta - math.sqrt(zeta**2 - 1.0)))
+    metrics = speed_metrics(zeta, wn)
+    assert_allclose(metrics.rise_s, math.log(9.0) * tau, rtol=0.02 if zeta < 10 else 1e-3)
+    assert_allclose(metrics.settling_s, math.log(100.0) * tau, rtol=0.06 if zeta < 10 else 2e-3)
+    assert len(formula_advice(zeta, wn)) == 1
 
 
 def test_ramp_asymptote_lags_by_2_zeta_over_wn() -> None:

@@ -10,6 +10,7 @@ from fastapi import FastAPI
 from fastapi.testclient import TestClient
 
 from app.core.db import utcnow
+from app.stations.models import StationCalibration
 from app.worksheets.models import Worksheet
 from tests.app.worksheets.support import (
     WORKSHEETS,
@@ -221,3 +222,43 @@ def test_immediate_feedback_when_the_instructor_allows_it(client: TestClient, ca
     assert answers["k"]["correct"] is True  # within 15 % of 8.34
     assert answers["wn"]["correct"] is False  # 40 rad/s ± 25 %
     assert answers["output_shape"]["correct"] is True
+
+
+def test_numbers_are_checked_against_the_stations_calibration(
+    client: TestClient, app: FastAPI, lab: Lab, cast: Cast
+) -> None:
+    """Once the team has run on a calibrated station, k and ωn are checked against that
+    station's baseline (a worn motor with k = 6.0), not against the paper's 8.34."""
+    templates = client.get(
+        f"/api/v1/courses/{cast.course_id}/worksheet-templates", headers=cast["prof"]
+    ).json()
+    lab1 = next(t for t in templates if t["lab"] == 1)
+    content = {k: lab1[k] for k in ("title", "intro", "due_minutes", "sections")}
+    reply = client.put(
+        f"/api/v1/worksheet-templates/{lab1['id']}",
+        json={**content, "immediate_feedback": True},
+        headers=cast["prof"],
+    )
+    assert reply.status_code == 200, reply.text
+    ws = open_lab(client, cast["alice"])
+    first = save(client, cast["alice"], ws["id"], {"k": 8.1}, base=0).json()
+    assert first["answers"]["k"]["correct"] is True  # no run yet: the paper's 8.34 ± 15 %
+    stored_run(client, app, lab, cast["alice"])  # on S01
+    with app.state.sessions() as db:
+        db.add(
+            StationCalibration(
+                station_id=lab.station_ids["S01"],
+                k=6.0,
+                zeta=1.0,
+                wn_rad_s=30.0,
+                deadzone=0.0,
+                residual_rms_deg=0.5,
+            )
+        )
+        db.commit()
+    again = save(client, cast["alice"], ws["id"], {"k": 8.2, "wn": 31.0}, base=first["revision"])
+    answers = again.json()["answers"]
+    assert answers["k"]["correct"] is False  # 8.2 is not within 15 % of this motor's 6.0
+    assert answers["wn"]["correct"] is True  # 31 is within 25 % of its 30 rad/s
+    fixed = save(client, cast["alice"], ws["id"], {"k": 6.3}, base=again.json()["revision"])
+    assert fixed.json()["answers"]["k"]["correct"] is True
