@@ -10,6 +10,7 @@ from fastapi import APIRouter, Request
 from fastapi.responses import HTMLResponse, Response
 
 from app.core.deps import SessionDep
+from app.courses import access
 from app.web.router import page, session_user, to_login
 
 router = APIRouter(include_in_schema=False)
@@ -37,3 +38,17 @@ def course_page(request: Request, db: SessionDep, course_id: int) -> Response:
     if user is None:
         return to_login(request)
     return page(request, "course.html", user, course_id=course_id)
+
+
+@router.get("/courses/{course_id}/worksheets", response_class=HTMLResponse, response_model=None)
+def templates_page(request: Request, db: SessionDep, course_id: int) -> Response:
+    """The course's three lab forms, edited by its instructors (its assistants may look; others
+    get the 403 page)."""
+    user = session_user(request, db)
+    if user is None:
+        return to_login(request)
+    if access.staff_role(db, user=user, course_id=course_id) is None:
+        response = page(request, "forbidden.html", user)
+        response.status_code = 403
+        return response
+    return page(request, "worksheet-templates.html", user, course_id=course_id, active="review")

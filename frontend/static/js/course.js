@@ -1,8 +1,10 @@
 // A course's page: teams and groups for everyone in it; the class list with password resets and
-// token revocation for its staff; the class-list import for its instructors.
+// token revocation for its staff; the class-list import for its instructors; the staff card
+// (course-staff.js) and a link to the worksheet forms.
 
 import { api } from "./api.js";
 import { setupImport } from "./course-import.js";
+import { setupStaff } from "./course-staff.js";
 import { button, cell, copyText } from "./people-ui.js";
 
 const $ = (id) => document.getElementById(id);
@@ -92,6 +94,8 @@ async function start() {
   $("students-card").hidden = role === "student";
   $("import-card").hidden = role !== "instructor";
   if (role === "instructor") setupImport(courseId, reload);
+  $("course-links").hidden = role === "student";
+  setupStaff(courseId, role);
   $("reset-copy").addEventListener("click", () =>
     copyText($("reset-password").textContent, $("reset-copied"), $("reset-password")),
   );

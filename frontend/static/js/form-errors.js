@@ -15,9 +15,11 @@ export function clearErrors(form, box) {
 /** The input for an error location: exact, or ignoring a tagged union's tag ("reference.pulse.x"). */
 function inputFor(form, field) {
   const parts = field.split(".");
-  for (const input of form.querySelectorAll("[data-field]")) {
+  const inputs = [...form.querySelectorAll("[data-field]")];
+  const exact = inputs.find((input) => input.dataset.field === field);
+  if (exact) return exact;
+  for (const input of inputs) {
     const own = input.dataset.field.split(".");
-    if (own.join(".") === field) return input;
     if (own[0] === parts[0] && own.at(-1) === parts.at(-1) && own.length > 1) return input;
   }
   return null;

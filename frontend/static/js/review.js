@@ -139,6 +139,7 @@ async function load() {
   const lab = $("lab").value;
   $("gradebook").href = `/api/v1/courses/${course}/gradebook.csv?lab=${lab}`;
   $("runs-zip").href = `/api/v1/courses/${course}/worksheet-runs.zip?lab=${lab}`;
+  $("templates-link").href = `/courses/${course}/worksheets?lab=${lab}`;
   const list = await api(`/api/v1/worksheets?course_id=${course}&lab=${lab}`);
   const full = await Promise.all(list.map((w) => api(`/api/v1/worksheets/${w.id}`)));
   const shown = full.filter((w) => w.can_grade);
