@@ -45,7 +45,9 @@ def test_an_instructor_adds_and_removes_an_assistant(page: Page, live_server: Li
     assert [(s["username"], s["role"]) for s in staff.json()] == [("assistant", "assistant")]
 
     page.once("dialog", lambda dialog: dialog.accept())
-    page.locator('#staff tr[data-username="assistant"]').get_by_role("button", name="Remove").click()
+    page.locator('#staff tr[data-username="assistant"]').get_by_role(
+        "button", name="Remove"
+    ).click()
     expect(page.locator("#staff-status")).to_contain_text("no longer on the staff")
     expect(rows).to_have_count(0)
     staff = httpx.get(f"{live_server.base_url}/api/v1/courses/{course_id}/staff", headers=headers)

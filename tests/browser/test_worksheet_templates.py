@@ -69,7 +69,9 @@ def test_an_instructor_edits_lab_1s_form_and_a_student_sees_it(
 
     _field(angle, "tolerance").fill("0.1")
     _field(added, "prompt").fill(PROMPT)
-    added.locator('[data-field$=".options.0.label"]').fill("Yes, twice the amplitude gives twice the angle")
+    added.locator('[data-field$=".options.0.label"]').fill(
+        "Yes, twice the amplitude gives twice the angle"
+    )
     added.locator('[data-field$=".options.1.label"]').fill("No")
     _field(added, "expected").select_option("a")
     page.locator("#tpl-save").click()
@@ -84,7 +86,10 @@ def test_an_instructor_edits_lab_1s_form_and_a_student_sees_it(
     expect(_field(added, "expected")).to_have_value("a")
     saved = _lab1_template(live_server)
     questions = {q["key"]: q for s in saved["sections"] for q in s["questions"]}
-    assert (questions["pulse_angle"]["expected"], questions["pulse_angle"]["tolerance"]) == (420, 0.1)
+    assert (questions["pulse_angle"]["expected"], questions["pulse_angle"]["tolerance"]) == (
+        420,
+        0.1,
+    )
     assert questions["choice_1"]["options"][0]["key"] == "a"
 
     student = browser.new_page(base_url=live_server.base_url)
