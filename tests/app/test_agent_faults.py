@@ -167,7 +167,7 @@ def test_the_server_restarts_mid_run_and_the_agent_delivers_the_run_once(
     body = {**PULSE_RUN, "duration_s": 4.0}
     station = StationConfig(token=lab.station_tokens["S01"], name="S01", backoff_max_s=0.3)
     with serve(settings_for(db_url), port=port) as server:
-        agents = Agents(server.ws_url, [station])
+        agents: Agents | None = Agents(server.ws_url, [station])
         wait_online(server, 1)
         staff = bearer(server.base_url, "instructor", "instructor")
         run_id = submit(server, staff, body)
@@ -181,8 +181,9 @@ def test_the_server_restarts_mid_run_and_the_agent_delivers_the_run_once(
             wait_live_samples(server, run_id, 20)  # streaming live to the new server
             wait_for_run(server.base_url, staff, run_id, {"completed"}, 15)
             first = stored(server, staff, run_id)
-            agents.stop()
-            agents = None
+            running, agents = agents, None
+            if running is not None:
+                running.stop()
             ack = asyncio.run(_deliver_again(server, lab.station_tokens["S01"], run_id))
             second = stored(server, staff, run_id)
             final = read_run(server.base_url, staff, run_id)

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from typing import Any
 
-import httpx
+import httpx2
 import pytest
 from fastapi import FastAPI
 from fastapi.testclient import TestClient
@@ -38,7 +38,7 @@ def staff(client: TestClient) -> dict[str, str]:
 
 def _import(
     client: TestClient, course_id: int, text: str | bytes, headers: dict[str, str], **params: Any
-) -> httpx.Response:
+) -> httpx2.Response:
     body = text.encode() if isinstance(text, str) else text
     return client.post(
         f"/api/v1/courses/{course_id}/import",
@@ -143,7 +143,7 @@ def test_an_update_changes_names_and_places_but_never_passwords(
     )
 
 
-def _problems(reply: httpx.Response) -> list[tuple[int, str | None, str]]:
+def _problems(reply: httpx2.Response) -> list[tuple[int, str | None, str]]:
     assert reply.status_code == 422, reply.text
     return [(d["line"], d["field"], d["type"]) for d in reply.json()["detail"]]
 

@@ -103,7 +103,8 @@ def _wait_station(
         time.sleep(0.05)
         found = _get(server, headers, f"/stations/{station_id}")
     assert wanted(found), f"station never reached the state wanted: {found}"
-    return found
+    station: dict[str, Any] = found
+    return station
 
 
 def test_calibration_stores_the_fitted_baseline(station: tuple[LiveServer, Lab]) -> None:

@@ -7,7 +7,7 @@ import io
 
 import httpx
 import pytest
-from playwright.sync_api import Page, expect
+from playwright.sync_api import FilePayload, Page, expect
 
 from tests.browser.helpers import download, log_in
 from tests.support.live import LiveServer
@@ -20,7 +20,7 @@ pp_cleo;Cleo Page;;D;
 """
 
 
-def _file(data: bytes) -> dict[str, object]:
+def _file(data: bytes) -> FilePayload:
     return {"name": "class.csv", "mimeType": "text/csv", "buffer": data}
 
 
