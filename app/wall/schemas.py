@@ -46,8 +46,40 @@ class WallQueue(BaseModel):
     any_station: int
 
 
+class SessionTeam(BaseModel):
+    """A team assigned to a session on now: its station, whether it has run something in the
+    session and whether it has handed in the lab's worksheet."""
+
+    id: int
+    name: str
+    station_id: int
+    station: str
+    ran: bool
+    submitted: bool
+
+
+class SessionOnNow(BaseModel):
+    """A lab session on now (see ``app.wall.sessions``): which course, group and lab, until
+    when (``minutes_left``, rounded up), its teams and how many have run and handed in, and
+    the runs queued for its stations."""
+
+    id: int
+    course: str
+    group: str
+    lab: int
+    title: str | None
+    starts_at: datetime
+    ends_at: datetime
+    minutes_left: int
+    teams: list[SessionTeam]
+    teams_ran: int
+    teams_submitted: int
+    queued: int
+
+
 class SessionProgress(BaseModel):
-    """How far the lab has got (today, until lab sessions plug in: see ``session_progress``).
+    """How far the lab has got: today's totals and the lab sessions on now (``sessions``,
+    empty when none is on; the wall then shows the totals).
 
     ``title`` names the span counted (e.g. "Today"); runs finished in it by outcome; runs active
     and queued now; teams that started a run in it.
@@ -60,6 +92,7 @@ class SessionProgress(BaseModel):
     runs_active: int
     runs_queued: int
     teams_started: int
+    sessions: list[SessionOnNow] = []
 
 
 class WallSnapshot(BaseModel):

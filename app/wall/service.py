@@ -12,6 +12,7 @@ from app.courses.models import Team
 from app.runs.models import Run, RunStatus
 from app.stations import service as stations
 from app.stations.models import Station
+from app.wall import sessions as lab_sessions
 from app.wall.schemas import SessionProgress, WallQueue, WallRun, WallSnapshot, WallStation
 
 ACTIVE_NOW = (RunStatus.ASSIGNED, RunStatus.RUNNING)
@@ -107,10 +108,9 @@ def start_of_today(now: datetime) -> datetime:
 def session_progress(db: Session, *, now: datetime) -> SessionProgress:
     """The lab session's progress, as the wall's header shows it.
 
-    This is where lab sessions plug in: once they exist, count the current session's runs and
-    its teams (and say which session in ``title``). Until then the span is today (from local
-    midnight): runs finished today by outcome, runs active and queued now, and the teams that
-    started a run today.
+    Today's totals (from local midnight): runs finished today by outcome, runs active and
+    queued now, the teams that started a run today; and each lab session on now with its
+    teams' progress (``app.wall.sessions``).
     """
     since = start_of_today(now)
     finished = _count_by_status(db, Run.finished_at >= since)
@@ -128,4 +128,5 @@ def session_progress(db: Session, *, now: datetime) -> SessionProgress:
         runs_active=sum(int(current.get(s, 0)) for s in ACTIVE_NOW),
         runs_queued=int(current.get(RunStatus.QUEUED, 0)),
         teams_started=int(teams or 0),
+        sessions=lab_sessions.on_now(db, now=now),
     )

@@ -53,8 +53,9 @@ class WorksheetTemplate(Base):
 class Worksheet(Base):
     """A team's copy of a lab's form, with its deadline and state.
 
-    ``session_id`` is the lab session (calendar) the worksheet belongs to, linked on merge: it
-    has no foreign key yet; :mod:`app.worksheets.sessions` is the one place that reads it.
+    ``session_id`` is the lab session (calendar) the worksheet belongs to (None when its group
+    had no session for the lab, or the session was deleted); :mod:`app.worksheets.sessions` is
+    the one place that chooses and reads it.
     """
 
     __tablename__ = "worksheets"
@@ -68,7 +69,7 @@ class Worksheet(Base):
     course_id: Mapped[int] = mapped_column(ForeignKey("courses.id", ondelete="CASCADE"), index=True)
     lab: Mapped[int] = mapped_column(Integer)
     session_id: Mapped[int | None] = mapped_column(
-        Integer, nullable=True, index=True, comment="lab session, linked on merge"
+        ForeignKey("lab_sessions.id", ondelete="SET NULL"), nullable=True, index=True
     )
     title: Mapped[str] = mapped_column(String(200))
     immediate_feedback: Mapped[bool] = mapped_column(Boolean, default=False)

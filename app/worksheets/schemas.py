@@ -29,8 +29,12 @@ class WorksheetOpen(_In):
 
     lab: int = Field(ge=1, le=3)
     team_id: int | None = None
-    due_at: datetime | None = Field(default=None, description="staff only; default: template")
-    session_id: int | None = Field(default=None, description="staff only; the lab session")
+    due_at: datetime | None = Field(
+        default=None, description="staff only; default: the session's end, else the template's"
+    )
+    session_id: int | None = Field(
+        default=None, description="staff only; default: the group's current or next session"
+    )
 
 
 class AnswersSave(_In):

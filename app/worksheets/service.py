@@ -75,7 +75,8 @@ def _existing(db: Session, *, team_id: int, lab: int) -> Worksheet | None:
 
 def open_worksheet(db: Session, *, user: User, body: WorksheetOpen) -> tuple[Worksheet, bool]:
     """The team's worksheet for ``body.lab`` and whether it was created now (from the course's
-    template, seeded from the paper on first use). Only staff set ``due_at``/``session_id``."""
+    template, seeded from the paper on first use), attached to its group's lab session (see
+    :mod:`app.worksheets.sessions`). Only staff set ``due_at``/``session_id``."""
     team = _team_for(db, user=user, team_id=body.team_id)
     if access.staff_role(db, user=user, course_id=team.course_id) is None:
         for name in ("due_at", "session_id"):
@@ -86,13 +87,21 @@ def open_worksheet(db: Session, *, user: User, body: WorksheetOpen) -> tuple[Wor
         return found, False
     template = templates.ensure(db, course_id=team.course_id, lab=body.lab)
     now = utcnow()
-    due = sessions.deadline(template=template, now=now, due_at=body.due_at)
+    session_id, due = sessions.attach(
+        db,
+        team=team,
+        lab=body.lab,
+        template=template,
+        now=now,
+        session_id=body.session_id,
+        due_at=body.due_at,
+    )
     ws = Worksheet(
         template_id=template.id,
         team_id=team.id,
         course_id=team.course_id,
         lab=body.lab,
-        session_id=body.session_id,
+        session_id=session_id,
         title=template.title,
         immediate_feedback=template.immediate_feedback,
         sections=template.sections,

@@ -14,6 +14,7 @@ from tests.browser.helpers import log_in
 from tests.support.api import bearer
 from tests.support.factories import make_lab
 from tests.support.live import LiveServer, free_port, serve, settings_for
+from tests.support.sessions import plan
 
 pytestmark = pytest.mark.browser
 SCREENSHOT = Path(tempfile.gettempdir()) / "wall.png"  # looked at by a person after a run
@@ -91,3 +92,22 @@ def test_the_wall_reconnects_by_itself_after_a_server_restart(page: Page, sqlite
         expect(page.locator("#ws-state")).to_have_attribute("data-state", "live", timeout=15_000)
         expect(page.locator("#tiles .tile")).to_have_count(2)
         expect(page.locator("#wall-queue")).to_have_text("Queue: 0 waiting")
+
+
+def test_the_wall_header_shows_the_session_on_now(page: Page, sqlite_url: str) -> None:
+    engine = make_engine(sqlite_url)
+    with make_sessionmaker(engine)() as db:
+        plan(db, make_lab(db), starts_h=-0.5)
+    engine.dispose()
+    with serve(settings_for(sqlite_url)) as server:
+        page.goto(f"{server.base_url}/login")
+        page.get_by_label("Username").fill("instructor")
+        page.get_by_label("Password").fill("instructor")
+        page.locator("#login").click()
+        page.goto(f"{server.base_url}/lab/wall")
+        line = page.locator("#wall-sessions .wall-session")
+        expect(line).to_have_count(1)
+        expect(line).to_contain_text("T G · lab 1")
+        expect(line).to_contain_text("min left · ran 0/2 · handed in 0/2 · 0 queued")
+        expect(line.locator(".wall-team")).to_have_text(["A@S01", "B@S02"])
+        expect(page.locator("#wall-progress")).to_be_hidden()

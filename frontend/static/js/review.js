@@ -1,13 +1,15 @@
 // The review page: a lab's worksheets side by side (one column per team, questions in the same
 // order), each answer with its automatic check and its evidence drawn from the stored runs,
 // points / comment / "matched" per question, save and return; the gradebook and zip links, and
-// the paper's figures per group.
+// the paper's figures per group. A session picker (the course's sessions of the lab) narrows
+// all of it to one lab session.
 
 import { api } from "./api.js";
 import { evidencePlot } from "./evidence-plot.js";
 import { describe, el, modelLabel, runLabel } from "./worksheet-fields.js";
 
 const $ = (id) => document.getElementById(id);
+const sessionQuery = () => ($("session").value ? `&session_id=${$("session").value}` : "");
 const pct = (share) => (share == null ? "–" : `${Math.round(share * 100)} %`);
 
 function setError(message) {
@@ -125,7 +127,7 @@ function card(ws) {
 async function loadAnalytics() {
   const course = $("course").value;
   if (!course) return;
-  const report = await api(`/api/v1/courses/${course}/worksheet-analytics?lab=${$("lab").value}`);
+  const report = await api(`/api/v1/courses/${course}/worksheet-analytics?lab=${$("lab").value}${sessionQuery()}`);
   $("analytics").tBodies[0].replaceChildren(...[...report.groups, report.total].map((g) => el("tr", {},
     el("th", { scope: "row", text: g.group_name }), el("td", { className: "num", text: g.teams }),
     el("td", { className: "num", text: g.submitted }), el("td", { className: "num", text: pct(g.finished_in_time_share) }),
@@ -133,15 +135,33 @@ async function loadAnalytics() {
     el("td", { className: "num", text: g.time_on_task_median_min == null ? "–" : `${g.time_on_task_median_min} min` }))));
 }
 
+// The course's sessions of the chosen lab, keeping the choice when it is still listed.
+async function loadSessions() {
+  const picker = $("session");
+  const kept = picker.value;
+  const lab = Number($("lab").value);
+  let sessions = [];
+  try {
+    sessions = (await api(`/api/v1/sessions?course_id=${$("course").value}`)).filter((s) => s.lab === lab);
+  } catch {
+    sessions = []; // no calendar for this course: everything, unfiltered
+  }
+  const when = (s) => new Date(s.starts_at).toLocaleString([], { dateStyle: "short", timeStyle: "short" });
+  picker.replaceChildren(el("option", { value: "", text: "All sessions" }),
+    ...sessions.map((s) => el("option", { value: s.id, text: `${s.group_name} · ${when(s)}${s.title ? ` · ${s.title}` : ""}` })));
+  picker.value = sessions.some((s) => String(s.id) === kept) ? kept : "";
+}
+
 async function load() {
   setError("");
   const course = $("course").value;
   const lab = $("lab").value;
-  $("gradebook").href = `/api/v1/courses/${course}/gradebook.csv?lab=${lab}`;
-  $("runs-zip").href = `/api/v1/courses/${course}/worksheet-runs.zip?lab=${lab}`;
+  const session = $("session").value;
+  $("gradebook").href = `/api/v1/courses/${course}/gradebook.csv?lab=${lab}${sessionQuery()}`;
+  $("runs-zip").href = `/api/v1/courses/${course}/worksheet-runs.zip?lab=${lab}${sessionQuery()}`;
   const list = await api(`/api/v1/worksheets?course_id=${course}&lab=${lab}`);
   const full = await Promise.all(list.map((w) => api(`/api/v1/worksheets/${w.id}`)));
-  const shown = full.filter((w) => w.can_grade);
+  const shown = full.filter((w) => w.can_grade && (!session || w.session_id === Number(session)));
   $("submissions").replaceChildren(...(shown.length ? shown.map(card) : [el("p", { className: "hint", text: "No worksheets for this lab yet." })]));
   $("review-state").textContent = `${shown.filter((w) => w.status !== "open").length} of ${shown.length} handed in`;
   await loadAnalytics();
@@ -159,7 +179,10 @@ async function start() {
     }
     $("course").replaceChildren(...courses.map((c) => el("option", { value: c, text: `Course ${c}` })));
     if (wanted) $("course").value = wanted;
-    for (const s of [$("course"), $("lab")]) s.addEventListener("change", () => load().catch((e) => setError(e.message)));
+    const reload = (sessions) => (sessions ? loadSessions() : Promise.resolve()).then(load).catch((e) => setError(e.message));
+    for (const s of [$("course"), $("lab")]) s.addEventListener("change", () => reload(true));
+    $("session").addEventListener("change", () => reload(false));
+    await loadSessions();
     await load();
   } catch (err) {
     setError(err.message);

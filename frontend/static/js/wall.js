@@ -30,6 +30,42 @@ function header(snapshot) {
   $("wall-progress").textContent =
     `${p.title}: ${p.runs_completed} completed · ${p.runs_failed} failed or interrupted · ` +
     `${p.runs_active} active · ${p.runs_queued} queued · ${teams} ran something`;
+  const on = p.sessions || [];
+  $("wall-progress").hidden = on.length > 0;
+  $("wall-sessions").hidden = on.length === 0;
+  $("wall-sessions").replaceChildren(...on.map(sessionLine));
+}
+
+const hhmm = (iso) =>
+  new Date(iso).toLocaleTimeString([], { hour: "2-digit", minute: "2-digit" });
+
+// One session on now: what, until when, and its teams (station, ran ▶, handed in ✓).
+function sessionLine(s) {
+  const line = document.createElement("p");
+  line.className = "wall-session";
+  line.dataset.sessionId = String(s.id);
+  const n = s.teams.length;
+  const what = document.createElement("strong");
+  what.textContent = `${s.course} ${s.group} · lab ${s.lab}`;
+  const facts = document.createElement("span");
+  facts.className = "wall-session-facts";
+  facts.textContent =
+    ` ${hhmm(s.starts_at)}–${hhmm(s.ends_at)} · ${s.minutes_left} min left · ` +
+    `ran ${s.teams_ran}/${n} · handed in ${s.teams_submitted}/${n} · ${s.queued} queued`;
+  line.append(what, facts);
+  for (const team of s.teams) {
+    const chip = document.createElement("span");
+    chip.className = "wall-team";
+    chip.dataset.ran = String(team.ran);
+    chip.dataset.submitted = String(team.submitted);
+    const marks = `${team.ran ? " ▶" : ""}${team.submitted ? " ✓" : ""}`;
+    chip.textContent = `${team.name}@${team.station}${marks}`;
+    chip.title =
+      `${team.ran ? "has run" : "no run yet"}, ` +
+      `${team.submitted ? "worksheet handed in" : "worksheet not handed in"}`;
+    line.append(" ", chip);
+  }
+  return line;
 }
 
 function stations(snapshot, receivedAt) {

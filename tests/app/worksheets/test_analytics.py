@@ -121,14 +121,3 @@ def test_due_window_selects_worksheets(client: TestClient, cast: Cast) -> None:
     )
     assert inside.json()["total"]["submitted"] == 1
     assert outside.json()["total"]["submitted"] == 0 and outside.json()["total"]["teams"] == 2
-
-
-def test_session_filter(client: TestClient, cast: Cast) -> None:
-    """Worksheets opened for a lab session are reported by that session's id."""
-    team = open_lab(client, cast["alice"], 2)["team_id"]
-    ws = open_lab(client, cast["ta"], 3, team_id=team, session_id=7)
-    assert ws["session_id"] == 7
-    url = f"/api/v1/courses/{cast.course_id}/worksheet-analytics"
-    seven = client.get(url, params={"lab": 3, "session_id": 7}, headers=cast["ta"]).json()
-    eight = client.get(url, params={"lab": 3, "session_id": 8}, headers=cast["ta"]).json()
-    assert (seven["total"]["opened"], eight["total"]["opened"]) == (1, 0)

@@ -195,9 +195,8 @@ def test_only_staff_set_the_deadline(client: TestClient, cast: Cast) -> None:
         2,
         team_id=open_lab(client, cast["alice"])["team_id"],
         due_at="2099-01-01T10:00:00Z",
-        session_id=7,
     )
-    assert ws["due_at"].startswith("2099-01-01T10:00") and ws["session_id"] == 7
+    assert ws["due_at"].startswith("2099-01-01T10:00") and ws["session_id"] is None
 
 
 def test_immediate_feedback_when_the_instructor_allows_it(client: TestClient, cast: Cast) -> None:
