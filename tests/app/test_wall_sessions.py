@@ -71,8 +71,8 @@ def test_the_snapshot_reports_the_session_on_now(
     submit_lab1(client.post, alice)
     after = client.get("/api/v1/wall", headers=staff).json()["progress"]
     [s] = after["sessions"]
-    teams = [(t["name"], t["ran"], t["submitted"]) for t in s["teams"]]
-    assert teams == [("A", True, True), ("B", False, False)]
+    progress = [(t["name"], t["ran"], t["submitted"]) for t in s["teams"]]
+    assert progress == [("A", True, True), ("B", False, False)]
     assert (s["teams_ran"], s["teams_submitted"], s["queued"]) == (1, 1, 0)
     assert after["runs_completed"] == 2  # today's totals are still there
 

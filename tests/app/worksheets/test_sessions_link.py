@@ -53,7 +53,8 @@ def _ends_at(app: FastAPI, session_id: int) -> datetime:
     with app.state.sessions() as db:
         row = db.get(LabSession, session_id)
         assert row is not None
-        return row.ends_at
+        ends: datetime = row.ends_at
+        return ends
 
 
 def _at(text: str) -> datetime:
@@ -95,7 +96,9 @@ def test_no_session_to_come_keeps_the_templates_deadline(
     _session(app, group_id=groups["X"], lab=3, starts=-3)
     late = open_lab(client, cast["alice"], 3)
     with app.state.sessions() as db:
-        db.get(Team, groups["B"]).group_id = None  # type: ignore[union-attr]
+        team = db.get(Team, groups["B"])
+        assert team is not None
+        team.group_id = None
         db.commit()
     lonely = open_lab(client, cast["carol"], 3)
     for ws in (late, lonely):
