@@ -122,19 +122,17 @@ def labs_page(request: Request, db: SessionDep, number: int) -> Response:
 @router.get("/instructor", response_class=HTMLResponse, response_model=None)
 def instructor_page(request: Request, db: SessionDep) -> Response:
     """The instructor's view of every station and its status."""
-    user = _session_user(request, db)
-    if user is None:
-        return _to_login(request)
-    if not user.is_staff:
-        response = _page(request, "forbidden.html", user)
-        response.status_code = 403
-        return response
-    return _page(request, "instructor.html", user)
+    return _staff_page(request, db, "instructor.html")
 
 
 @router.get("/lab/wall", response_class=HTMLResponse, response_model=None)
 def wall_page(request: Request, db: SessionDep) -> Response:
     """The instructor's lab wall: every station live on one page (staff only)."""
+    return _staff_page(request, db, "wall.html")
+
+
+def _staff_page(request: Request, db: SessionDep, template: str) -> Response:
+    """``template`` for lab staff; the login page for nobody, the 403 page for anyone else."""
     user = _session_user(request, db)
     if user is None:
         return _to_login(request)
@@ -142,7 +140,7 @@ def wall_page(request: Request, db: SessionDep) -> Response:
         response = _page(request, "forbidden.html", user)
         response.status_code = 403
         return response
-    return _page(request, "wall.html", user)
+    return _page(request, template, user)
 
 
 @router.get("/labs/{number}/worksheet", response_class=HTMLResponse, response_model=None)

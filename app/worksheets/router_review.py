@@ -5,7 +5,7 @@ from __future__ import annotations
 from datetime import datetime
 from typing import Annotated
 
-from fastapi import APIRouter, Query
+from fastapi import APIRouter, Depends, Query
 from fastapi.responses import PlainTextResponse, StreamingResponse
 
 from app.core.deps import CurrentUser, FactoryDep, SessionDep
@@ -26,7 +26,11 @@ def _selection(
     due_to: datetime | None = None,
     session_id: int | None = None,
 ) -> Selection:
+    """The worksheets a review export covers, from the path and the query."""
     return Selection(course_id, lab, group_id, due_from, due_to, session_id)
+
+
+SelectionDep = Annotated[Selection, Depends(_selection)]
 
 
 @router.put("/worksheets/{worksheet_id}/grades", response_model=WorksheetRead)
@@ -64,19 +68,11 @@ def reopen_worksheet(
     responses={200: {"content": {"text/csv": {}}, "description": "one row per team and lab"}},
 )
 def read_gradebook(
-    course_id: int,
-    db: SessionDep,
-    user: CurrentUser,
-    lab: Lab = None,
-    group_id: int | None = None,
-    due_from: datetime | None = None,
-    due_to: datetime | None = None,
-    session_id: int | None = None,
+    course_id: int, sel: SelectionDep, db: SessionDep, user: CurrentUser
 ) -> PlainTextResponse:
     """The gradebook: team, group, members, state, deadline, points per question, total."""
     access.require_course(db, user=user, course_id=course_id)
-    sel = _selection(course_id, lab, group_id, due_from, due_to, session_id)
-    name = f"gradebook-course{course_id}{f'-lab{lab}' if lab else ''}.csv"
+    name = f"gradebook-course{course_id}{f'-lab{sel.lab}' if sel.lab else ''}.csv"
     return PlainTextResponse(
         exports.gradebook(db, sel=sel),
         media_type="text/csv",
@@ -90,22 +86,12 @@ def read_gradebook(
     responses={200: {"content": {"application/zip": {}}, "description": "manifest + CSVs"}},
 )
 def read_runs_zip(
-    course_id: int,
-    db: SessionDep,
-    factory: FactoryDep,
-    user: CurrentUser,
-    lab: Lab = None,
-    group_id: int | None = None,
-    due_from: datetime | None = None,
-    due_to: datetime | None = None,
-    session_id: int | None = None,
+    course_id: int, sel: SelectionDep, db: SessionDep, factory: FactoryDep, user: CurrentUser
 ) -> StreamingResponse:
     """Every run cited by the selected worksheets: a CSV per run and ``manifest.csv``."""
     access.require_course(db, user=user, course_id=course_id)
-    entries = exports.cited_runs(
-        db, sel=_selection(course_id, lab, group_id, due_from, due_to, session_id)
-    )
-    name = f"runs-course{course_id}{f'-lab{lab}' if lab else ''}.zip"
+    entries = exports.cited_runs(db, sel=sel)
+    name = f"runs-course{course_id}{f'-lab{sel.lab}' if sel.lab else ''}.zip"
     return StreamingResponse(
         exports.stream_zip(factory, entries),
         media_type="application/zip",
