@@ -30,7 +30,8 @@ from typing import Any, Literal
 
 import numpy as np
 
-from hardware.control.runtime_kernels import Kernel, Law, Respond, kernel_for, tabulate
+from hardware.control.reference_tables import tabulate
+from hardware.control.runtime_kernels import Kernel, Law, Respond, kernel_for
 from hardware.control.spec import FloatArray, RunSpec
 
 Outcome = Literal["completed", "failed", "stopped", "interrupted"]

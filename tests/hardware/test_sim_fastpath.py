@@ -16,9 +16,9 @@ from typing import Any
 import numpy as np
 import pytest
 
+from hardware.control.reference_tables import tabulate
 from hardware.control.references import Chirp, Pulse, Ramp, Reference, Sine, Step
 from hardware.control.runtime import ControllerRuntime, dot, samples_to_columns
-from hardware.control.runtime_kernels import tabulate
 from hardware.control.spec import Limits, LtiController, RunSpec
 from hardware.sim.battery import BatteryParams
 from hardware.sim.friction import FrictionParams
