@@ -25,7 +25,7 @@ install: $(RUN_STAMP)
 run: $(RUN_STAMP)
 	$(BIN)/nxtlab demo
 
-## Lint, types and the whole pytest suite (browser tests included).
+## Lint, types and the whole pytest suite (browser tests included), on every core.
 test: $(TEST_STAMP) lint typecheck pytest
 
 lint: $(TEST_STAMP)
@@ -35,8 +35,11 @@ lint: $(TEST_STAMP)
 typecheck: $(TEST_STAMP)
 	$(BIN)/mypy app hardware tests
 
+# pytest-xdist: one worker per core (each with its own databases and ports); the 20 slowest
+# tests are listed before the summary. PYTEST_WORKERS=0 runs everything in one process.
+PYTEST_WORKERS ?= logical
 pytest: $(TEST_STAMP)
-	$(BIN)/pytest
+	$(BIN)/pytest -n $(PYTEST_WORKERS) --dist worksteal --durations=20
 
 bench: $(TEST_STAMP)
 	$(BIN)/python bench/fanout.py

@@ -127,8 +127,10 @@ def _db_upgrade(_args: argparse.Namespace) -> int:
 
 def _seed(args: argparse.Namespace) -> int:
     from app.core.db import make_engine, make_sessionmaker, transaction
+    from app.core.security import configure_password_hashing
     from app.demo import rotate_station_tokens, seed, write_stations_file
 
+    configure_password_hashing(get_settings().password_hash_cost)
     engine = make_engine(get_settings().database_url)
     with transaction(make_sessionmaker(engine)) as db:
         created = seed(db)

@@ -17,6 +17,7 @@ from starlette.middleware.sessions import SessionMiddleware
 from app.core.db import make_engine, make_sessionmaker
 from app.core.deps import get_current_user
 from app.core.errors import install_error_handlers
+from app.core.security import configure_password_hashing
 from app.core.settings import Settings
 from app.courses.import_router import router as course_import_router
 from app.courses.people_router import router as people_router
@@ -97,6 +98,7 @@ def create_app(settings: Settings) -> FastAPI:
     app = FastAPI(title="nxtlab", version="0.1.0", docs_url="/docs")
     app.router.lifespan_context = _lifespan(app)
     app.state.settings = settings
+    configure_password_hashing(settings.password_hash_cost)
     app.state.engine = make_engine(settings.database_url)
     app.state.sessions = make_sessionmaker(app.state.engine)
     app.state.hub = Hub(max_frames=settings.viewer_queue_frames)

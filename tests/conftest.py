@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import asyncio
 from collections.abc import Iterator
 
 import pytest
@@ -10,6 +11,7 @@ from fastapi.testclient import TestClient
 from sqlalchemy.orm import Session
 
 from app.core.db import make_engine, make_sessionmaker, transaction
+from app.core.security import LOGIN_COST, HashCost, configure_password_hashing
 from app.core.settings import Settings
 from app.demo import rotate_station_tokens, seed
 from app.main import create_app
@@ -17,6 +19,8 @@ from hardware.station.agent import StationConfig
 from tests.support import databases
 from tests.support.factories import Lab, make_lab
 from tests.support.live import Agents, LiveServer, serve, settings_for, wait_online
+
+pytest_plugins = ["tests.support.leaks", "pytester"]
 
 
 @pytest.fixture(scope="session")
@@ -52,8 +56,14 @@ def sqlite_url(sqlite_factory: databases.SqliteFactory) -> str:
 
 
 @pytest.fixture
-def settings(db_url: str) -> Settings:
-    """Test settings on the parametrized database."""
+def settings(db_url: str, request: pytest.FixtureRequest) -> Settings:
+    """Test settings on the parametrized database (argon2 at its minimum cost unless the test is
+    marked ``real_password_hashing``)."""
+    if request.node.get_closest_marker("real_password_hashing") is not None:
+        cost = LOGIN_COST
+        return settings_for(
+            db_url, password_hash_time_cost=cost.time_cost, password_hash_memory_kib=cost.memory_kib
+        )
     return settings_for(db_url)
 
 
@@ -114,6 +124,13 @@ def live_server(live_server_fixture_db: str) -> Iterator[LiveServer]:
             agents.stop()
 
 
+def pytest_configure(config: pytest.Config) -> None:
+    """Hash passwords at argon2's minimum cost from the start, as ``settings_for`` configures
+    every test app: factories that write users before an app exists need not pay the login cost
+    (tests marked ``real_password_hashing`` get the real one)."""
+    configure_password_hashing(HashCost(time_cost=1, memory_kib=8))
+
+
 def pytest_addoption(parser: pytest.Parser) -> None:
     """``--run-hardware=LINK`` (repeatable) opts in to the tests on a real brick."""
     parser.addoption(
@@ -133,7 +150,24 @@ def pytest_generate_tests(metafunc: pytest.Metafunc) -> None:
         metafunc.parametrize("hardware_link", links, ids=[str(link) for link in links])
 
 
+@pytest.fixture(autouse=True)
+def _no_borrowed_event_loop(request: pytest.FixtureRequest) -> Iterator[None]:
+    """Hide Playwright's event loop from the tests that are not browser tests.
+
+    Playwright's sync API keeps its loop marked as running in the main thread from the first
+    browser test to the end of the session, so a later ``asyncio.run`` in that worker would
+    refuse to start. pytest-xdist may hand a worker other tests after a browser test."""
+    if request.node.get_closest_marker("browser") is not None:
+        yield
+        return
+    borrowed = asyncio._get_running_loop()
+    asyncio._set_running_loop(None)
+    try:
+        yield
+    finally:
+        asyncio._set_running_loop(borrowed)
+
+
 def pytest_collection_modifyitems(items: list[pytest.Item]) -> None:
-    """Run the browser tests last: Playwright's sync API leaves an event loop running in the
-    main thread for the rest of the session, and other tests call ``asyncio.run``."""
+    """Run the browser tests last (each worker's share of them after its other tests)."""
     items.sort(key=lambda item: item.get_closest_marker("browser") is not None)

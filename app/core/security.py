@@ -6,38 +6,82 @@ import hashlib
 import hmac
 import secrets
 import threading
+from dataclasses import dataclass
 
 from argon2 import PasswordHasher
 from argon2.exceptions import InvalidHashError, VerificationError
 
-_hasher = PasswordHasher()
-# Passwords the server generates (class-list imports, resets) are random with ~60 bits of entropy:
-# OWASP's lighter argon2id profile (19 MiB, 2 passes) is ample for them and 6x faster, so a class
-# of 120 is imported in about a second. The owner's first login rehashes with ``_hasher``.
-_generated_hasher = PasswordHasher(time_cost=2, memory_cost=19 * 1024, parallelism=1)
+
+@dataclass(frozen=True)
+class HashCost:
+    """An argon2id cost: passes and memory [KiB]."""
+
+    time_cost: int
+    memory_kib: int
+
+
+LOGIN_COST = HashCost(time_cost=3, memory_kib=64 * 1024)
+"""The default for passwords people choose (argon2-cffi's RFC 9106 low-memory profile)."""
+GENERATED_COST = HashCost(time_cost=2, memory_kib=19 * 1024)
+"""Passwords the server generates (class-list imports, resets) are random with ~60 bits of
+entropy: OWASP's lighter argon2id profile is ample for them and 6x faster, so a class of 120 is
+imported in about a second. The owner's first login rehashes with the login cost."""
 _UNAMBIGUOUS_LETTERS = "abcdefghjkmnpqrstuvwxyz23456789"  # no 0/o, 1/l/i to misread on paper
-# Each argon2 hash holds 64 MiB while it runs: a class logging in at once must not multiply that
-# by the worker-thread count.
+# Each argon2 hash holds its memory cost while it runs: a class logging in at once must not
+# multiply that by the worker-thread count.
 _HASH_SLOTS = threading.BoundedSemaphore(4)
-_DUMMY_HASH = _hasher.hash("timing-equaliser")
+
+
+class _Hashers:
+    """The login and generated-password hashers for one login cost."""
+
+    def __init__(self, login: HashCost) -> None:
+        generated = HashCost(
+            min(login.time_cost, GENERATED_COST.time_cost),
+            min(login.memory_kib, GENERATED_COST.memory_kib),
+        )
+        self.login, self.generated = (
+            PasswordHasher(time_cost=c.time_cost, memory_cost=c.memory_kib, parallelism=1)
+            for c in (login, generated)
+        )
+        self._dummy: str | None = None
+
+    @property
+    def dummy_hash(self) -> str:
+        """A login-cost hash to verify against when the user is unknown (computed once)."""
+        if self._dummy is None:
+            self._dummy = self.login.hash("timing-equaliser")
+        return self._dummy
+
+
+_hashers = _Hashers(LOGIN_COST)
+
+
+def configure_password_hashing(cost: HashCost) -> None:
+    """Hash new login passwords with ``cost`` from now on in this process (settings
+    ``password_hash_time_cost`` / ``password_hash_memory_kib``); hashes made with another cost
+    still verify and are rehashed at their owner's next login."""
+    global _hashers
+    if (_hashers.login.time_cost, _hashers.login.memory_cost) != (cost.time_cost, cost.memory_kib):
+        _hashers = _Hashers(cost)
 
 
 def hash_password(password: str) -> str:
     """An argon2id hash of ``password``."""
     with _HASH_SLOTS:
-        return _hasher.hash(password)
+        return _hashers.login.hash(password)
 
 
 def hash_generated_password(password: str) -> str:
     """An argon2id hash of a password from :func:`new_password` (the lighter profile)."""
     with _HASH_SLOTS:
-        return _generated_hasher.hash(password)
+        return _hashers.generated.hash(password)
 
 
 def needs_rehash(password_hash: str) -> bool:
-    """True when ``password_hash`` was made with weaker parameters than :func:`hash_password`'s."""
+    """True when ``password_hash`` was made with other parameters than :func:`hash_password`'s."""
     try:
-        return _hasher.check_needs_rehash(password_hash)
+        return _hashers.login.check_needs_rehash(password_hash)
     except InvalidHashError:
         return False
 
@@ -52,7 +96,7 @@ def verify_password(password_hash: str | None, password: str) -> bool:
     """True when ``password`` matches; takes as long for an unknown user (``None``)."""
     try:
         with _HASH_SLOTS:
-            ok = _hasher.verify(password_hash or _DUMMY_HASH, password)
+            ok = _hashers.login.verify(password_hash or _hashers.dummy_hash, password)
     except (VerificationError, InvalidHashError):
         return False
     return ok and password_hash is not None

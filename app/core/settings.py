@@ -9,7 +9,10 @@ from typing import Literal, Self
 from pydantic import Field, model_validator
 from pydantic_settings import BaseSettings, SettingsConfigDict
 
+from app.core.security import HashCost
+
 DEFAULT_SECRET = "change-me-development-only"  # noqa: S105 - the refused default
+OWASP_MIN_MEMORY_KIB = 19 * 1024
 
 
 class Settings(BaseSettings):
@@ -51,6 +54,21 @@ class Settings(BaseSettings):
     """Simulated-twin runs executing at once on the server; the rest wait queued."""
     twin_realtime: bool = True
     """Pace twin runs in real time (live plots as on a station); False runs them at once."""
+    password_hash_time_cost: int = Field(default=3, ge=1, le=20)
+    """argon2id passes for login passwords (NXTLAB_PASSWORD_HASH_TIME_COST)."""
+    password_hash_memory_kib: int = Field(default=64 * 1024, ge=8, le=4 * 1024 * 1024)
+    """argon2id memory for login passwords [KiB]; outside ``test`` at least OWASP's 19 MiB."""
+
+    @model_validator(mode="after")
+    def _refuse_weak_hashing(self) -> Self:
+        if self.environment != "test" and (
+            self.password_hash_memory_kib < OWASP_MIN_MEMORY_KIB or self.password_hash_time_cost < 2
+        ):
+            raise ValueError(
+                "password_hash_memory_kib must be at least 19456 and password_hash_time_cost at "
+                "least 2 (OWASP's argon2id minimum); lower costs are for the test suite only"
+            )
+        return self
 
     @model_validator(mode="after")
     def _refuse_default_secret(self) -> Self:
@@ -63,6 +81,11 @@ class Settings(BaseSettings):
         if len(self.secret_key) < 32:
             raise ValueError("NXTLAB_SECRET_KEY must be at least 32 characters")
         return self
+
+    @property
+    def password_hash_cost(self) -> HashCost:
+        """The argon2id cost of login passwords."""
+        return HashCost(self.password_hash_time_cost, self.password_hash_memory_kib)
 
     @property
     def is_sqlite(self) -> bool:

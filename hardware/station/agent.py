@@ -69,11 +69,12 @@ class StationConfig:
         return SimDevice(name=self.name, seed=self.seed, realtime=self.realtime)
 
 
-def backoff_delay(attempt: int, initial_s: float, max_s: float) -> float:
+def backoff_delay(attempt: int, initial_s: float, max_s: float, rng: random.Random) -> float:
     """Delay [s] before retry ``attempt`` (0, 1, …): ``initial_s·2^attempt`` capped at ``max_s``,
-    times a random jitter factor in [0.5, 1] so that many stations do not retry in step."""
+    times a jitter factor in [0.5, 1) drawn from ``rng`` so that many stations do not retry in
+    step. Each agent owns its generator: the process-wide one belongs to whoever seeded it."""
     base = min(max_s, initial_s * 2.0 ** min(attempt, 64))
-    return base * random.uniform(0.5, 1.0)  # noqa: S311 (jitter, not cryptography)
+    return base * rng.uniform(0.5, 1.0)
 
 
 @dataclass
@@ -99,6 +100,7 @@ class StationAgent:
         self.pending: dict[int, RunResult] = {}
         self.heartbeat_s = 5.0
         self.attempts = 0  # failed connection attempts since the last welcome
+        self._jitter = random.Random()  # noqa: S311 (jitter, not cryptography)
         self._run: _ActiveRun | None = None
         self._out: _Outbox | None = None
         self._chores: set[asyncio.Task[None]] = set()  # identify requests being served
@@ -146,7 +148,9 @@ class StationAgent:
         if code in _REJECTED:
             logger.error("%s: rejected by the server (code %s): check the token", name, code)
             attempt = 64  # the operator may fix the token: keep trying, slowly
-        return backoff_delay(attempt, self.station.backoff_initial_s, self.station.backoff_max_s)
+        return backoff_delay(
+            attempt, self.station.backoff_initial_s, self.station.backoff_max_s, self._jitter
+        )
 
     async def _identify_device(self) -> None:
         """Let a device that connects lazily (a real brick) identify itself before the hello,

@@ -156,6 +156,7 @@ def test_a_logged_in_user_creates_and_revokes_their_own_tokens(
     assert client.get("/api/v1/me", headers=bearer).status_code == 401
 
 
+@pytest.mark.real_password_hashing
 def test_a_generated_password_is_rehashed_with_the_full_cost_on_first_login(
     app: FastAPI, client: TestClient, people: People
 ) -> None:

@@ -46,6 +46,27 @@ def test_default_secret_is_refused_outside_development(environment: str) -> None
         Settings(environment=environment, secret_key="short")
 
 
+@pytest.mark.parametrize("environment", ["production", "development"])
+@pytest.mark.parametrize(("time_cost", "memory_kib"), [(1, 64 * 1024), (3, 8), (2, 19 * 1024 - 1)])
+def test_weak_password_hashing_is_refused_outside_the_tests(
+    environment: str, time_cost: int, memory_kib: int
+) -> None:
+    """The tests' cheap argon2 cost cannot reach a server: below OWASP's minimum is refused."""
+    with pytest.raises(ValidationError, match="OWASP"):
+        Settings(
+            environment=environment,
+            secret_key="x" * 40,
+            password_hash_time_cost=time_cost,
+            password_hash_memory_kib=memory_kib,
+        )
+
+
+def test_the_login_cost_defaults_to_argon2s_recommended_profile() -> None:
+    """Without configuration, login passwords cost 3 passes over 64 MiB."""
+    settings = Settings(_env_file=None)
+    assert (settings.password_hash_time_cost, settings.password_hash_memory_kib) == (3, 65536)
+
+
 def test_development_accepts_the_default_secret() -> None:
     """``make run`` works without configuration."""
     assert Settings(environment="development").secret_key == DEFAULT_SECRET

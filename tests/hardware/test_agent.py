@@ -6,6 +6,7 @@ import asyncio
 import contextlib
 import dataclasses
 import logging
+import random
 from collections.abc import AsyncIterator, Awaitable, Callable
 from typing import Any
 
@@ -22,6 +23,7 @@ from hardware.station.agent import StationConfig, backoff_delay, run_agent, run_
 from hardware.station.frames import Frame, decode_frame
 from hardware.station.sim_device import SimDevice
 from tests.support.devices import WithoutIdentify
+from tests.support.live import free_port
 
 TOKEN = "station-secret"
 PULSE = {"kind": "pulse", "amplitude": 20, "width_s": 2.5, "period_s": 5.0}
@@ -302,11 +304,31 @@ def test_rejected_token_is_logged_and_retried_at_max_backoff(
 
 def test_backoff_doubles_with_jitter_up_to_the_max() -> None:
     """Delays lie in [½, 1] × min(max, initial·2^attempt)."""
+    rng = random.Random(7)
     for attempt in range(12):
         base = min(10.0, 0.5 * 2**attempt)
-        delays = [backoff_delay(attempt, 0.5, 10.0) for _ in range(50)]
+        delays = [backoff_delay(attempt, 0.5, 10.0, rng) for _ in range(50)]
         assert all(base / 2 <= d <= base for d in delays)
-    assert backoff_delay(10_000, 0.5, 10.0) <= 10.0
+    assert backoff_delay(10_000, 0.5, 10.0, rng) <= 10.0
+
+
+def test_reconnecting_agent_leaves_the_global_random_alone() -> None:
+    """An agent retrying an absent server draws its jitter from its own generator: the
+    process-wide ``random`` state (Hypothesis's, a seeded simulation's) is untouched."""
+    port = free_port()
+    random.seed(1234)
+    before = random.getstate()
+
+    async def main() -> None:
+        stop = asyncio.Event()
+        station = StationConfig(token="t", backoff_initial_s=0.01, backoff_max_s=0.02)
+        task = asyncio.create_task(run_agent(f"ws://127.0.0.1:{port}", station, stop=stop))
+        await asyncio.sleep(0.3)
+        stop.set()
+        await asyncio.wait_for(task, 10)
+
+    asyncio.run(main())
+    assert random.getstate() == before
 
 
 def test_many_stations_in_one_process() -> None:

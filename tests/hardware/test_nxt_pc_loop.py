@@ -58,28 +58,80 @@ def _run(device: NxtDevice, spec: RunSpec) -> tuple[RunResult, list[SampleBatch]
     return asyncio.run(main())
 
 
-def test_pc_loop_runs_a_closed_loop_without_uploading_anything(
-    server: VirtualBrickServer, vbrick: VirtualBrick
-) -> None:
-    """loop="pc": no runner, no program; the log obeys u = sat(kp·(r − y)) and ends at rest."""
-    device = NxtDevice(server.url, loop="pc", timeout_s=5.0)
-    result, batches = _run(device, P_STEP)
-    assert (result.outcome, result.reason, result.n_samples) == ("completed", None, 60)
+class LockStep(threading.Event):
+    """The loop's clock and cancel event on the brick's simulated time: waiting ``t`` advances
+    the (not real-time) brick by ``t``, and nothing else moves time, so a busy machine can make
+    no sample late."""
+
+    def __init__(self, brick: VirtualBrick) -> None:
+        super().__init__()
+        self.brick = brick
+        self.now_ms = 0
+
+    def clock(self) -> float:
+        """The virtual time [s]."""
+        return self.now_ms / 1000.0
+
+    def wait(self, timeout: float | None = None) -> bool:
+        """Advance the brick by ``timeout`` [s] (rounded to its 1 ms step) instead of sleeping."""
+        step_ms = round((timeout or 0.0) * 1000.0)
+        self.brick.advance_ms(step_ms)
+        self.now_ms += step_ms
+        return self.is_set()
+
+
+def test_pc_loop_runs_a_closed_loop_without_uploading_anything(vbrick: VirtualBrick) -> None:
+    """The PC loop on a stock brick: no runner, no program; the log obeys u = sat(kp·(r − y)),
+    the live batches add up to it, and the motor ends at rest near the reference."""
+    lockstep = LockStep(vbrick)
+    batches: list[SampleBatch] = []
+    with VirtualBrickServer(vbrick) as server:
+        transport = open_transport(server.url)
+        try:
+            brick = Brick(transport, timeout_s=5.0)
+            session = PcLoopSession(
+                brick,
+                P_STEP,
+                port=0,
+                emit=batches.append,
+                cancel=lockstep,
+                clock=lockstep.clock,
+            )
+            result = session.execute()
+            power = brick.get_output_state(0).power_pct  # after the loop's last, reply-less set
+        finally:
+            transport.close()
+    assert (result.outcome, result.reason) == ("completed", None)
+    assert result.n_samples == P_STEP.n_samples == 60
     t, r, y, u = result.columns
     np.testing.assert_allclose(t, np.arange(60) * 0.05, atol=1e-12)
     expected_u = [saturate(KP * (ri - yi), 100) for ri, yi in zip(r, y, strict=True)]
     np.testing.assert_array_equal(u, expected_u)
     assert abs(y[-1] - 90.0) <= 25.0  # P control: it gets there, short of the friction band
     assert y[-1] > 40.0
-    assert device.uploads == 0
     assert vbrick.fs.content(rp.RUNNER_FILENAME) is None
     assert vbrick.program is None
-    assert vbrick.plant.power == 0
+    assert power == 0
     live = np.hstack([b.columns for b in batches])
     np.testing.assert_array_equal(live, result.columns)
     for before, after in itertools.pairwise(batches):
         assert after.first_index == before.first_index + before.n_samples
-    assert FLOOR_MS <= device.info().capabilities.min_ts_ms < P_STEP.ts_ms
+
+
+def test_pc_loop_device_runs_over_the_real_time_link(server: VirtualBrickServer) -> None:
+    """NxtDevice(loop="pc") on a real-time brick: nothing uploaded, the measured link bound
+    reported, and a run that ends with the motor stopped (completed, or stopped as too slow on
+    a machine too busy to keep Ts; either way with every sample it took in the log)."""
+    device = NxtDevice(server.url, loop="pc", timeout_s=5.0)
+    result, batches = _run(device, P_STEP)
+    assert device.uploads == 0
+    assert device.info().capabilities.min_ts_ms >= FLOOR_MS
+    assert result.outcome in {"completed", "stopped"}, result.reason
+    if result.outcome == "stopped":
+        assert result.reason is not None and result.reason.startswith("link too slow")
+    assert result.n_samples > 0
+    live = np.hstack([b.columns for b in batches])
+    np.testing.assert_array_equal(live, result.columns)
 
 
 def test_pc_loop_refuses_a_ts_the_link_cannot_keep(vbrick: VirtualBrick) -> None:

@@ -15,6 +15,7 @@ from pathlib import Path
 import pytest
 from sqlalchemy import create_engine, text
 from sqlalchemy.engine import make_url
+from sqlalchemy.pool import NullPool
 
 from app.core.migrate import upgrade
 
@@ -29,22 +30,23 @@ def postgres_admin_url() -> str | None:
     return url
 
 
-def _admin_exec(admin_url: str, statement: str) -> None:
-    engine = create_engine(admin_url, isolation_level="AUTOCOMMIT")
-    with engine.connect() as conn:
-        conn.execute(text(statement))
-    engine.dispose()
-
-
 class PostgresFactory:
-    """Creates databases from a migrated template (``CREATE DATABASE … TEMPLATE``)."""
+    """Creates databases from a migrated template (``CREATE DATABASE … TEMPLATE``).
+
+    One autocommit admin connection serves the whole session; names carry a random part, so
+    pytest-xdist workers (each with its own factory) never meet."""
 
     def __init__(self, admin_url: str) -> None:
         self.admin_url = admin_url
         self.template = f"nxtlab_tpl_{uuid.uuid4().hex[:8]}"
         self.created: list[str] = []
-        _admin_exec(admin_url, f'CREATE DATABASE "{self.template}"')
+        self._engine = create_engine(admin_url, isolation_level="AUTOCOMMIT", poolclass=NullPool)
+        self._admin = self._engine.connect()
+        self._exec(f'CREATE DATABASE "{self.template}"')
         upgrade(self._url_for(self.template))
+
+    def _exec(self, statement: str) -> None:
+        self._admin.execute(text(statement))
 
     def _url_for(self, name: str) -> str:
         return make_url(self.admin_url).set(database=name).render_as_string(hide_password=False)
@@ -52,14 +54,18 @@ class PostgresFactory:
     def new(self) -> str:
         """A fresh migrated database's URL."""
         name = f"nxtlab_t_{uuid.uuid4().hex[:10]}"
-        _admin_exec(self.admin_url, f'CREATE DATABASE "{name}" TEMPLATE "{self.template}"')
+        self._exec(f'CREATE DATABASE "{name}" TEMPLATE "{self.template}"')
         self.created.append(name)
         return self._url_for(name)
 
     def drop_all(self) -> None:
-        """Drop every database this factory made."""
-        for name in [*self.created, self.template]:
-            _admin_exec(self.admin_url, f'DROP DATABASE IF EXISTS "{name}" WITH (FORCE)')
+        """Drop every database this factory made, and close the admin connection."""
+        try:
+            for name in [*self.created, self.template]:
+                self._exec(f'DROP DATABASE IF EXISTS "{name}" WITH (FORCE)')
+        finally:
+            self._admin.close()
+            self._engine.dispose()
 
 
 class SqliteFactory:

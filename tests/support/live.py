@@ -5,6 +5,8 @@ from __future__ import annotations
 import asyncio
 import concurrent.futures
 import contextlib
+import itertools
+import os
 import socket
 import threading
 import time
@@ -20,13 +22,40 @@ from app.main import create_app
 from app.realtime import wsproto
 from hardware.station.agent import StationConfig, run_agents
 
+# Each pytest-xdist worker takes its ports from its own block below the kernel's ephemeral range
+# (32768–60999 here): no two workers hand out one port, and no outgoing connection is given a
+# port that a test is about to (re)bind a server to.
+PORT_BASE = 20_000
+PORTS_PER_WORKER = 1_000
+
+
+def _worker_index() -> int:
+    worker = os.environ.get("PYTEST_XDIST_WORKER", "gw0")  # "gw3" → 3; no xdist → 0
+    return int(worker.removeprefix("gw") or 0) % 12
+
+
+_next_port = itertools.cycle(
+    range(
+        PORT_BASE + _worker_index() * PORTS_PER_WORKER,
+        PORT_BASE + (_worker_index() + 1) * PORTS_PER_WORKER,
+    )
+)
+_port_lock = threading.Lock()
+
 
 def free_port() -> int:
-    """A TCP port that was free a moment ago on 127.0.0.1."""
-    with socket.socket() as sock:
-        sock.bind(("127.0.0.1", 0))
-        port: int = sock.getsockname()[1]
-        return port
+    """A TCP port of this worker's block that is free now on 127.0.0.1 (each call a new one,
+    until the block wraps around)."""
+    with _port_lock:
+        for _ in range(PORTS_PER_WORKER):
+            port = next(_next_port)
+            with socket.socket() as sock:
+                try:
+                    sock.bind(("127.0.0.1", port))
+                except OSError:
+                    continue
+                return port
+    raise RuntimeError(f"no free port in this worker's block of {PORTS_PER_WORKER}")
 
 
 @dataclass
@@ -57,6 +86,10 @@ def settings_for(database_url: str, **overrides: object) -> Settings:
         "secret_key": "test-secret-key-that-is-long-enough-0123456789",
         "dispatch_interval_s": 0.2,
         "agent_heartbeat_s": 0.5,
+        # argon2's minimum cost: the tests check who may log in, not how slowly (the login
+        # cost itself is tested by tests/app/test_password_hashing.py).
+        "password_hash_time_cost": 1,
+        "password_hash_memory_kib": 8,
     }
     values.update(overrides)
     return Settings(**values)  # type: ignore[arg-type]
