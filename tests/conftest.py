@@ -40,13 +40,16 @@ def db_url(
     request: pytest.FixtureRequest,
     sqlite_factory: databases.SqliteFactory,
     postgres_factory: databases.PostgresFactory | None,
-) -> str:
+) -> Iterator[str]:
     """A fresh migrated database, on SQLite and (when configured) on PostgreSQL."""
     if request.param == "sqlite":
-        return sqlite_factory.new()
+        yield sqlite_factory.new()
+        return
     if postgres_factory is None:
         pytest.skip(f"PostgreSQL not configured ({databases.POSTGRES_ENV})")
-    return postgres_factory.new()
+    url = postgres_factory.new()
+    yield url
+    postgres_factory.release(url)
 
 
 @pytest.fixture

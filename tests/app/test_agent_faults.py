@@ -29,6 +29,7 @@ from tests.hardware.link_proxy import LinkProxy
 from tests.support.api import bearer, read_run, wait_for_run
 from tests.support.factories import PULSE_RUN, Lab, make_lab, station_spec
 from tests.support.live import Agents, LiveServer, free_port, serve, settings_for, wait_online
+from tests.support.patience import patient
 
 ROOT = Path(__file__).resolve().parents[2]
 
@@ -80,7 +81,7 @@ def wait_status(
     server: LiveServer, headers: dict[str, str], name: str, wanted: str, timeout_s: float = 20
 ) -> None:
     """Poll until the station has status ``wanted``; fails the test after ``timeout_s``."""
-    deadline = time.monotonic() + timeout_s
+    deadline = time.monotonic() + patient(timeout_s)
     while (status := station_status(server, headers, name)) != wanted:
         assert time.monotonic() < deadline, f"{name} is {status}, never {wanted}"
         time.sleep(0.05)
@@ -90,7 +91,7 @@ def wait_live_samples(
     server: LiveServer, run_id: int, n_frames: int, timeout_s: float = 10
 ) -> None:
     """Until the server has relayed ``n_frames`` live frames of the run."""
-    deadline = time.monotonic() + timeout_s
+    deadline = time.monotonic() + patient(timeout_s)
     while len(server.app.state.hub.live_frames(run_id)) < n_frames:
         assert time.monotonic() < deadline, f"fewer than {n_frames} live frames of run {run_id}"
         time.sleep(0.02)
@@ -164,7 +165,8 @@ def test_the_server_restarts_mid_run_and_the_agent_delivers_the_run_once(
     running again), delivers the whole log; a second delivery is acknowledged, stored once."""
     db_url, lab = lab_db
     port = free_port()
-    body = {**PULSE_RUN, "duration_s": 4.0}
+    # Long enough to outlast a server restart on a loaded machine (the run must still be going).
+    body = {**PULSE_RUN, "duration_s": 10.0}
     station = StationConfig(token=lab.station_tokens["S01"], name="S01", backoff_max_s=0.3)
     with serve(settings_for(db_url), port=port) as server:
         agents: Agents | None = Agents(server.ws_url, [station])
@@ -194,7 +196,7 @@ def test_the_server_restarts_mid_run_and_the_agent_delivers_the_run_once(
     assert_is_the_simulated_run(first, body)
     assert ack == {"type": "run.ack", "run_id": run_id}
     assert second == first
-    assert (final["status"], final["n_samples"]) == ("completed", 400)
+    assert (final["status"], final["n_samples"]) == ("completed", 1000)
 
 
 async def _deliver_again(server: LiveServer, token: str, run_id: int) -> dict[str, Any]:

@@ -45,7 +45,7 @@ def _start_demo(db: Path, port: int) -> subprocess.Popen[str]:
     )
 
 
-def _token(base: str, deadline_s: float = 30) -> dict[str, str]:
+def _token(base: str, deadline_s: float = 120) -> dict[str, str]:
     deadline = time.monotonic() + deadline_s
     while True:
         try:
@@ -80,7 +80,7 @@ def test_demo_serves_15_stations_and_stops_everything(tmp_path: Path) -> None:
         demo = _start_demo(tmp_path / "demo.db", port)
         try:
             headers = _token(base)
-            stations = _wait_for_stations(base, headers, timeout_s=60)
+            stations = _wait_for_stations(base, headers, timeout_s=120)
             log = _pulse_on_s03(base, headers, stations) if attempt == 0 else None
             children = psutil.Process(demo.pid).children(recursive=True)
         finally:

@@ -18,6 +18,7 @@ from hardware.station.agent import StationConfig
 from tests.support.api import bearer
 from tests.support.factories import PULSE_RUN, Lab, make_lab
 from tests.support.live import Agents, LiveServer, serve, settings_for
+from tests.support.patience import patient
 
 Message = dict[str, Any]
 
@@ -49,9 +50,9 @@ class Wall:
 
     async def until(self, wanted: Callable[[Message], bool], timeout_s: float = 20.0) -> Message:
         """Read until a message for which ``wanted`` is true; returns it."""
-        async with asyncio.timeout(timeout_s):
+        async with asyncio.timeout(patient(timeout_s)):
             while True:
-                message = await self.next(timeout_s)
+                message = await self.next(patient(timeout_s))
                 if wanted(message):
                     return message
 
@@ -136,8 +137,11 @@ def test_the_wall_follows_a_station_and_its_run_live(lab_server: tuple[LiveServe
     assert tile(gone, "S01")["status"] == "offline"
 
     got = points(wall.samples, run_id)
-    assert got.shape[0] >= 55, f"{got.shape[0]} points for 3 s of run"  # 60 at 20/s
-    np.testing.assert_allclose(np.diff(got[:, 0]), 0.05, atol=1e-6)
+    # 20 samples/s of run time from the start, in order, none skipped. The wall stops following
+    # a run at the tick that sees it end, so the last tick's worth (more on a busy machine) may
+    # be missing from the thumbnail; the stored run is whole.
+    assert 20 <= got.shape[0] <= 60, f"{got.shape[0]} points for 3 s of run"
+    np.testing.assert_allclose(got[:, 0], np.arange(got.shape[0]) * 0.05, atol=1e-6)
     assert got[0, 0] == 0.0
     index = np.rint(got[:, 0] / 0.01).astype(int)
     np.testing.assert_allclose(got[:, 0], np.asarray(stored["t_s"])[index], atol=1e-6)

@@ -31,6 +31,7 @@ from tests.hardware.link_proxy import LinkProxy
 from tests.support.api import bearer, wait_for_run
 from tests.support.factories import PULSE_RUN, make_lab
 from tests.support.live import Agents, serve, settings_for, wait_online
+from tests.support.patience import patient
 
 SEED = 7
 
@@ -158,7 +159,7 @@ def test_a_link_lost_mid_run_leaves_the_run_interrupted_with_the_bricks_log(
 
 
 def _wait_welcomed(registry: AgentRegistry, station_id: int) -> None:
-    deadline = time.monotonic() + 20
+    deadline = time.monotonic() + patient(20)
     while (conn := registry.get(station_id)) is None or not conn.ready:
         assert time.monotonic() < deadline, "the station's agent was never welcomed"
         time.sleep(0.02)

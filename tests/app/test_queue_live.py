@@ -5,6 +5,7 @@ from __future__ import annotations
 import asyncio
 import contextlib
 import json
+from collections.abc import Callable
 from dataclasses import dataclass
 from datetime import UTC, datetime, timedelta
 from typing import Any
@@ -105,14 +106,22 @@ def test_a_session_team_is_served_on_its_station_before_round_robin(group_lab: G
 
 
 async def _messages_until_started(
-    server: LiveServer, headers: dict[str, str], run_id: int
+    server: LiveServer,
+    headers: dict[str, str],
+    run_id: int,
+    on_first_queue: Callable[[], object] | None = None,
 ) -> list[Any]:
+    """The viewer's text messages until the run starts; ``on_first_queue`` runs (in a thread)
+    once the first queue position has arrived."""
     received: list[Any] = []
     url = f"{server.ws_url}/ws/runs/{run_id}"
     async with connect(url, additional_headers=headers, compression=None) as ws:
         async for message in ws:
             if isinstance(message, str):
                 received.append(json.loads(message))
+                if received[-1]["type"] == "queue" and on_first_queue is not None:
+                    await asyncio.to_thread(on_first_queue)
+                    on_first_queue = None
                 if received[-1].get("status") in ("running", "completed"):
                     break
     return received
@@ -130,12 +139,19 @@ def test_a_queued_runs_viewer_hears_its_position_and_eta_change(group_lab: Group
         agents = Agents(server.ws_url, station)
         try:
             wait_online(server, 1)
-            first = _submit(base, staff, {**PULSE_RUN, "duration_s": 2.0})
+            # The first run lasts until Carol has heard her first position, however slow the
+            # machine: then the instructor cancels it and the queue moves on.
+            first = _submit(base, staff, {**PULSE_RUN, "duration_s": 60.0})
             wait_for_run(base, staff, first, {"running"}, 10)
             _submit(base, staff)
             _submit(base, alice)
             hers = _submit(base, carol)
-            received = asyncio.run(_messages_until_started(server, carol, hers))
+
+            def cancel_first() -> None:
+                reply = httpx.post(f"{base}/api/v1/runs/{first}/cancel", headers=staff)
+                assert reply.status_code == 200, reply.text
+
+            received = asyncio.run(_messages_until_started(server, carol, hers, cancel_first))
         finally:
             agents.stop()
     queue = [m for m in received if m["type"] == "queue"]

@@ -17,6 +17,7 @@ from hardware.station.sim_device import SimDevice
 from tests.support.api import bearer, wait_for_run
 from tests.support.factories import PULSE_RUN, Lab, make_lab
 from tests.support.live import Agents, LiveServer, serve, settings_for, wait_online
+from tests.support.patience import patient
 
 PAPER_K = 8.34
 
@@ -97,7 +98,7 @@ def _wait_station(
     wanted: Callable[[dict[str, Any]], bool],
     timeout_s: float = 30,
 ) -> dict[str, Any]:
-    deadline = time.monotonic() + timeout_s
+    deadline = time.monotonic() + patient(timeout_s)
     found = _get(server, headers, f"/stations/{station_id}")
     while not wanted(found) and time.monotonic() < deadline:
         time.sleep(0.05)

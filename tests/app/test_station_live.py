@@ -20,6 +20,7 @@ from tests.support.api import bearer, read_run, wait_for_run
 from tests.support.devices import WithoutIdentify
 from tests.support.factories import PULSE_RUN, Lab, make_lab
 from tests.support.live import Agents, LiveServer, serve, settings_for, wait_online
+from tests.support.patience import patient
 
 SHORT_RUN = {**PULSE_RUN, "duration_s": 1.0}
 
@@ -64,7 +65,7 @@ class _Api:
 
 def _wait_welcomed(server: LiveServer, station_id: int, timeout_s: float = 20.0) -> None:
     """Block until the station's agent has been welcomed (it may be sent messages now)."""
-    deadline = time.monotonic() + timeout_s
+    deadline = time.monotonic() + patient(timeout_s)
     while (conn := server.app.state.agents.get(station_id)) is None or not conn.ready:
         assert time.monotonic() < deadline, f"station {station_id} was never welcomed"
         time.sleep(0.02)

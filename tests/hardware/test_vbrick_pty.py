@@ -36,6 +36,7 @@ from hardware.sim.vbrick_server import VirtualBrickServer
 from hardware.station.device import RunResult
 from hardware.transports.base import LENGTH_PREFIX, Transport, frame, open_transport
 from tests.hardware.vbrick_helpers import run_runner
+from tests.support.patience import patient
 
 pytestmark = pytest.mark.skipif(sys.platform == "win32", reason="no pseudo-terminals on Windows")
 
@@ -64,7 +65,7 @@ def _no_vbrick_threads() -> bool:
 
 
 def _wait_until(condition: Callable[[], bool], what: str, timeout_s: float = 20.0) -> None:
-    deadline = time.monotonic() + timeout_s
+    deadline = time.monotonic() + patient(timeout_s)
     while not condition():
         assert time.monotonic() < deadline, f"timed out waiting until {what}"
         time.sleep(0.005)

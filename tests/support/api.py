@@ -7,6 +7,8 @@ from typing import Any
 
 import httpx
 
+from tests.support.patience import patient
+
 
 def bearer(base_url: str, username: str, password: str) -> dict[str, str]:
     """Authorization headers with a fresh API token for ``username``."""
@@ -26,7 +28,7 @@ def wait_for_run(
     base_url: str, headers: dict[str, str], run_id: int, wanted: set[str], timeout_s: float
 ) -> dict[str, Any]:
     """Poll the run until its status is one of ``wanted``; fails the test after ``timeout_s``."""
-    deadline = time.monotonic() + timeout_s
+    deadline = time.monotonic() + patient(timeout_s)
     run = read_run(base_url, headers, run_id)
     while run["status"] not in wanted and time.monotonic() < deadline:
         time.sleep(0.05)

@@ -7,7 +7,9 @@ Each test that asks for ``db_url`` gets its own freshly migrated database, so te
 from __future__ import annotations
 
 import os
+import queue
 import shutil
+import threading
 import uuid
 from collections.abc import Iterator
 from pathlib import Path
@@ -15,6 +17,7 @@ from pathlib import Path
 import pytest
 from sqlalchemy import create_engine, text
 from sqlalchemy.engine import make_url
+from sqlalchemy.exc import DBAPIError
 from sqlalchemy.pool import NullPool
 
 from app.core.migrate import upgrade
@@ -33,20 +36,22 @@ def postgres_admin_url() -> str | None:
 class PostgresFactory:
     """Creates databases from a migrated template (``CREATE DATABASE … TEMPLATE``).
 
-    One autocommit admin connection serves the whole session; names carry a random part, so
-    pytest-xdist workers (each with its own factory) never meet."""
+    Names carry a random part, so pytest-xdist workers (each with its own factory) never meet.
+    ``DROP DATABASE`` waits for the disk (0.1–0.5 s, more on a busy machine): a test hands its
+    database back with :meth:`release` and one background thread drops it while the suite goes
+    on; :meth:`drop_all` waits for what is left."""
 
     def __init__(self, admin_url: str) -> None:
         self.admin_url = admin_url
         self.template = f"nxtlab_tpl_{uuid.uuid4().hex[:8]}"
-        self.created: list[str] = []
         self._engine = create_engine(admin_url, isolation_level="AUTOCOMMIT", poolclass=NullPool)
         self._admin = self._engine.connect()
-        self._exec(f'CREATE DATABASE "{self.template}"')
+        self._admin.execute(text(f'CREATE DATABASE "{self.template}"'))
         upgrade(self._url_for(self.template))
-
-    def _exec(self, statement: str) -> None:
-        self._admin.execute(text(statement))
+        self._to_drop: queue.Queue[str | None] = queue.Queue()
+        self._failed: list[str] = []
+        self._dropper = threading.Thread(target=self._drop_forever, name="pg-dropper", daemon=True)
+        self._dropper.start()
 
     def _url_for(self, name: str) -> str:
         return make_url(self.admin_url).set(database=name).render_as_string(hide_password=False)
@@ -54,15 +59,28 @@ class PostgresFactory:
     def new(self) -> str:
         """A fresh migrated database's URL."""
         name = f"nxtlab_t_{uuid.uuid4().hex[:10]}"
-        self._exec(f'CREATE DATABASE "{name}" TEMPLATE "{self.template}"')
-        self.created.append(name)
+        self._admin.execute(text(f'CREATE DATABASE "{name}" TEMPLATE "{self.template}"'))
         return self._url_for(name)
 
+    def release(self, url: str) -> None:
+        """The test that had ``url`` is over: drop its database in the background."""
+        self._to_drop.put(make_url(url).database)
+
+    def _drop_forever(self) -> None:
+        with self._engine.connect() as conn:
+            while (name := self._to_drop.get()) is not None:
+                try:
+                    conn.execute(text(f'DROP DATABASE IF EXISTS "{name}" WITH (FORCE)'))
+                except DBAPIError:
+                    self._failed.append(name)  # retried by drop_all, on the admin connection
+
     def drop_all(self) -> None:
-        """Drop every database this factory made, and close the admin connection."""
+        """Drop what is still queued and the template; close the admin connections."""
+        self._to_drop.put(None)
+        self._dropper.join()
         try:
-            for name in [*self.created, self.template]:
-                self._exec(f'DROP DATABASE IF EXISTS "{name}" WITH (FORCE)')
+            for name in [*self._failed, self.template]:
+                self._admin.execute(text(f'DROP DATABASE IF EXISTS "{name}" WITH (FORCE)'))
         finally:
             self._admin.close()
             self._engine.dispose()

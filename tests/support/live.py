@@ -21,6 +21,7 @@ from app.core.settings import Settings
 from app.main import create_app
 from app.realtime import wsproto
 from hardware.station.agent import StationConfig, run_agents
+from tests.support.patience import patient
 
 # Each pytest-xdist worker takes its ports from its own block below the kernel's ephemeral range
 # (32768–60999 here): no two workers hand out one port, and no outgoing connection is given a
@@ -179,7 +180,7 @@ async def _cancel_leftovers() -> None:
 def wait_online(server: LiveServer, n_stations: int, timeout_s: float = 20.0) -> None:
     """Block until ``n_stations`` stations are connected to ``server``."""
     registry = server.app.state.agents
-    deadline = time.monotonic() + timeout_s
+    deadline = time.monotonic() + patient(timeout_s)
     while len(registry.station_ids()) < n_stations:
         if time.monotonic() > deadline:
             raise TimeoutError(f"only {len(registry.station_ids())} of {n_stations} online")
