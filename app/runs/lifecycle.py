@@ -2,6 +2,8 @@
 
 Every transition is a compare-and-set (``UPDATE … WHERE status = …``), so two server tasks or
 processes can never move one run twice, and a station is claimed only while it has no run.
+Every transition an agent connection can trigger also compares the run's station with the
+connection's (``… AND station_id = …``): a station token reaches only its own station's runs.
 """
 
 from __future__ import annotations
@@ -10,7 +12,7 @@ import logging
 from collections.abc import Callable
 from typing import Any, cast
 
-from sqlalchemy import CursorResult, Update, update
+from sqlalchemy import ColumnElement, CursorResult, Update, select, update
 from sqlalchemy.orm import Session
 
 from app.core.db import utcnow
@@ -25,6 +27,8 @@ OUTCOMES = {
     "failed": RunStatus.FAILED,
     "interrupted": RunStatus.INTERRUPTED,
 }
+LIVE = (RunStatus.RUNNING, RunStatus.ASSIGNED)
+RESULT_FROM = (RunStatus.ASSIGNED, RunStatus.RUNNING, RunStatus.INTERRUPTED)
 
 
 def _changed(db: Session, statement: Update) -> int:
@@ -120,21 +124,23 @@ def finish(
     False, storing nothing, for a run that this station does not hold.
     ``then(db, run)`` runs in the same transaction when the run's status changed.
     """
-    run = db.get(Run, run_id, with_for_update=True)
-    if run is None or run.station_id != station_id:
-        db.rollback()
-        return False
     complete_row = db.get(RunData, run_id)
     if complete_row is not None and complete_row.complete:
+        held = db.scalar(select(Run.station_id).where(Run.id == run_id)) == station_id
         db.rollback()
-        return True
-    if run.status not in (RunStatus.ASSIGNED, RunStatus.RUNNING, RunStatus.INTERRUPTED):
+        return held
+    moved = _changed(
+        db,
+        update(Run)
+        .where(Run.id == run_id, Run.station_id == station_id, Run.status.in_(RESULT_FROM))
+        .values(status=outcome_status(outcome, reason), status_reason=reason),
+    )
+    run = db.get(Run, run_id, populate_existing=True) if moved else None
+    if run is None:
         db.rollback()
         return False
-    _store(db, run=run, names=names, columns=columns, complete=True)
-    run.status = outcome_status(outcome, reason)
-    run.status_reason = reason
     run.finished_at = run.finished_at or utcnow()
+    _store(db, run=run, names=names, columns=columns, complete=True)
     release_station(db, station_id=station_id, run_id=run_id)
     if then is not None:
         then(db, run)
@@ -142,25 +148,48 @@ def finish(
     return True
 
 
+def _held_by(station_id: int | None) -> ColumnElement[bool]:
+    return Run.station_id.is_(None) if station_id is None else Run.station_id == station_id
+
+
+def _holder(db: Session, run_id: int, station_id: int | None) -> int | None:
+    """The station to compare with: the caller's, or (the server's own watchdog, which acts
+    for any station) the one the run names now."""
+    if station_id is not None:
+        return station_id
+    return db.scalar(select(Run.station_id).where(Run.id == run_id))
+
+
 def interrupt(
     db: Session,
     *,
     run_id: int,
+    station_id: int | None,
     reason: str,
     partial: tuple[list[str], FloatArray] | None,
     then: Callable[[Session, Run], None] | None = None,
 ) -> bool:
     """RUNNING/ASSIGNED → INTERRUPTED, keeping whatever samples were received; ``then(db,
-    run)`` runs in the same transaction."""
-    run = db.get(Run, run_id, with_for_update=True)
-    if run is None or run.status not in (RunStatus.RUNNING, RunStatus.ASSIGNED):
+    run)`` runs in the same transaction.
+
+    Only while the run is ``station_id``'s (an agent connection reaches its own station's runs
+    only); ``None`` is the server's own watchdog, acting for whichever station holds the run.
+    """
+    holder = _holder(db, run_id, station_id)
+    moved = _changed(
+        db,
+        update(Run)
+        .where(Run.id == run_id, _held_by(holder), Run.status.in_(LIVE))
+        .values(status=RunStatus.INTERRUPTED, status_reason=reason, finished_at=utcnow()),
+    )
+    run = db.get(Run, run_id, populate_existing=True) if moved else None
+    if run is None:
         db.rollback()
         return False
     if partial is not None and partial[1].shape[1] > 0:
         _store(db, run=run, names=partial[0], columns=partial[1], complete=False)
-    run.status, run.status_reason, run.finished_at = RunStatus.INTERRUPTED, reason, utcnow()
-    if run.station_id is not None:
-        release_station(db, station_id=run.station_id, run_id=run_id)
+    if holder is not None:
+        release_station(db, station_id=holder, run_id=run_id)
     if then is not None:
         then(db, run)
     db.commit()
@@ -194,16 +223,24 @@ def resume(db: Session, *, run_id: int, station_id: int) -> bool:
     return True
 
 
-def requeue(db: Session, *, run_id: int, reason: str) -> bool:
-    """ASSIGNED (never started) → QUEUED, freeing its station."""
-    run = db.get(Run, run_id, with_for_update=True)
-    if run is None or run.status != RunStatus.ASSIGNED:
+def requeue(db: Session, *, run_id: int, station_id: int | None, reason: str) -> bool:
+    """ASSIGNED (never started) → QUEUED, freeing its station.
+
+    Only while the run is ``station_id``'s; ``None`` is the server's own watchdog, acting for
+    whichever station holds the run.
+    """
+    holder = _holder(db, run_id, station_id)
+    moved = _changed(
+        db,
+        update(Run)
+        .where(Run.id == run_id, _held_by(holder), Run.status == RunStatus.ASSIGNED)
+        .values(status=RunStatus.QUEUED, station_id=None, assigned_at=None, status_reason=reason),
+    )
+    if not moved:
         db.rollback()
         return False
-    if run.station_id is not None:
-        release_station(db, station_id=run.station_id, run_id=run_id)
-    run.status, run.station_id, run.assigned_at = RunStatus.QUEUED, None, None
-    run.status_reason = reason
+    if holder is not None:
+        release_station(db, station_id=holder, run_id=run_id)
     db.commit()
     return True
 

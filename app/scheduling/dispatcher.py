@@ -139,7 +139,8 @@ class Dispatcher:
         if conn is not None and await conn.send(message):
             self.hub.notify(item.run_id, messages.encode({"type": "status", "status": "assigned"}))
             return 1
-        await run_in_threadpool(self._requeue, item.run_id, "station went away before the start")
+        gone = "station went away before the start"
+        await run_in_threadpool(self._requeue, item.run_id, gone, item.station_id)
         return 0
 
     def _claim(self, idle: set[int]) -> tuple[list[Assignment], bool]:
@@ -184,14 +185,15 @@ class Dispatcher:
         spec = db.scalar(select(Run.spec).where(Run.id == run_id))
         return spec if spec is not None else {}
 
-    def _requeue(self, run_id: int, reason: str) -> None:
+    def _requeue(self, run_id: int, reason: str, station_id: int | None = None) -> None:
         with self.sessions() as db:
-            lifecycle.requeue(db, run_id=run_id, reason=reason)
+            lifecycle.requeue(db, run_id=run_id, station_id=station_id, reason=reason)
 
-    def interrupt_live(self, run_id: int, reason: str) -> Run | None:
+    def interrupt_live(self, run_id: int, reason: str, station_id: int | None = None) -> Run | None:
         """Interrupt a run, storing the live samples received so far (worker thread).
 
-        A calibrated station that lost a run is faulted until a health check passes (when
+        Only while the run is ``station_id``'s (None: the watchdog, for any station). A
+        calibrated station that lost a run is faulted until a health check passes (when
         health checks are on).
         """
         names, columns = assemble(self.hub.live_frames(run_id))
@@ -199,18 +201,24 @@ class Dispatcher:
         then = calibration.on_lost if checks else calibration.on_finished
         with self.sessions() as db:
             lifecycle.interrupt(
-                db, run_id=run_id, reason=reason, partial=(names, columns), then=then
+                db,
+                run_id=run_id,
+                station_id=station_id,
+                reason=reason,
+                partial=(names, columns),
+                then=then,
             )
             return db.get(Run, run_id)
 
     async def agent_lost(self, conn: AgentConnection) -> None:
         """The agent's connection ended: requeue a run it never started, interrupt a live one."""
-        run_id = conn.run_id
+        run_id, station_id = conn.run_id, conn.station_id
         conn.run_id = None
         if run_id is not None:
             reason = "station disconnected during the run"
-            await run_in_threadpool(self._requeue, run_id, "station disconnected before start")
-            run = await run_in_threadpool(self.interrupt_live, run_id, reason)
+            before = "station disconnected before start"
+            await run_in_threadpool(self._requeue, run_id, before, station_id)
+            run = await run_in_threadpool(self.interrupt_live, run_id, reason, station_id)
             if run is not None and run.status != RunStatus.QUEUED:
                 self.hub.end(run_id, end_message(run))
         self.wake()
@@ -223,8 +231,8 @@ class Dispatcher:
         if held is None or held == conn.run_id or held in pending:
             return
         reason = "the station restarted and lost the run"
-        await run_in_threadpool(self._requeue, held, reason)
-        run = await run_in_threadpool(self.interrupt_live, held, reason)
+        await run_in_threadpool(self._requeue, held, reason, conn.station_id)
+        run = await run_in_threadpool(self.interrupt_live, held, reason, conn.station_id)
         if run is not None and run.status != RunStatus.QUEUED:
             self.hub.end(held, end_message(run))
 
