@@ -4,10 +4,12 @@ from __future__ import annotations
 
 from typing import Any
 
-from sqlalchemy import update
+from sqlalchemy import select, update
 from sqlalchemy.orm import Session, sessionmaker
 
 from app.core.db import transaction, utcnow
+from app.realtime.agent_messages import DeviceHello
+from app.runs.models import Run, RunStatus
 from app.stations import service as stations
 from app.stations.models import Station
 
@@ -20,28 +22,45 @@ def authenticate(factory: sessionmaker[Session], token: str) -> tuple[int, str] 
 
 
 def mark_online(
-    factory: sessionmaker[Session], *, station_id: int, connection_id: str, device: dict[str, Any]
+    factory: sessionmaker[Session], *, station_id: int, connection_id: str, device: DeviceHello
 ) -> None:
-    """Record the agent's hello: online, device facts, last seen now."""
-    battery = device.get("battery_mv")
+    """Record the agent's hello (validated): online, device facts, last seen now."""
     with transaction(factory) as db:
         station = db.get(Station, station_id)
         assert station is not None
         station.online, station.connection_id, station.last_seen_at = True, connection_id, utcnow()
-        station.kind = str(device.get("kind", station.kind))[:16]
-        station.simulated = bool(device.get("simulated", station.simulated))
-        station.device_name = str(device.get("name") or "")[:64] or None
-        station.firmware = str(device.get("firmware") or "")[:64] or None
-        station.battery_mv = int(battery) if isinstance(battery, int | float) else None
+        station.kind = device.kind or station.kind
+        station.simulated = station.simulated if device.simulated is None else device.simulated
+        station.device_name = device.name or None
+        station.firmware = device.firmware or None
+        station.battery_mv = device.battery_mv
+
+
+def holds_run(factory: sessionmaker[Session], *, station_id: int, run_id: int) -> bool:
+    """Whether the station holds ``run_id`` now (assigned to it or running on it)."""
+    with factory() as db:
+        held = db.scalar(
+            select(Run.id).where(
+                Run.id == run_id,
+                Run.station_id == station_id,
+                Run.status.in_((RunStatus.ASSIGNED, RunStatus.RUNNING)),
+            )
+        )
+        return held is not None
 
 
 def heartbeat(
-    factory: sessionmaker[Session], *, station_id: int, connection_id: str, battery_mv: object
+    factory: sessionmaker[Session],
+    *,
+    station_id: int,
+    connection_id: str,
+    battery_mv: int | None,
 ) -> None:
-    """Refresh last-seen (and the battery) while this connection is the station's current one."""
+    """Refresh last-seen (and the battery [mV], validated) while this connection is the
+    station's current one."""
     values: dict[str, Any] = {"last_seen_at": utcnow(), "online": True}
-    if isinstance(battery_mv, int | float):
-        values["battery_mv"] = int(battery_mv)
+    if battery_mv is not None:
+        values["battery_mv"] = battery_mv
     with transaction(factory) as db:
         db.execute(
             update(Station)

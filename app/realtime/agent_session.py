@@ -1,4 +1,15 @@
-"""One agent connection's life: hello, heartbeats, run events, frames, results, goodbye."""
+"""One agent connection's life: hello, heartbeats, run events, frames, results, goodbye.
+
+What the connection may touch: only its own station's runs. A hello naming a run the station
+does not hold is refused (logged, and the agent told ``run.cancel``); frames, starts and
+results for such a run are refused and logged. A text message that does not fit its model
+(``app.realtime.agent_messages``) closes the connection with ``CLOSE_BAD_REQUEST`` and the
+reason; a live frame that is malformed or holds a non-finite sample is answered ``error``
+``bad_frame`` and dropped (the live stream is best-effort); a LOG frame that does not match its
+``run.result``, holds a non-finite sample or more samples than the run can have is answered
+``error`` ``bad_result``, never stored nor acknowledged, and the run it was for ends
+interrupted with the reason and the live samples received.
+"""
 
 from __future__ import annotations
 
@@ -13,14 +24,21 @@ from starlette.concurrency import run_in_threadpool
 from starlette.websockets import WebSocketDisconnect
 
 from app.realtime import agent_db
+from app.realtime import agent_messages as wire
 from app.realtime.agents import AgentConnection
 from app.runs import lifecycle, storage
-from app.runs.models import Run, RunData
+from app.runs.models import Run, RunData, RunStatus
 from app.scheduling.dispatcher import end_message
 from app.stations import calibration
 from hardware.station import frames, messages
 
 log = logging.getLogger(__name__)
+STATIONS_CHANGED = messages.encode({"type": "stations.changed"})
+
+
+def _capacity(run: Run) -> int:
+    """The most samples a run's log can hold (one spare for rounding)."""
+    return round(run.duration_s * 1000 / run.ts_ms) + 1
 
 
 class AgentSession:
@@ -33,38 +51,30 @@ class AgentSession:
         self.hub = state.hub
         self.dispatcher = state.dispatcher
         self.settings = state.settings
-        self._result_meta: dict[str, Any] | None = None
+        self._result: wire.RunResult | None = None
         self._stray_frames = 0
         self._last_seen_write = time.monotonic()
-        self._battery_mv: object = None
+        self._battery_mv: int | None = None
 
-    async def open(self, *, name: str, hello: dict[str, Any]) -> None:
+    async def open(self, *, name: str, hello: wire.Hello) -> None:
         """Register the connection, record the device, send welcome.
 
         The connection takes no run until its welcome is sent (``ready``): a ``run.assign``
         must never overtake the welcome.
         """
-        current, pending = hello.get("current_run_id"), hello.get("pending_results")
-        self.conn.run_id = current if isinstance(current, int) else None
+        self.conn.capabilities = hello.capabilities
         old = self.registry.add(self.conn)
         if old is not None:
             await old.close(code=messages.CLOSE_REPLACED)
-        raw_device = hello.get("device")
-        device: dict[str, Any] = raw_device if isinstance(raw_device, dict) else {}
         await run_in_threadpool(
             agent_db.mark_online,
             self.sessions,
             station_id=self.conn.station_id,
             connection_id=self.conn.connection_id,
-            device=device,
+            device=hello.device,
         )
-        if self.conn.run_id is not None:
-            received = await run_in_threadpool(self._resume, self.conn.run_id)
-            if received is not None:
-                self.hub.publish(self.conn.run_id, received)
-        await self.dispatcher.reconcile(
-            self.conn, pending={p for p in pending or [] if isinstance(p, int)}
-        )
+        refused = hello.current_run_id is not None and not await self._adopt(hello.current_run_id)
+        await self.dispatcher.reconcile(self.conn, pending=set(hello.pending_results))
         await self.conn.send(
             {
                 "type": "welcome",
@@ -73,12 +83,41 @@ class AgentSession:
                 "heartbeat_s": self.settings.agent_heartbeat_s,
             }
         )
+        if refused:  # the agent executes a run that is not its station's: stop it
+            await self.conn.send({"type": "run.cancel", "run_id": hello.current_run_id})
         self.conn.ready = True
-        self.hub.stations_changed(messages.encode({"type": "stations.changed"}))
+        self.hub.stations_changed(STATIONS_CHANGED)
         self.dispatcher.wake()
 
+    async def _adopt(self, run_id: int) -> bool:
+        """Take the run the agent says it still executes, if the station holds it (again)."""
+        resumed, received = await run_in_threadpool(self._resume, run_id)
+        if resumed or await run_in_threadpool(
+            agent_db.holds_run, self.sessions, station_id=self.conn.station_id, run_id=run_id
+        ):
+            self.conn.run_id = run_id
+            if received is not None:
+                self.hub.publish(run_id, received)
+            return True
+        log.warning("station %s claims run %s it does not hold (refused)", self.station, run_id)
+        return False
+
+    @property
+    def station(self) -> int:
+        """The connection's station id."""
+        return self.conn.station_id
+
     async def serve(self) -> None:
-        """Receive until the agent disconnects or falls silent for ``agent_timeout_s``."""
+        """Receive until the agent disconnects, falls silent for ``agent_timeout_s`` or sends
+        an invalid message (then closed with ``CLOSE_BAD_REQUEST`` and the reason)."""
+        try:
+            await self._receive()
+        except wire.BadMessage as err:
+            log.warning("station %s: closing, %s", self.station, err.reason)
+            reason = wire.close_reason(err.reason)
+            await self.conn.close(code=messages.CLOSE_BAD_REQUEST, reason=reason)
+
+    async def _receive(self) -> None:
         ws, timeout_s = self.conn.websocket, self.settings.agent_timeout_s
         loop = asyncio.get_running_loop()
         # One timeout re-armed per message: cheaper than a wait_for task per frame.
@@ -101,27 +140,24 @@ class AgentSession:
                 connection_id=self.conn.connection_id,
             )
             await self.dispatcher.agent_lost(self.conn)
-            self.hub.stations_changed(messages.encode({"type": "stations.changed"}))
+            self.hub.stations_changed(STATIONS_CHANGED)
 
     async def _on_text(self, text: str) -> None:
-        try:
-            message = messages.decode(text)
-        except messages.MessageError as err:
-            await self.conn.send({"type": "error", "code": "bad_message", "message": str(err)})
-            return
-        kind = message["type"]
-        if kind == "heartbeat":
-            await self._on_heartbeat(message.get("battery_mv"))
-        elif kind == "run.started":
-            await self._on_started(message.get("run_id"))
-        elif kind == "run.result":
-            self._result_meta = message
-        elif kind == "station.identified":
-            self.conn.identified(message)
-        elif kind == "error":
-            log.warning("station %s reports: %s", self.conn.station_id, message)
+        message = wire.parse(text)
+        if isinstance(message, wire.Heartbeat):
+            await self._on_heartbeat(message.battery_mv)
+        elif isinstance(message, wire.RunStarted):
+            await self._on_started(message.run_id)
+        elif isinstance(message, wire.RunResult):
+            self._result = message
+        elif isinstance(message, wire.Identified):
+            self.conn.identified(message.model_dump())
+        elif isinstance(message, wire.AgentError):
+            log.warning("station %s reports: %s", self.station, message)
+        else:
+            log.info("station %s: message of unknown type ignored: %.200s", self.station, text)
 
-    async def _on_heartbeat(self, battery_mv: object) -> None:
+    async def _on_heartbeat(self, battery_mv: int | None) -> None:
         # last_seen only needs to be fresher than agent_timeout_s: skip most writes.
         now = time.monotonic()
         stale = now - self._last_seen_write >= self.settings.agent_timeout_s / 4
@@ -136,30 +172,30 @@ class AgentSession:
             battery_mv=battery_mv,
         )
 
-    async def _on_started(self, run_id: object) -> None:
-        if not isinstance(run_id, int) or run_id != self.conn.run_id:
-            log.warning("station %s started run %r it was not given", self.conn.station_id, run_id)
+    async def _on_started(self, run_id: int) -> None:
+        if run_id != self.conn.run_id:
+            log.warning("station %s started run %r it was not given", self.station, run_id)
             return
         started = await run_in_threadpool(self._mark_started, run_id)
         if started:
             self.hub.notify(run_id, messages.encode({"type": "status", "status": "running"}))
-            self.hub.stations_changed(messages.encode({"type": "stations.changed"}))
+            self.hub.stations_changed(STATIONS_CHANGED)
 
-    def _resume(self, run_id: int) -> bytes | None:
+    def _resume(self, run_id: int) -> tuple[bool, bytes | None]:
         """The agent still executes a run that was interrupted when it lost us: running again.
 
-        Returns the samples stored at the interruption as one live frame, so that the resumed
-        run's stream (late joiners, a second interruption) starts with them; None when the run
-        was not resumed or had none.
+        Returns whether it was resumed, and the samples stored at the interruption as one live
+        frame, so that the resumed run's stream (late joiners, a second interruption) starts
+        with them (None when it had none).
         """
         with self.sessions() as db:
             if not lifecycle.resume(db, run_id=run_id, station_id=self.conn.station_id):
-                return None
+                return False, None
             row = db.get(RunData, run_id)
             if row is None or row.complete or row.n_samples == 0:
-                return None
+                return True, None
             columns = storage.unpack(row)
-        return frames.encode_frame(run_id=run_id, seq=0, first_index=0, columns=columns)
+        return True, frames.encode_frame(run_id=run_id, seq=0, first_index=0, columns=columns)
 
     def _mark_started(self, run_id: int) -> bool:
         with self.sessions() as db:
@@ -169,69 +205,99 @@ class AgentSession:
         try:
             header = frames.peek_header(payload)
         except frames.FrameError as err:
-            await self.conn.send({"type": "error", "code": "bad_frame", "message": str(err)})
+            await self._complain("bad_frame", str(err))
             return
         run_id = header.run_id
         if header.is_log:
             await self._on_log(run_id, payload)
-        elif run_id == self.conn.run_id:
-            self.hub.publish(run_id, payload)
+        elif run_id != self.conn.run_id:
+            self._stray(run_id)
+        elif (why := wire.check_live(header, payload)) is not None:
+            await self._complain("bad_frame", why)
         else:
-            self._stray_frames += 1
-            if self._stray_frames in (1, 100, 10_000):
-                log.warning(
-                    "station %s: frames for run %s it does not hold (rejected, %d so far)",
-                    self.conn.station_id,
-                    run_id,
-                    self._stray_frames,
-                )
+            self.hub.publish(run_id, payload)
+
+    def _stray(self, run_id: int) -> None:
+        self._stray_frames += 1
+        if self._stray_frames in (1, 100, 10_000):
+            log.warning(
+                "station %s: frames for run %s it does not hold (rejected, %d so far)",
+                self.station,
+                run_id,
+                self._stray_frames,
+            )
+
+    async def _complain(self, code: str, message: str) -> None:
+        await self.conn.send({"type": "error", "code": code, "message": message})
 
     async def _on_log(self, run_id: int, payload: bytes) -> None:
-        meta, self._result_meta = self._result_meta, None
-        if meta is None or meta.get("run_id") != run_id:
-            log.warning(
-                "station %s: log for run %s without its run.result", self.conn.station_id, run_id
-            )
+        result, self._result = self._result, None
+        if result is None or result.run_id != run_id:
+            log.warning("station %s: log for run %s without its run.result", self.station, run_id)
             return
         try:
             frame = frames.decode_frame(payload)
         except frames.FrameError as err:
-            await self.conn.send({"type": "error", "code": "bad_frame", "message": str(err)})
+            await self._complain("bad_frame", str(err))
             return
-        stored, run = await run_in_threadpool(self._finish, run_id, meta, frame)
+        if (why := wire.check_log(frame, result)) is not None:
+            await self._refuse_result(run_id, why)
+            return
+        why, stored, run = await run_in_threadpool(self._finish, result, frame)
+        if why is not None:
+            await self._refuse_result(run_id, why)
+            return
         if self.conn.run_id == run_id:
             self.conn.run_id = None
         if not stored:
             # Not this station's run (or no longer one it may finish): nothing is stored, the
             # run's live viewers go on, and without an ack the agent keeps the result.
             refused = f"result for run {run_id} refused: the station does not hold that run"
-            await self.conn.send({"type": "error", "code": "result_refused", "message": refused})
+            await self._complain("result_refused", refused)
             return
         await self.conn.send({"type": "run.ack", "run_id": run_id})
+        self._ended(run_id, run)
+
+    def _ended(self, run_id: int, run: Run | None) -> None:
         self.hub.end(run_id, end_message(run))
-        self.hub.stations_changed(messages.encode({"type": "stations.changed"}))
+        self.hub.stations_changed(STATIONS_CHANGED)
         self.dispatcher.wake()
 
+    async def _refuse_result(self, run_id: int, why: str) -> None:
+        """Refuse an invalid result; the run it was for (if this connection holds it) ends
+        interrupted with the reason, so it is neither corrupted nor left running."""
+        log.warning("station %s: result for run %s refused: %s", self.station, run_id, why)
+        await self._complain("bad_result", f"result for run {run_id} refused: {why}")
+        if self.conn.run_id != run_id:
+            return
+        self.conn.run_id = None
+        reason = f"the station's result was refused: {why}"[:500]
+        run = await run_in_threadpool(
+            self.dispatcher.interrupt_live, run_id, reason, self.conn.station_id
+        )
+        if run is not None and run.status == RunStatus.INTERRUPTED:
+            self._ended(run_id, run)
+
     def _finish(
-        self, run_id: int, meta: dict[str, Any], frame: frames.Frame
-    ) -> tuple[bool, Run | None]:
-        names = [str(c) for c in meta.get("columns", messages.LOG_COLUMNS)]
-        if len(names) != frame.columns.shape[0]:
-            names = [*messages.LOG_COLUMNS, *(f"x{i}" for i in range(frame.columns.shape[0] - 4))]
-        reason = meta.get("reason")
+        self, result: wire.RunResult, frame: frames.Frame
+    ) -> tuple[str | None, bool, Run | None]:
+        """(why the log is refused or None, whether it was stored, the run) — worker thread."""
+        run_id = result.run_id
         with self.sessions() as db:
+            run = db.get(Run, run_id)
+            mine = run is not None and run.station_id == self.conn.station_id
+            if mine and run is not None and frame.n_samples > (most := _capacity(run)):
+                return f"log with {frame.n_samples} samples, the run has at most {most}", False, run
             stored = lifecycle.finish(
                 db,
                 run_id=run_id,
                 station_id=self.conn.station_id,
-                outcome=str(meta.get("outcome", "failed")),
-                reason=str(reason) if reason else None,
-                names=names,
+                outcome=result.outcome,
+                reason=result.reason,
+                names=list(result.columns),
                 columns=frame.columns,
                 then=calibration.on_finished,  # a calibration or health run's verdict
             )
             if not stored:
-                log.warning(
-                    "station %s: result for run %s not accepted", self.conn.station_id, run_id
-                )
-            return stored, db.get(Run, run_id)
+                log.warning("station %s: result for run %s not accepted", self.station, run_id)
+            return None, stored, db.get(Run, run_id)

@@ -1,17 +1,22 @@
-"""``/ws/agent``: the station agents' endpoint (protocol in ``hardware.station.messages``)."""
+"""``/ws/agent``: the station agents' endpoint (protocol in ``hardware.station.messages``).
+
+A connection is registered only inside the ``try``/``finally`` that unregisters it: whatever
+goes wrong with one connection (a malformed hello, an invalid message, a failure while
+opening), it never stays registered, and the station's next valid hello is welcomed.
+"""
 
 from __future__ import annotations
 
 import asyncio
 import logging
 import uuid
-from typing import Any
 
 from fastapi import APIRouter, WebSocket
 from starlette.concurrency import run_in_threadpool
 from starlette.websockets import WebSocketDisconnect
 
 from app.realtime import agent_db
+from app.realtime import agent_messages as wire
 from app.realtime.agent_session import AgentSession
 from app.realtime.agents import AgentConnection
 from hardware.station import messages
@@ -26,15 +31,19 @@ def _bearer(websocket: WebSocket) -> str | None:
     return token.strip() if scheme.lower() == "bearer" and token.strip() else None
 
 
-async def _receive_hello(websocket: WebSocket) -> dict[str, Any] | None:
+async def _receive_hello(websocket: WebSocket) -> wire.Hello | None:
+    """The validated hello; None when the agent left first. Raises ``BadMessage``."""
     try:
-        text = await asyncio.wait_for(websocket.receive_text(), HELLO_TIMEOUT_S)
-        hello = messages.decode(text)
-    except (TimeoutError, messages.MessageError, WebSocketDisconnect, KeyError):
+        event = await asyncio.wait_for(websocket.receive(), HELLO_TIMEOUT_S)
+    except TimeoutError as err:
+        raise wire.BadMessage(f"no hello within {HELLO_TIMEOUT_S:g} s") from err
+    except (WebSocketDisconnect, RuntimeError):
         return None
-    if hello.get("type") != "hello" or hello.get("protocol") != messages.PROTOCOL_VERSION:
+    if event["type"] == "websocket.disconnect":
         return None
-    return hello
+    if event.get("text") is None:
+        raise wire.BadMessage("expected a hello text message")
+    return wire.parse_hello(event["text"])
 
 
 @router.websocket("/ws/agent")
@@ -48,14 +57,19 @@ async def agent_socket(websocket: WebSocket) -> None:
         await websocket.close(code=messages.CLOSE_UNAUTHORIZED, reason="unknown station token")
         return
     station_id, name = found
-    hello = await _receive_hello(websocket)
+    try:
+        hello = await _receive_hello(websocket)
+    except wire.BadMessage as err:
+        log.warning("station %s: hello refused, %s", station_id, err.reason)
+        reason = wire.close_reason(err.reason)
+        await websocket.close(code=messages.CLOSE_BAD_REQUEST, reason=reason)
+        return
     if hello is None:
-        await websocket.close(code=messages.CLOSE_BAD_REQUEST, reason="expected hello, protocol 1")
         return
     conn = AgentConnection(station_id, uuid.uuid4().hex, websocket)
     session = AgentSession(conn=conn, state=state)
-    await session.open(name=name, hello=hello)
     try:
+        await session.open(name=name, hello=hello)
         await session.serve()
     finally:
         await session.close()

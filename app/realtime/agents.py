@@ -9,6 +9,7 @@ from dataclasses import dataclass, field
 
 from fastapi import WebSocket
 
+from app.realtime.agent_messages import AgentCapabilities
 from hardware.station import messages
 
 log = logging.getLogger(__name__)
@@ -17,13 +18,15 @@ SEND_TIMEOUT_S = 5.0
 
 @dataclass
 class AgentConnection:
-    """One live agent websocket, for one station."""
+    """One live agent websocket, for one station; ``capabilities`` as its hello declared them
+    (None when it declared none)."""
 
     station_id: int
     connection_id: str
     websocket: WebSocket
     run_id: int | None = None
     ready: bool = False
+    capabilities: AgentCapabilities | None = None
     lock: asyncio.Lock = field(default_factory=asyncio.Lock)
     _identify_waiters: list[asyncio.Future[messages.Message]] = field(
         default_factory=list, init=False, repr=False
@@ -62,10 +65,10 @@ class AgentConnection:
             if not waiter.done():
                 waiter.set_result(reply)
 
-    async def close(self, code: int = 1011) -> None:
+    async def close(self, code: int = 1011, reason: str | None = None) -> None:
         """Close the socket, ignoring a socket that is already gone."""
-        with contextlib.suppress(RuntimeError):
-            await self.websocket.close(code=code)
+        with contextlib.suppress(RuntimeError, OSError):
+            await self.websocket.close(code=code, reason=reason)
 
 
 class AgentRegistry:
@@ -90,6 +93,12 @@ class AgentRegistry:
     def get(self, station_id: int) -> AgentConnection | None:
         """The station's live connection in this process, if any."""
         return self._by_station.get(station_id)
+
+    def capabilities(self, station_id: int) -> AgentCapabilities | None:
+        """What the station's connected agent declared it can execute; None when no agent of
+        the station is connected to this process, or it declared nothing."""
+        conn = self._by_station.get(station_id)
+        return conn.capabilities if conn is not None else None
 
     def station_ids(self) -> set[int]:
         """Stations with a live agent in this process."""

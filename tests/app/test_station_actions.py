@@ -7,6 +7,7 @@ from fastapi import FastAPI
 from fastapi.testclient import TestClient
 
 from app.realtime import agent_db
+from app.realtime.agent_messages import DeviceHello
 from app.stations.models import Station
 from tests.conftest import api_token
 from tests.support.factories import PULSE_RUN, Lab
@@ -17,7 +18,9 @@ BODIES = {"maintenance": {"reason": "motor cable loose"}}
 
 def _online(app: FastAPI, station_id: int) -> None:
     """Record an agent's hello for the station, as the agent endpoint does."""
-    agent_db.mark_online(app.state.sessions, station_id=station_id, connection_id="c1", device={})
+    agent_db.mark_online(
+        app.state.sessions, station_id=station_id, connection_id="c1", device=DeviceHello()
+    )
 
 
 def _set_fault(app: FastAPI, station_id: int, reason: str) -> None:
