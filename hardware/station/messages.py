@@ -9,7 +9,8 @@ Agent → server::
     {"type": "hello", "protocol": 1, "agent": "nxtlab-agent/0.1",
      "device": {"kind": "sim" | "nxt", "simulated": bool, "name": str,
                 "firmware": str | null, "battery_mv": int | null},
-     "capabilities": {"max_order": int, "min_ts_ms": int, "references": [...]},
+     "capabilities": {"max_order": int, "min_ts_ms": int, "references": [...],
+                      "max_log_samples": int (optional)},
      "pending_results": [run_id, ...],          # results kept for a server that went away
      "current_run_id": int | null}              # the run still executing after a reconnect
     {"type": "heartbeat", "run_id": int | null, "battery_mv": int | null}
@@ -36,6 +37,23 @@ idempotently by run id (a result delivered again is acknowledged; the first one 
 result for a run the station does not hold is refused with ``error`` code ``result_refused``
 and not acknowledged. An agent that reconnects still executing a run (``current_run_id``) that
 the server marked interrupted when the connection was lost gets it back as running.
+
+A station token reaches only its own station's runs. A ``current_run_id`` naming a run that the
+station does not hold is refused (logged; the agent is sent ``run.cancel`` for it after the
+welcome); starts, frames and results for such a run are refused and logged.
+
+Validation. The server checks every message against its schema: ids are integers 1..2**63-1,
+``battery_mv`` an integer 0..15000, booleans are booleans, strings are length-bounded and hold
+no NUL, ``device.kind`` is ``"sim"`` or ``"nxt"``, ``outcome`` one of the four above, at most
+1000 ``pending_results``; unknown fields are ignored. A hello, or any later text message of a
+known type, that does not fit closes the connection with 4400 (``CLOSE_BAD_REQUEST``) and the
+reason (the agent may reconnect with a valid hello at once). A live frame that is malformed,
+has other than 4..12 columns, more than 10,000 samples or a non-finite sample is answered
+``error`` code ``bad_frame`` and dropped; the connection stays open. A LOG frame whose columns
+or sample count differ from its ``run.result``, with a non-finite sample, or with more samples
+than the run can have, is answered ``error`` code ``bad_result``, neither stored nor
+acknowledged, and the run it was for ends ``interrupted`` with the reason and the live samples
+received.
 
 Optional messages. Version 1 gains messages that an older agent does not know; both sides ignore
 (and log) a message type they do not know, so the version stays 1, and the server never relies
