@@ -17,12 +17,14 @@ from starlette.middleware.sessions import SessionMiddleware
 from app.core.db import make_engine, make_sessionmaker
 from app.core.deps import get_current_user
 from app.core.errors import install_error_handlers
+from app.core.limits import BodyCap, BodySizeLimit
 from app.core.security import configure_password_hashing
 from app.core.settings import Settings
 from app.courses.import_router import router as course_import_router
 from app.courses.people_router import router as people_router
 from app.courses.router import router as courses_router
 from app.courses.team_router import router as teams_router
+from app.labs import fit_csv
 from app.labs.router import router as labs_router
 from app.realtime import agent_ws, viewer_ws, wall_ws
 from app.realtime.agents import AgentRegistry
@@ -43,6 +45,15 @@ from app.worksheets.router import router as worksheets_router
 from app.worksheets.router_review import router as worksheets_review_router
 
 FRONTEND = Path(__file__).resolve().parent.parent / "frontend"
+MIB = 1024 * 1024
+# Routes that take more than a JSON form (settings.max_body_bytes); every other one gets that.
+BODY_CAPS = (
+    BodyCap(r"/api/v1/courses/\d+/import", 2 * MIB),  # a 1 MB class list + multipart framing
+    BodyCap(r"/api/v1/fits", 16 * MIB),  # 3 x 200 000 samples as JSON numbers
+    BodyCap(r"/api/v1/fits/csv", fit_csv.MAX_BYTES),
+    BodyCap(r"/api/v1/worksheets/\d+/answers", 4 * MIB),
+    BodyCap(r"/api/v1/worksheet-templates/\d+", 4 * MIB),
+)
 
 
 def _api_router() -> APIRouter:
@@ -115,6 +126,8 @@ def create_app(settings: Settings) -> FastAPI:
     )
     # Pages, scripts and JSON series compress 3x (uPlot alone is 145 kB raw); websockets pass.
     app.add_middleware(GZipMiddleware, minimum_size=1000)
+    # Outermost: an oversized body is refused before sessions, parsing or authentication.
+    app.add_middleware(BodySizeLimit, default_bytes=settings.max_body_bytes, caps=BODY_CAPS)
     install_error_handlers(app)
     app.include_router(auth_public_router)
     app.include_router(_api_router())

@@ -9,6 +9,7 @@ from typing import Literal, Self
 from pydantic import Field, model_validator
 from pydantic_settings import BaseSettings, SettingsConfigDict
 
+from app.core.limits import DEFAULT_MAX_BODY_BYTES
 from app.core.security import HashCost
 
 DEFAULT_SECRET = "change-me-development-only"  # noqa: S105 - the refused default
@@ -58,6 +59,8 @@ class Settings(BaseSettings):
     """argon2id passes for login passwords (NXTLAB_PASSWORD_HASH_TIME_COST)."""
     password_hash_memory_kib: int = Field(default=64 * 1024, ge=8, le=4 * 1024 * 1024)
     """argon2id memory for login passwords [KiB]; outside ``test`` at least OWASP's 19 MiB."""
+    max_body_bytes: int = Field(default=DEFAULT_MAX_BODY_BYTES, ge=1024)
+    """Largest request body of a route without a cap of its own [bytes] (413 beyond it)."""
 
     @model_validator(mode="after")
     def _refuse_weak_hashing(self) -> Self:
