@@ -18,6 +18,7 @@ from app.core.db import make_engine, make_sessionmaker
 from app.core.deps import get_current_user
 from app.core.errors import install_error_handlers
 from app.core.limits import BodyCap, BodySizeLimit
+from app.core.origins import WebSocketOriginCheck
 from app.core.security import configure_password_hashing
 from app.core.settings import Settings
 from app.courses.import_router import router as course_import_router
@@ -126,6 +127,7 @@ def create_app(settings: Settings) -> FastAPI:
     )
     # Pages, scripts and JSON series compress 3x (uPlot alone is 145 kB raw); websockets pass.
     app.add_middleware(GZipMiddleware, minimum_size=1000)
+    app.add_middleware(WebSocketOriginCheck, allowed_origins=settings.allowed_origins)
     # Outermost: an oversized body is refused before sessions, parsing or authentication.
     app.add_middleware(BodySizeLimit, default_bytes=settings.max_body_bytes, caps=BODY_CAPS)
     install_error_handlers(app)

@@ -61,6 +61,9 @@ class Settings(BaseSettings):
     """argon2id memory for login passwords [KiB]; outside ``test`` at least OWASP's 19 MiB."""
     max_body_bytes: int = Field(default=DEFAULT_MAX_BODY_BYTES, ge=1024)
     """Largest request body of a route without a cap of its own [bytes] (413 beyond it)."""
+    allowed_origins: str = ""
+    """Other sites whose pages may open the lab's websockets (NXTLAB_ALLOWED_ORIGINS: a
+    comma-separated list such as ``https://lms.example.edu``); the lab's own host always may."""
 
     @model_validator(mode="after")
     def _refuse_weak_hashing(self) -> Self:
