@@ -14,9 +14,11 @@ from fastapi.templating import Jinja2Templates
 from starlette.middleware.gzip import GZipMiddleware
 from starlette.middleware.sessions import SessionMiddleware
 
+from app.core import api_docs
 from app.core.db import make_engine, make_sessionmaker
 from app.core.deps import get_current_user
 from app.core.errors import install_error_handlers
+from app.core.headers import SecurityHeaders
 from app.core.limits import BodyCap, BodySizeLimit
 from app.core.origins import WebSocketOriginCheck
 from app.core.security import configure_password_hashing
@@ -107,7 +109,7 @@ def _lifespan(app: FastAPI) -> Any:
 
 def create_app(settings: Settings) -> FastAPI:
     """Build the application for ``settings``: database, hub, dispatcher, routes, pages."""
-    app = FastAPI(title="nxtlab", version="0.1.0", docs_url="/docs")
+    app = FastAPI(title="nxtlab", version="0.1.0", docs_url=None, redoc_url=None)
     app.router.lifespan_context = _lifespan(app)
     app.state.settings = settings
     configure_password_hashing(settings.password_hash_cost)
@@ -128,9 +130,11 @@ def create_app(settings: Settings) -> FastAPI:
     # Pages, scripts and JSON series compress 3x (uPlot alone is 145 kB raw); websockets pass.
     app.add_middleware(GZipMiddleware, minimum_size=1000)
     app.add_middleware(WebSocketOriginCheck, allowed_origins=settings.allowed_origins)
-    # Outermost: an oversized body is refused before sessions, parsing or authentication.
+    # An oversized body is refused before sessions, parsing or authentication see it.
     app.add_middleware(BodySizeLimit, default_bytes=settings.max_body_bytes, caps=BODY_CAPS)
+    app.add_middleware(SecurityHeaders)  # outside the size limit: its 413s get them too
     install_error_handlers(app)
+    app.include_router(api_docs.router)
     app.include_router(auth_public_router)
     app.include_router(_api_router())
     app.include_router(agent_ws.router)

@@ -21,8 +21,11 @@ def _sums(directory: Path) -> list[tuple[str, str]]:
     return entries
 
 
-def test_there_is_vendored_code() -> None:
-    assert any(d.name.startswith("uplot-") for d in VENDOR_DIRS), f"no uplot-* in {VENDOR}"
+@pytest.mark.parametrize("library", ["uplot", "swagger-ui-dist", "redoc"])
+def test_there_is_vendored_code(library: str) -> None:
+    """uPlot for the plots; Swagger UI and ReDoc for /docs and /redoc (no CDN)."""
+    found = [d.name for d in VENDOR_DIRS if d.name.startswith(f"{library}-")]
+    assert len(found) == 1, f"{library}-<version> in {VENDOR}: {found}"
 
 
 @pytest.mark.parametrize("directory", VENDOR_DIRS, ids=lambda p: p.name)
