@@ -107,7 +107,7 @@ def create_app(settings: Settings) -> FastAPI:
     app.state.templates = Jinja2Templates(directory=FRONTEND / "templates")
     app.add_middleware(
         SessionMiddleware,
-        secret_key=settings.secret_key,
+        secret_key=settings.session_secret(),
         session_cookie="nxtlab_session",
         max_age=settings.session_max_age_s,
         same_site="lax",

@@ -1,12 +1,16 @@
-"""Password hashing (argon2), opaque tokens (stored as SHA-256) and CSRF tokens."""
+"""Password hashing (argon2), opaque tokens (stored as SHA-256), CSRF tokens and the
+development session secret."""
 
 from __future__ import annotations
 
+import contextlib
 import hashlib
 import hmac
+import os
 import secrets
 import threading
 from dataclasses import dataclass
+from pathlib import Path
 
 from argon2 import PasswordHasher
 from argon2.exceptions import InvalidHashError, VerificationError
@@ -121,3 +125,25 @@ def new_csrf_token() -> str:
 def csrf_matches(expected: str | None, given: str | None) -> bool:
     """Constant-time comparison of the session's CSRF token with the one a request carries."""
     return bool(expected and given) and hmac.compare_digest(str(expected), str(given))
+
+
+def load_or_create_secret(path: Path) -> str:
+    """The secret kept in ``path``, made (random, 43 characters, owner-only file) on first use.
+
+    Several processes starting at once agree: the file appears complete or not at all (written
+    aside, then linked into place, so the first link wins).
+    """
+    with contextlib.suppress(FileNotFoundError):
+        return path.read_text().strip()
+    path.parent.mkdir(parents=True, exist_ok=True)
+    aside = path.with_name(f".{path.name}.{secrets.token_hex(8)}")
+    fd = os.open(aside, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o600)
+    with os.fdopen(fd, "w") as handle:
+        handle.write(secrets.token_urlsafe(32) + "\n")
+    try:
+        os.link(aside, path)
+    except FileExistsError:
+        pass  # another process made it first: use theirs
+    finally:
+        aside.unlink()
+    return path.read_text().strip()

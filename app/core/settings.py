@@ -9,23 +9,24 @@ from typing import Literal, Self
 from pydantic import Field, model_validator
 from pydantic_settings import BaseSettings, SettingsConfigDict
 
-from app.core.security import HashCost
+from app.core.security import HashCost, load_or_create_secret
 
-DEFAULT_SECRET = "change-me-development-only"  # noqa: S105 - the refused default
+PUBLISHED_SECRET = "change-me-development-only"  # noqa: S105 - once the default, now refused
 OWASP_MIN_MEMORY_KIB = 19 * 1024
 
 
 class Settings(BaseSettings):
     """Everything configurable about a server process.
 
-    ``secret_key`` signs session cookies; it must be changed outside ``development``.
+    ``secret_key`` signs session cookies: required outside ``development``; in development an
+    unset one is generated on first start and kept in ``var_dir/secret_key``.
     """
 
     model_config = SettingsConfigDict(env_prefix="NXTLAB_", env_file=".env", extra="ignore")
 
     environment: Literal["development", "test", "production"] = "development"
     database_url: str = Field(default_factory=lambda: f"sqlite:///{Path('var/nxtlab.db')}")
-    secret_key: str = DEFAULT_SECRET
+    secret_key: str | None = None
     host: str = "127.0.0.1"
     port: int = 8000
     session_max_age_s: int = 14 * 24 * 3600
@@ -58,6 +59,16 @@ class Settings(BaseSettings):
     """argon2id passes for login passwords (NXTLAB_PASSWORD_HASH_TIME_COST)."""
     password_hash_memory_kib: int = Field(default=64 * 1024, ge=8, le=4 * 1024 * 1024)
     """argon2id memory for login passwords [KiB]; outside ``test`` at least OWASP's 19 MiB."""
+    var_dir: Path = Path("var")
+    """Where the server keeps its files (the development secret, ``var/secret_key``)."""
+    login_max_failures: int = Field(default=10, ge=1)
+    """Failed logins one username may have within ``login_window_s`` before logins for it are
+    refused with 429 (NXTLAB_LOGIN_MAX_FAILURES)."""
+    login_max_failures_per_ip: int = Field(default=100, ge=1)
+    """Failed logins one client address may have within the window, over all usernames; higher
+    than the per-account limit because a class may share one NAT address."""
+    login_window_s: float = Field(default=900.0, gt=0)
+    """How far back failed logins count [s] (NXTLAB_LOGIN_WINDOW_S)."""
 
     @model_validator(mode="after")
     def _refuse_weak_hashing(self) -> Self:
@@ -71,16 +82,23 @@ class Settings(BaseSettings):
         return self
 
     @model_validator(mode="after")
-    def _refuse_default_secret(self) -> Self:
-        if self.environment == "development":
+    def _refuse_weak_secret(self) -> Self:
+        if self.secret_key is None:
+            if self.environment != "development":
+                raise ValueError(
+                    "NXTLAB_SECRET_KEY is required outside development: set a long random value"
+                )
             return self
-        if self.secret_key == DEFAULT_SECRET:
-            raise ValueError(
-                "NXTLAB_SECRET_KEY is still the development default: set a long random value"
-            )
+        if self.secret_key == PUBLISHED_SECRET:
+            raise ValueError("NXTLAB_SECRET_KEY is the published old default: set a random value")
         if len(self.secret_key) < 32:
             raise ValueError("NXTLAB_SECRET_KEY must be at least 32 characters")
         return self
+
+    def session_secret(self) -> str:
+        """The key that signs session cookies: ``secret_key``, or (development only, when unset)
+        the random one in ``var_dir/secret_key``, made on first start and reused after."""
+        return self.secret_key or load_or_create_secret(self.var_dir / "secret_key")
 
     @property
     def password_hash_cost(self) -> HashCost:

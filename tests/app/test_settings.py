@@ -9,7 +9,7 @@ from pathlib import Path
 import pytest
 from pydantic import ValidationError
 
-from app.core.settings import DEFAULT_SECRET, Settings
+from app.core.settings import PUBLISHED_SECRET, Settings
 
 
 def test_environment_variables_override_defaults(monkeypatch: pytest.MonkeyPatch) -> None:
@@ -39,9 +39,9 @@ def test_dotenv_file_is_read(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) ->
 
 @pytest.mark.parametrize("environment", ["production", "test"])
 def test_default_secret_is_refused_outside_development(environment: str) -> None:
-    """A server outside development will not start with the published default secret."""
-    with pytest.raises(ValidationError, match="NXTLAB_SECRET_KEY"):
-        Settings(environment=environment, secret_key=DEFAULT_SECRET)
+    """A server outside development will not start without a secret or with a short one."""
+    with pytest.raises(ValidationError, match="NXTLAB_SECRET_KEY is required"):
+        Settings(_env_file=None, environment=environment)
     with pytest.raises(ValidationError, match="32 characters"):
         Settings(environment=environment, secret_key="short")
 
@@ -67,9 +67,18 @@ def test_the_login_cost_defaults_to_argon2s_recommended_profile() -> None:
     assert (settings.password_hash_time_cost, settings.password_hash_memory_kib) == (3, 65536)
 
 
-def test_development_accepts_the_default_secret() -> None:
-    """``make run`` works without configuration."""
-    assert Settings(environment="development").secret_key == DEFAULT_SECRET
+def test_development_makes_its_own_secret(tmp_path: Path) -> None:
+    """``make run`` works without configuration: the secret is generated under ``var/``."""
+    settings = Settings(_env_file=None, environment="development", var_dir=tmp_path)
+    assert settings.secret_key is None
+    assert settings.session_secret() == (tmp_path / "secret_key").read_text().strip()
+
+
+@pytest.mark.parametrize("environment", ["development", "production"])
+def test_the_published_old_default_is_refused_everywhere(environment: str) -> None:
+    """The constant the old code shipped would let anyone sign cookies."""
+    with pytest.raises(ValidationError, match="published"):
+        Settings(environment=environment, secret_key=PUBLISHED_SECRET)
 
 
 def test_importing_the_app_builds_no_settings_or_engine() -> None:
