@@ -12,7 +12,7 @@ import threading
 from dataclasses import dataclass
 from pathlib import Path
 
-from argon2 import PasswordHasher
+from argon2 import PasswordHasher, extract_parameters
 from argon2.exceptions import InvalidHashError, VerificationError
 
 
@@ -37,25 +37,28 @@ _HASH_SLOTS = threading.BoundedSemaphore(4)
 
 
 class _Hashers:
-    """The login and generated-password hashers for one login cost."""
+    """The login and generated-password hashers for one login cost, and a dummy hash at each
+    cost (made once, on first use) for failed logins to verify against."""
 
     def __init__(self, login: HashCost) -> None:
         generated = HashCost(
             min(login.time_cost, GENERATED_COST.time_cost),
             min(login.memory_kib, GENERATED_COST.memory_kib),
         )
+        self.costs = (login, generated)
         self.login, self.generated = (
             PasswordHasher(time_cost=c.time_cost, memory_cost=c.memory_kib, parallelism=1)
-            for c in (login, generated)
+            for c in self.costs
         )
-        self._dummy: str | None = None
+        self._dummies: tuple[str, str] | None = None
 
     @property
-    def dummy_hash(self) -> str:
-        """A login-cost hash to verify against when the user is unknown (computed once)."""
-        if self._dummy is None:
-            self._dummy = self.login.hash("timing-equaliser")
-        return self._dummy
+    def dummies(self) -> tuple[str, str]:
+        """A login-cost and a generated-cost hash that no password the user sends matches."""
+        if self._dummies is None:
+            pepper = secrets.token_urlsafe(16)
+            self._dummies = (self.login.hash(pepper), self.generated.hash(pepper))
+        return self._dummies
 
 
 _hashers = _Hashers(LOGIN_COST)
@@ -97,13 +100,35 @@ def new_password() -> str:
 
 
 def verify_password(password_hash: str | None, password: str) -> bool:
-    """True when ``password`` matches; takes as long for an unknown user (``None``)."""
+    """True when ``password`` matches ``password_hash`` (``None``: an unknown user).
+
+    A failure always costs one verification at the login cost and one at the generated cost,
+    whatever the account (unknown, a chosen password, a printed initial one): dummy hashes make
+    up what the account's own hash did not spend, so timing cannot tell the kinds apart.
+    """
+    if password_hash is not None and _verify(password_hash, password):
+        return True
+    owed = list(zip(_hashers.costs, _hashers.dummies, strict=True))
+    spent = next((o for o in owed if o[0] == _cost_of(password_hash)), None)
+    for _cost, dummy in (o for o in owed if o is not spent):
+        _verify(dummy, password)
+    return False
+
+
+def _verify(password_hash: str, password: str) -> bool:
     try:
         with _HASH_SLOTS:
-            ok = _hashers.login.verify(password_hash or _hashers.dummy_hash, password)
+            return _hashers.login.verify(password_hash, password)
     except (VerificationError, InvalidHashError):
         return False
-    return ok and password_hash is not None
+
+
+def _cost_of(password_hash: str | None) -> HashCost | None:
+    try:
+        params = extract_parameters(password_hash or "")
+    except InvalidHashError:
+        return None
+    return HashCost(params.time_cost, params.memory_cost)
 
 
 def new_token(prefix: str) -> tuple[str, str]:
