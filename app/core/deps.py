@@ -46,12 +46,13 @@ SessionDep = Annotated[Session, Depends(get_db)]
 
 
 def _user_from_cookie(request: Request, db: Session) -> User | None:
-    if "uid" not in request.session:
+    if "sid" not in request.session:
         return None
     user = users.session_user(db, session=request.session)
     if user is None:
         request.session.clear()
         return None
+    db.commit()  # last_seen_at
     if request.method not in SAFE_METHODS:
         given = request.headers.get(CSRF_HEADER)
         if not csrf_matches(request.session.get("csrf"), given):

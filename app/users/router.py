@@ -5,10 +5,11 @@ from __future__ import annotations
 from fastapi import APIRouter, Request, status
 from fastapi.responses import JSONResponse
 
-from app.core.deps import CurrentUser, SessionDep
+from app.core.deps import CurrentUser, SessionDep, SettingsDep
 from app.core.errors import Unauthorized
 from app.courses.service import team_ids_for
-from app.users import service
+from app.users import browser_sessions, service
+from app.users.login import TooManyFailedLogins, log_in
 from app.users.schemas import (
     PasswordChange,
     PasswordChanged,
@@ -23,11 +24,35 @@ public_router = APIRouter(prefix="/api/v1/auth", tags=["auth"])
 router = APIRouter(prefix="/api/v1", tags=["auth"])
 
 
-@public_router.post("/token", response_model=TokenCreated, status_code=status.HTTP_201_CREATED)
-def create_token(body: TokenRequest, db: SessionDep) -> TokenCreated:
-    """A new bearer token for ``Authorization: Bearer …``; 401 for wrong credentials."""
-    user = service.authenticate(db, username=body.username, password=body.password)
+def too_many_failed_logins(err: TooManyFailedLogins) -> JSONResponse:
+    """The 429 reply, with ``Retry-After`` [s]."""
+    return JSONResponse(
+        {"detail": err.message, "code": err.code},
+        status_code=err.status_code,
+        headers={"Retry-After": str(err.retry_after_s)},
+    )
+
+
+@public_router.post(
+    "/token",
+    response_model=TokenCreated,
+    status_code=status.HTTP_201_CREATED,
+    responses={429: {"description": "too many failed logins; see Retry-After"}},
+)
+def create_token(
+    body: TokenRequest, request: Request, db: SessionDep, settings: SettingsDep
+) -> TokenCreated | JSONResponse:
+    """A new bearer token for ``Authorization: Bearer …``; 401 for wrong credentials, 429 (with
+    ``Retry-After``) after too many failures for the username or from the address."""
+    client = request.client.host if request.client else None
+    try:
+        user = log_in(
+            db, username=body.username, password=body.password, client=client, settings=settings
+        )
+    except TooManyFailedLogins as err:
+        return too_many_failed_logins(err)
     if user is None:
+        db.commit()  # the failure counts
         raise Unauthorized("wrong username or password")
     token, secret = service.create_api_token(db, user=user, name=body.name)
     db.commit()
@@ -78,12 +103,15 @@ def create_own_token(body: TokenNew, db: SessionDep, user: CurrentUser) -> JSONR
 
 @router.post("/auth/password", response_model=PasswordChanged)
 def change_password(
-    body: PasswordChange, request: Request, db: SessionDep, user: CurrentUser
+    body: PasswordChange, request: Request, db: SessionDep, user: CurrentUser, settings: SettingsDep
 ) -> PasswordChanged:
     """Change the caller's password (the current one is required). Their other browser
-    sessions end; this one continues; API tokens keep working (revoke them on /settings)."""
+    sessions end; this browser continues in a fresh session; API tokens keep working (revoke
+    them on /settings)."""
+    by_cookie = service.session_user(db, session=request.session) is user
     service.change_password(db, user=user, current=body.current_password, new=body.new_password)
+    if by_cookie:
+        max_age_s = settings.session_max_age_s
+        request.session["sid"] = browser_sessions.start(db, user=user, max_age_s=max_age_s)
     db.commit()
-    if request.session.get("uid") == user.id:
-        request.session["epoch"] = user.session_epoch
     return PasswordChanged()

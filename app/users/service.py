@@ -20,6 +20,7 @@ from app.core.security import (
     new_token,
     verify_password,
 )
+from app.users import browser_sessions
 from app.users.models import ApiToken, Role, User
 
 TOKEN_USE_RESOLUTION = timedelta(minutes=1)
@@ -72,19 +73,19 @@ def authenticate(db: Session, *, username: str, password: str) -> User | None:
 
 
 def session_user(db: Session, *, session: Mapping[str, Any]) -> User | None:
-    """The active user of a browser session, or None when the session is anonymous, the user is
-    gone or disabled, or their password changed since the session began (its epoch is stale)."""
-    user_id = session.get("uid")
-    user = db.get(User, user_id) if isinstance(user_id, int) else None
-    if user is None or not user.is_active or session.get("epoch", 0) != user.session_epoch:
+    """The active user of the browser session a signed cookie names (its ``sid``), or None when
+    the cookie is anonymous, the session ended or expired, or the user is gone or disabled."""
+    session_id = session.get("sid")
+    if not isinstance(session_id, str):
         return None
-    return user
+    return browser_sessions.user_for(db, session_id=session_id)
 
 
 def change_password(db: Session, *, user: User, current: str, new: str) -> None:
     """Set the caller's own password; ``InvalidInput`` (field ``current_password`` or
     ``new_password``) for a wrong current password or a new one under 8 characters or unchanged.
-    The user's other browser sessions end (the epoch moves on); API tokens stay."""
+    Every browser session of the user ends (the caller starts a fresh one for the browser that
+    asked); API tokens stay."""
     if not verify_password(user.password_hash, current):
         raise InvalidInput("is not your current password", field="current_password")
     if len(new) < MIN_PASSWORD_LENGTH:
@@ -92,7 +93,7 @@ def change_password(db: Session, *, user: User, current: str, new: str) -> None:
     if new == current:
         raise InvalidInput("is the same as the current password", field="new_password")
     user.password_hash = hash_password(new)
-    user.session_epoch += 1
+    browser_sessions.end_all(db, user=user)
 
 
 def reset_password(db: Session, *, user: User) -> tuple[str, int]:
@@ -100,7 +101,7 @@ def reset_password(db: Session, *, user: User) -> tuple[str, int]:
     tokens; returns the password (to hand out once) and how many tokens were revoked."""
     password = new_password()
     user.password_hash = hash_generated_password(password)
-    user.session_epoch += 1
+    browser_sessions.end_all(db, user=user)
     return password, revoke_all_api_tokens(db, user=user)
 
 

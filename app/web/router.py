@@ -8,9 +8,11 @@ from urllib.parse import quote
 from fastapi import APIRouter, Form, HTTPException, Request
 from fastapi.responses import HTMLResponse, RedirectResponse, Response
 
-from app.core.deps import SessionDep
+from app.core.deps import SessionDep, SettingsDep
 from app.core.security import csrf_matches, new_csrf_token
+from app.users import browser_sessions
 from app.users import service as users
+from app.users.login import TooManyFailedLogins, log_in
 from app.users.models import User
 
 router = APIRouter(include_in_schema=False)
@@ -66,34 +68,60 @@ def login_form(request: Request, db: SessionDep, next: str = "") -> HTMLResponse
 def login(
     request: Request,
     db: SessionDep,
+    settings: SettingsDep,
     username: Annotated[str, Form()],
     password: Annotated[str, Form()],
     csrf_token: Annotated[str, Form()] = "",
     next: Annotated[str, Form()] = "",
 ) -> Response:
-    """Check the credentials; on success start a session (new CSRF token) and redirect."""
+    """Check the credentials; on success start a session (new CSRF token) and redirect; 401 for
+    wrong ones, 429 (with ``Retry-After``) after too many failures."""
     if not csrf_matches(request.session.get("csrf"), csrf_token):
         return _page(
             request, "login.html", None, next=next, error="Your form expired: please try again."
         )
-    user = users.authenticate(db, username=username, password=password)
-    if user is None:
-        response = _page(
-            request, "login.html", None, next=next, error="Wrong username or password."
+    client = request.client.host if request.client else None
+    try:
+        user = log_in(db, username=username, password=password, client=client, settings=settings)
+    except TooManyFailedLogins as err:
+        return _login_refused(
+            request, next, err.message, 429, {"Retry-After": str(err.retry_after_s)}
         )
-        response.status_code = 401
-        return response
-    db.commit()  # an initial password's rehash
-    request.session.clear()
-    request.session.update(uid=user.id, csrf=new_csrf_token(), epoch=user.session_epoch)
+    if user is None:
+        db.commit()  # the failure counts
+        return _login_refused(request, next, "Wrong username or password.", 401)
+    _end_session(request, db)
+    session_id = browser_sessions.start(db, user=user, max_age_s=settings.session_max_age_s)
+    db.commit()  # the session, and an initial password's rehash
+    request.session.update(sid=session_id, csrf=new_csrf_token())
     return RedirectResponse(_safe_next(next, user), status_code=303)
 
 
+def _login_refused(
+    request: Request, next: str, error: str, status: int, headers: dict[str, str] | None = None
+) -> HTMLResponse:
+    response = _page(request, "login.html", None, next=next, error=error)
+    response.status_code = status
+    response.headers.update(headers or {})
+    return response
+
+
+def _end_session(request: Request, db: SessionDep) -> None:
+    session_id = request.session.get("sid")
+    if isinstance(session_id, str):
+        browser_sessions.end(db, session_id=session_id)
+    request.session.clear()
+
+
 @router.post("/logout")
-def logout(request: Request, csrf_token: Annotated[str, Form()] = "") -> RedirectResponse:
-    """End the session (CSRF-checked, so another site cannot log you out)."""
+def logout(
+    request: Request, db: SessionDep, csrf_token: Annotated[str, Form()] = ""
+) -> RedirectResponse:
+    """End the session, on the server too: a copy of the cookie stops working (CSRF-checked,
+    so another site cannot log you out)."""
     if csrf_matches(request.session.get("csrf"), csrf_token):
-        request.session.clear()
+        _end_session(request, db)
+        db.commit()
     return RedirectResponse("/login", status_code=303)
 
 
