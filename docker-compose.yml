@@ -1,9 +1,15 @@
-# A containerised lab: PostgreSQL, the server (migrating on start) and 15 simulated stations.
+# A containerised lab: PostgreSQL and the server (migrating on start), production settings.
 # Set NXTLAB_SECRET_KEY (32+ characters) in your shell or an .env file before `docker compose up`.
+# Session cookies are Secure: serve the port behind HTTPS (browsers also accept them from
+# http://localhost).
+#
+# `docker compose --profile demo up` adds the demo course and its 15 simulated stations. The demo
+# creates well-known logins (instructor/instructor, student1/student …): never on a lab server.
 x-nxtlab-env: &nxtlab-env
   NXTLAB_ENVIRONMENT: production
   NXTLAB_DATABASE_URL: postgresql+psycopg://nxtlab:nxtlab@postgres:5432/nxtlab
   NXTLAB_SECRET_KEY: ${NXTLAB_SECRET_KEY:?set NXTLAB_SECRET_KEY to a long random string}
+  NXTLAB_SECURE_COOKIES: "true"
 
 services:
   postgres:
@@ -36,9 +42,10 @@ services:
       retries: 30
 
   stations:
+    profiles: [demo]
     build: .
     environment: *nxtlab-env
-    # Seeds the demo course if missing, issues fresh tokens for its 15 stations, runs their agents.
+    # Demo only: seeds the demo course if missing, issues fresh tokens for its 15 stations, runs their agents.
     command:
       - sh
       - -c

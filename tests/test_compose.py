@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import re
 import shlex
 from pathlib import Path
 from typing import Any
@@ -61,3 +62,30 @@ def test_the_server_migrates_before_serving() -> None:
     command = _compose()["services"]["server"]["command"]
     assert [argv[0] for argv in _nxtlab_commands(command)] == ["db", "serve"]
     assert _nxtlab_commands(command)[0] == ["db", "upgrade"]
+
+
+def _default_services() -> dict[str, Any]:
+    """The services ``docker compose up`` starts without ``--profile``."""
+    services: dict[str, Any] = _compose()["services"]
+    return {name: s for name, s in services.items() if not s.get("profiles")}
+
+
+def test_production_creates_no_demo_logins() -> None:
+    """``nxtlab seed`` (instructor/instructor and the students) runs only in the demo profile."""
+    for name, service in _compose()["services"].items():
+        if any(argv[0] == "seed" for argv in _nxtlab_commands(service.get("command", []))):
+            assert service.get("profiles") == ["demo"], name
+    for name, service in _default_services().items():
+        assert "seed" not in {argv[0] for argv in _nxtlab_commands(service.get("command", []))}
+        assert name in {"postgres", "server"}
+
+
+def test_production_cookies_are_secure_and_the_secret_is_required() -> None:
+    """Every nxtlab container runs as production with Secure cookies and a secret that must come
+    from the environment or .env (no default in the file)."""
+    services = _compose()["services"]
+    for name in ("server", "stations"):
+        env = services[name]["environment"]
+        assert env["NXTLAB_ENVIRONMENT"] == "production"
+        assert str(env["NXTLAB_SECURE_COOKIES"]).lower() == "true"
+        assert re.fullmatch(r"\$\{NXTLAB_SECRET_KEY:\?[^}]+\}", env["NXTLAB_SECRET_KEY"])
