@@ -35,7 +35,7 @@ def _wait_for_stations(
 
 
 def _start_demo(db: Path, port: int) -> subprocess.Popen[str]:
-    env = {**os.environ, "NXTLAB_DATABASE_URL": f"sqlite:///{db}"}
+    env = {**os.environ, "NXTLAB_DATABASE_URL": f"sqlite:///{db}", "NXTLAB_VAR_DIR": str(db.parent)}
     return subprocess.Popen(
         [sys.executable, "-m", "app.cli", "demo", "--port", str(port)],
         env=env,
@@ -52,6 +52,7 @@ def _token(base: str, deadline_s: float = 30) -> dict[str, str]:
             reply = httpx.post(
                 f"{base}/api/v1/auth/token", json={"username": "student1", "password": "student"}
             )
+            assert reply.status_code == 201, reply.text
             return {"Authorization": f"Bearer {reply.json()['token']}"}
         except httpx.TransportError:
             if time.monotonic() > deadline:
