@@ -156,10 +156,11 @@ def load_or_create_secret(path: Path) -> str:
     """The secret kept in ``path``, made (random, 43 characters, owner-only file) on first use.
 
     Several processes starting at once agree: the file appears complete or not at all (written
-    aside, then linked into place, so the first link wins).
+    aside, then linked into place, so the first link wins). Raises ``ValueError`` when the file
+    holds less than 32 characters.
     """
     with contextlib.suppress(FileNotFoundError):
-        return path.read_text().strip()
+        return _usable_secret(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     aside = path.with_name(f".{path.name}.{secrets.token_hex(8)}")
     fd = os.open(aside, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o600)
@@ -171,4 +172,11 @@ def load_or_create_secret(path: Path) -> str:
         pass  # another process made it first: use theirs
     finally:
         aside.unlink()
-    return path.read_text().strip()
+    return _usable_secret(path)
+
+
+def _usable_secret(path: Path) -> str:
+    secret = path.read_text().strip()
+    if len(secret) < 32:
+        raise ValueError(f"{path} holds no usable secret (under 32 characters): delete it")
+    return secret

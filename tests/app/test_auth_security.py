@@ -96,6 +96,9 @@ def test_fresh_var_dirs_get_different_secrets_which_survive_a_restart(tmp_path: 
     assert stat.S_IMODE((first / "secret_key").stat().st_mode) == 0o600
     settings = Settings(_env_file=None, environment="development", var_dir=first)
     assert settings.session_secret() == secret
+    (tmp_path / "blank").write_text("\n")  # a truncated file must not mean an empty key
+    with pytest.raises(ValueError, match="no usable secret"):
+        security.load_or_create_secret(tmp_path / "blank")
 
 
 def test_a_cookie_signed_with_the_published_secret_is_refused(
