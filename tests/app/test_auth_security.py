@@ -38,18 +38,21 @@ MakeClient = Callable[..., TestClient]
 @pytest.fixture
 def make_client(db_url: str) -> Iterator[MakeClient]:
     """``make_client(address, **settings)``: a client of an app on a fresh lab with the people
-    of courses T and U; one app per test, clients from any address."""
+    of courses T and U; one app per test (the first call's settings), clients from any
+    address."""
     stack = ExitStack()
     apps: list[Any] = []
 
     def make(address: str = "10.0.0.1", **overrides: object) -> TestClient:
-        if not apps:
-            apps.append(create_app(settings_for(db_url, **overrides)))
-            with apps[0].state.sessions() as db:
-                make_lab(db)
-                make_people(db)
-        client = TestClient(apps[0], client=(address, 50000))
-        return stack.enter_context(client)
+        if apps:  # another browser: the app's lifespan runs once, in the first client
+            client = TestClient(apps[0], client=(address, 50000))
+            stack.callback(client.close)
+            return client
+        apps.append(create_app(settings_for(db_url, **overrides)))
+        with apps[0].state.sessions() as db:
+            make_lab(db)
+            make_people(db)
+        return stack.enter_context(TestClient(apps[0], client=(address, 50000)))
 
     with stack:
         yield make
