@@ -1,14 +1,18 @@
-"""Password hashing (argon2), opaque tokens (stored as SHA-256) and CSRF tokens."""
+"""Password hashing (argon2), opaque tokens (stored as SHA-256), CSRF tokens and the
+development session secret."""
 
 from __future__ import annotations
 
+import contextlib
 import hashlib
 import hmac
+import os
 import secrets
 import threading
 from dataclasses import dataclass
+from pathlib import Path
 
-from argon2 import PasswordHasher
+from argon2 import PasswordHasher, extract_parameters
 from argon2.exceptions import InvalidHashError, VerificationError
 
 
@@ -33,25 +37,28 @@ _HASH_SLOTS = threading.BoundedSemaphore(4)
 
 
 class _Hashers:
-    """The login and generated-password hashers for one login cost."""
+    """The login and generated-password hashers for one login cost, and a dummy hash at each
+    cost (made once, on first use) for failed logins to verify against."""
 
     def __init__(self, login: HashCost) -> None:
         generated = HashCost(
             min(login.time_cost, GENERATED_COST.time_cost),
             min(login.memory_kib, GENERATED_COST.memory_kib),
         )
+        self.costs = (login, generated)
         self.login, self.generated = (
             PasswordHasher(time_cost=c.time_cost, memory_cost=c.memory_kib, parallelism=1)
-            for c in (login, generated)
+            for c in self.costs
         )
-        self._dummy: str | None = None
+        self._dummies: tuple[str, str] | None = None
 
     @property
-    def dummy_hash(self) -> str:
-        """A login-cost hash to verify against when the user is unknown (computed once)."""
-        if self._dummy is None:
-            self._dummy = self.login.hash("timing-equaliser")
-        return self._dummy
+    def dummies(self) -> tuple[str, str]:
+        """A login-cost and a generated-cost hash that no password the user sends matches."""
+        if self._dummies is None:
+            pepper = secrets.token_urlsafe(16)
+            self._dummies = (self.login.hash(pepper), self.generated.hash(pepper))
+        return self._dummies
 
 
 _hashers = _Hashers(LOGIN_COST)
@@ -93,13 +100,35 @@ def new_password() -> str:
 
 
 def verify_password(password_hash: str | None, password: str) -> bool:
-    """True when ``password`` matches; takes as long for an unknown user (``None``)."""
+    """True when ``password`` matches ``password_hash`` (``None``: an unknown user).
+
+    A failure always costs one verification at the login cost and one at the generated cost,
+    whatever the account (unknown, a chosen password, a printed initial one): dummy hashes make
+    up what the account's own hash did not spend, so timing cannot tell the kinds apart.
+    """
+    if password_hash is not None and _verify(password_hash, password):
+        return True
+    owed = list(zip(_hashers.costs, _hashers.dummies, strict=True))
+    spent = next((o for o in owed if o[0] == _cost_of(password_hash)), None)
+    for _cost, dummy in (o for o in owed if o is not spent):
+        _verify(dummy, password)
+    return False
+
+
+def _verify(password_hash: str, password: str) -> bool:
     try:
         with _HASH_SLOTS:
-            ok = _hashers.login.verify(password_hash or _hashers.dummy_hash, password)
+            return _hashers.login.verify(password_hash, password)
     except (VerificationError, InvalidHashError):
         return False
-    return ok and password_hash is not None
+
+
+def _cost_of(password_hash: str | None) -> HashCost | None:
+    try:
+        params = extract_parameters(password_hash or "")
+    except InvalidHashError:
+        return None
+    return HashCost(params.time_cost, params.memory_cost)
 
 
 def new_token(prefix: str) -> tuple[str, str]:
@@ -121,3 +150,33 @@ def new_csrf_token() -> str:
 def csrf_matches(expected: str | None, given: str | None) -> bool:
     """Constant-time comparison of the session's CSRF token with the one a request carries."""
     return bool(expected and given) and hmac.compare_digest(str(expected), str(given))
+
+
+def load_or_create_secret(path: Path) -> str:
+    """The secret kept in ``path``, made (random, 43 characters, owner-only file) on first use.
+
+    Several processes starting at once agree: the file appears complete or not at all (written
+    aside, then linked into place, so the first link wins). Raises ``ValueError`` when the file
+    holds less than 32 characters.
+    """
+    with contextlib.suppress(FileNotFoundError):
+        return _usable_secret(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    aside = path.with_name(f".{path.name}.{secrets.token_hex(8)}")
+    fd = os.open(aside, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o600)
+    with os.fdopen(fd, "w") as handle:
+        handle.write(secrets.token_urlsafe(32) + "\n")
+    try:
+        os.link(aside, path)
+    except FileExistsError:
+        pass  # another process made it first: use theirs
+    finally:
+        aside.unlink()
+    return _usable_secret(path)
+
+
+def _usable_secret(path: Path) -> str:
+    secret = path.read_text().strip()
+    if len(secret) < 32:
+        raise ValueError(f"{path} holds no usable secret (under 32 characters): delete it")
+    return secret
