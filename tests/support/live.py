@@ -7,6 +7,7 @@ import concurrent.futures
 import contextlib
 import itertools
 import os
+import random
 import socket
 import threading
 import time
@@ -35,12 +36,18 @@ def _worker_index() -> int:
     return int(worker.removeprefix("gw") or 0) % 12
 
 
-_next_port = itertools.cycle(
-    range(
+def _port_cycle() -> Iterator[int]:
+    """This worker's block, from a random place in it: another suite on the same machine (a
+    developer's beside CI's) walks the same blocks, but not in step."""
+    block = range(
         PORT_BASE + _worker_index() * PORTS_PER_WORKER,
         PORT_BASE + (_worker_index() + 1) * PORTS_PER_WORKER,
     )
-)
+    start = random.SystemRandom().randrange(len(block))
+    return itertools.cycle([*block[start:], *block[:start]])
+
+
+_next_port = _port_cycle()
 _port_lock = threading.Lock()
 
 
