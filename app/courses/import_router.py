@@ -20,6 +20,7 @@ from starlette.datastructures import UploadFile
 
 from app.core.deps import CurrentUser, SessionDep, SettingsDep
 from app.core.errors import Conflict, InvalidInput
+from app.core.inputs import Id
 from app.courses import access, class_import, class_import_apply, class_list
 from app.courses.class_import import ImportOptions, ImportPlan
 from app.courses.class_import_apply import Credential
@@ -146,7 +147,7 @@ def _import(
     openapi_extra=BODY,
 )
 async def import_class_list(
-    course_id: int,
+    course_id: Id,
     request: Request,
     db: SessionDep,
     settings: SettingsDep,

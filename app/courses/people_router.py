@@ -11,6 +11,7 @@ from fastapi.responses import JSONResponse
 from pydantic import BaseModel, Field
 
 from app.core.deps import CurrentUser, SessionDep
+from app.core.inputs import Id
 from app.courses import access
 from app.users import service as users
 
@@ -35,7 +36,7 @@ class TokensRevoked(BaseModel):
 
 
 @router.post("/{user_id}/password-reset", response_model=PasswordReset)
-def reset_password(user_id: int, db: SessionDep, user: CurrentUser) -> JSONResponse:
+def reset_password(user_id: Id, db: SessionDep, user: CurrentUser) -> JSONResponse:
     """Give a student a new random password; their browser sessions end at once and their API
     tokens are revoked (the course's instructors and lab staff)."""
     student = access.require_student(db, user=user, student_id=user_id, manage=True)
@@ -51,7 +52,7 @@ def reset_password(user_id: int, db: SessionDep, user: CurrentUser) -> JSONRespo
 
 
 @router.post("/{user_id}/tokens/revoke", response_model=TokensRevoked)
-def revoke_tokens(user_id: int, db: SessionDep, user: CurrentUser) -> TokensRevoked:
+def revoke_tokens(user_id: Id, db: SessionDep, user: CurrentUser) -> TokensRevoked:
     """Revoke every API token of a student (staff of a course they are in, assistants too)."""
     student = access.require_student(db, user=user, student_id=user_id)
     revoked = users.revoke_all_api_tokens(db, user=student)

@@ -11,6 +11,7 @@ from fastapi import APIRouter, Response, status
 from sqlalchemy.orm import Session
 
 from app.core.deps import CurrentUser, SessionDep, StaffUser
+from app.core.inputs import Id
 from app.courses import access, service, staff
 from app.courses.models import Course, CourseGroup
 from app.courses.schemas import (
@@ -59,21 +60,21 @@ def read_courses(db: SessionDep, user: CurrentUser) -> list[CourseRead]:
 
 
 @router.get("/{course_id}", response_model=CourseRead)
-def read_course(course_id: int, db: SessionDep, user: CurrentUser) -> CourseRead:
+def read_course(course_id: Id, db: SessionDep, user: CurrentUser) -> CourseRead:
     """One course the caller teaches or takes."""
     course = access.require_course_member(db, user=user, course_id=course_id)
     return course_read(db, user=user, course=course)
 
 
 @router.get("/{course_id}/groups", response_model=list[GroupRead])
-def read_groups(course_id: int, db: SessionDep, user: CurrentUser) -> list[GroupRead]:
+def read_groups(course_id: Id, db: SessionDep, user: CurrentUser) -> list[GroupRead]:
     """The course's lab groups."""
     course = access.require_course_member(db, user=user, course_id=course_id)
     return [_group_read(g) for g in service.list_groups(db, course=course)]
 
 
 @router.post("/{course_id}/groups", response_model=GroupRead, status_code=status.HTTP_201_CREATED)
-def create_group(course_id: int, body: GroupWrite, db: SessionDep, user: CurrentUser) -> GroupRead:
+def create_group(course_id: Id, body: GroupWrite, db: SessionDep, user: CurrentUser) -> GroupRead:
     """Add a lab group (the course's instructors); 409 when the name is taken."""
     course = access.require_course(db, user=user, course_id=course_id, manage=True)
     group = service.create_group(db, course=course, name=body.name)
@@ -83,7 +84,7 @@ def create_group(course_id: int, body: GroupWrite, db: SessionDep, user: Current
 
 @router.patch("/{course_id}/groups/{group_id}", response_model=GroupRead)
 def update_group(
-    course_id: int, group_id: int, body: GroupWrite, db: SessionDep, user: CurrentUser
+    course_id: Id, group_id: Id, body: GroupWrite, db: SessionDep, user: CurrentUser
 ) -> GroupRead:
     """Rename a lab group (the course's instructors)."""
     course = access.require_course(db, user=user, course_id=course_id, manage=True)
@@ -99,7 +100,7 @@ def update_group(
     response_class=Response,
     responses={204: {"description": "deleted", "content": {"text/plain": {}}}},
 )
-def delete_group(course_id: int, group_id: int, db: SessionDep, user: CurrentUser) -> Response:
+def delete_group(course_id: Id, group_id: Id, db: SessionDep, user: CurrentUser) -> Response:
     """Delete a group that has no teams (409 otherwise); its students stay on the class list."""
     course = access.require_course(db, user=user, course_id=course_id, manage=True)
     service.delete_group(db, group=service.get_group(db, course=course, group_id=group_id))
@@ -108,7 +109,7 @@ def delete_group(course_id: int, group_id: int, db: SessionDep, user: CurrentUse
 
 
 @router.get("/{course_id}/students", response_model=list[StudentRead])
-def read_students(course_id: int, db: SessionDep, user: CurrentUser) -> list[StudentRead]:
+def read_students(course_id: Id, db: SessionDep, user: CurrentUser) -> list[StudentRead]:
     """The class list with each student's group and team (the course's staff)."""
     course = access.require_course(db, user=user, course_id=course_id)
     return [
@@ -134,14 +135,14 @@ def _staff_reads(db: Session, course: Course) -> list[StaffRead]:
 
 
 @router.get("/{course_id}/staff", response_model=list[StaffRead])
-def read_staff(course_id: int, db: SessionDep, user: CurrentUser) -> list[StaffRead]:
+def read_staff(course_id: Id, db: SessionDep, user: CurrentUser) -> list[StaffRead]:
     """The course's instructors and assistants."""
     return _staff_reads(db, access.require_course_member(db, user=user, course_id=course_id))
 
 
 @router.put("/{course_id}/staff", response_model=list[StaffRead])
 def set_staff(
-    course_id: int, body: StaffWrite, db: SessionDep, user: CurrentUser
+    course_id: Id, body: StaffWrite, db: SessionDep, user: CurrentUser
 ) -> list[StaffRead]:
     """Make a user an instructor or assistant of the course, or change their role (lab staff
     and the course's instructors); returns the staff."""
@@ -152,9 +153,7 @@ def set_staff(
 
 
 @router.delete("/{course_id}/staff/{user_id}", response_model=list[StaffRead])
-def remove_staff(
-    course_id: int, user_id: int, db: SessionDep, user: CurrentUser
-) -> list[StaffRead]:
+def remove_staff(course_id: Id, user_id: Id, db: SessionDep, user: CurrentUser) -> list[StaffRead]:
     """Take a user off the course's staff (lab staff and the course's instructors)."""
     course = access.require_course(db, user=user, course_id=course_id, manage=True)
     staff.remove_staff(db, course=course, user_id=user_id)

@@ -7,6 +7,7 @@ from typing import Literal
 
 from pydantic import BaseModel, Field
 
+from app.core.inputs import Id, Text
 from app.courses.models import StaffRole
 
 GROUP_NAME = r"^[A-Za-z0-9][A-Za-z0-9 _.-]{0,31}$"
@@ -19,7 +20,7 @@ class CourseCreate(BaseModel):
     """A new course (lab staff only)."""
 
     code: str = Field(min_length=1, max_length=32, pattern=r"^\S+$", examples=["CTRL3"])
-    title: str = Field(min_length=1, max_length=200, examples=["Control Engineering 3"])
+    title: Text = Field(min_length=1, max_length=200, examples=["Control Engineering 3"])
 
 
 class CourseRead(BaseModel):
@@ -59,16 +60,16 @@ class MemberRead(BaseModel):
 class TeamCreate(BaseModel):
     """A new team: a name, its group, and its members' usernames (students)."""
 
-    name: str = Field(min_length=1, max_length=64, examples=["Team 1"])
-    group_id: int | None = None
+    name: Text = Field(min_length=1, max_length=64, examples=["Team 1"])
+    group_id: Id | None = None
     members: list[str] = Field(default_factory=list, max_length=10, examples=[["ann", "ben"]])
 
 
 class TeamUpdate(BaseModel):
     """Rename a team or move it to another group (``group_id: null`` for none)."""
 
-    name: str | None = Field(default=None, min_length=1, max_length=64)
-    group_id: int | None = None
+    name: Text | None = Field(default=None, min_length=1, max_length=64)
+    group_id: Id | None = None
 
 
 class TeamRead(BaseModel):

@@ -11,6 +11,7 @@ from fastapi import APIRouter, Response, status
 from sqlalchemy.orm import Session
 
 from app.core.deps import CurrentUser, SessionDep, SettingsDep
+from app.core.inputs import Id
 from app.courses import access, service, teams
 from app.courses.models import CourseGroup, Team
 from app.courses.schemas import MemberAdd, MemberRead, TeamCreate, TeamRead, TeamUpdate
@@ -35,7 +36,7 @@ def team_read(db: Session, *, team: Team) -> TeamRead:
 
 
 @router.get("", response_model=list[TeamRead])
-def read_teams(course_id: int, db: SessionDep, user: CurrentUser) -> list[TeamRead]:
+def read_teams(course_id: Id, db: SessionDep, user: CurrentUser) -> list[TeamRead]:
     """The course's teams by name (a student: only their own)."""
     course = access.require_course_member(db, user=user, course_id=course_id)
     ids = access.visible_team_ids(db, user=user)
@@ -43,7 +44,7 @@ def read_teams(course_id: int, db: SessionDep, user: CurrentUser) -> list[TeamRe
 
 
 @router.get("/{team_id}", response_model=TeamRead)
-def read_team(course_id: int, team_id: int, db: SessionDep, user: CurrentUser) -> TeamRead:
+def read_team(course_id: Id, team_id: Id, db: SessionDep, user: CurrentUser) -> TeamRead:
     """One team the caller may see."""
     course = access.require_course_member(db, user=user, course_id=course_id)
     access.require_team(db, user=user, team_id=team_id)
@@ -52,7 +53,7 @@ def read_team(course_id: int, team_id: int, db: SessionDep, user: CurrentUser) -
 
 @router.post("", response_model=TeamRead, status_code=status.HTTP_201_CREATED)
 def create_team(
-    course_id: int, body: TeamCreate, db: SessionDep, settings: SettingsDep, user: CurrentUser
+    course_id: Id, body: TeamCreate, db: SessionDep, settings: SettingsDep, user: CurrentUser
 ) -> TeamRead:
     """Add a team with its members' usernames (the course's instructors)."""
     course = access.require_course(db, user=user, course_id=course_id, manage=True)
@@ -75,7 +76,7 @@ def create_team(
 
 @router.patch("/{team_id}", response_model=TeamRead)
 def update_team(
-    course_id: int, team_id: int, body: TeamUpdate, db: SessionDep, user: CurrentUser
+    course_id: Id, team_id: Id, body: TeamUpdate, db: SessionDep, user: CurrentUser
 ) -> TeamRead:
     """Rename a team or move it to another group (``"group_id": null``: no group)."""
     course = access.require_course(db, user=user, course_id=course_id, manage=True)
@@ -97,7 +98,7 @@ def update_team(
     response_class=Response,
     responses={204: {"description": "deleted", "content": {"text/plain": {}}}},
 )
-def delete_team(course_id: int, team_id: int, db: SessionDep, user: CurrentUser) -> Response:
+def delete_team(course_id: Id, team_id: Id, db: SessionDep, user: CurrentUser) -> Response:
     """Delete a team without runs (409 otherwise); its students stay on the class list."""
     course = access.require_course(db, user=user, course_id=course_id, manage=True)
     teams.delete_team(db, team=teams.get(db, course=course, team_id=team_id))
@@ -107,8 +108,8 @@ def delete_team(course_id: int, team_id: int, db: SessionDep, user: CurrentUser)
 
 @router.post("/{team_id}/members", response_model=TeamRead)
 def add_member(
-    course_id: int,
-    team_id: int,
+    course_id: Id,
+    team_id: Id,
     body: MemberAdd,
     db: SessionDep,
     settings: SettingsDep,
@@ -126,7 +127,7 @@ def add_member(
 
 @router.delete("/{team_id}/members/{user_id}", response_model=TeamRead)
 def remove_member(
-    course_id: int, team_id: int, user_id: int, db: SessionDep, user: CurrentUser
+    course_id: Id, team_id: Id, user_id: Id, db: SessionDep, user: CurrentUser
 ) -> TeamRead:
     """Take a student out of the team (they stay on the class list)."""
     course = access.require_course(db, user=user, course_id=course_id, manage=True)

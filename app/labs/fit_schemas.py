@@ -7,6 +7,7 @@ from typing import Annotated, Any
 
 from pydantic import BaseModel, Field
 
+from app.core.inputs import Id, MultilineText
 from app.labs.controller_schemas import PlantIn, Strict
 from app.labs.schemas import WarningOut
 
@@ -24,15 +25,15 @@ class FitOptions(Strict):
     )
     truncated_encoder: bool = Field(default=True, description="add 0.5° to truncated counts")
     save: bool = Field(default=False, description="save the fitted model as the team's model")
-    team_id: int | None = Field(default=None, description="the team to save for")
-    note: str = Field(default="", max_length=500)
+    team_id: Id | None = Field(default=None, description="the team to save for")
+    note: MultilineText = Field(default="", max_length=500)
 
 
 class FitIn(FitOptions):
     """A stored run (``run_id``) or uploaded samples: ``u`` [power units] and ``y_deg`` [deg]
     with the sample period ``ts_ms`` or the instants ``t_s`` [s], at most 200 000 each."""
 
-    run_id: int | None = None
+    run_id: Id | None = None
     ts_ms: int | None = Field(default=None, ge=1, le=1000)
     t_s: Samples | None = None
     u: Samples | None = None
@@ -109,10 +110,10 @@ class TeamModelOut(BaseModel):
 class TeamModelPut(Strict):
     """Save a model by hand as the team's (e.g. the paper's trial-and-error ζ and ωn)."""
 
-    team_id: int | None = None
+    team_id: Id | None = None
     plant: PlantIn
-    source_run_id: int | None = None
-    note: str = Field(default="", max_length=500)
+    source_run_id: Id | None = None
+    note: MultilineText = Field(default="", max_length=500)
 
 
 class FitOut(BaseModel):

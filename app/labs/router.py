@@ -7,6 +7,7 @@ from typing import Annotated
 from fastapi import APIRouter, Body, Query
 
 from app.core.deps import CurrentUser, SessionDep, SettingsDep
+from app.core.inputs import Id, Limit
 from app.labs import fit_csv, fit_service, pid_design, service, ss_design, team_models
 from app.labs.fit_schemas import FitCsvQuery, FitIn, FitOut, TeamModelOut, TeamModelPut
 from app.labs.schemas import (
@@ -71,7 +72,7 @@ def create_fit_from_csv(
 
 
 @router.get("/models/team", response_model=TeamModelOut)
-def read_team_model(db: SessionDep, user: CurrentUser, team_id: int | None = None) -> TeamModelOut:
+def read_team_model(db: SessionDep, user: CurrentUser, team_id: Id | None = None) -> TeamModelOut:
     """The team's current model (the caller's first team by default); 404 when none."""
     return fit_service.team_model_out(team_models.get_current(db, user=user, team_id=team_id))
 
@@ -88,8 +89,8 @@ def update_team_model(body: TeamModelPut, db: SessionDep, user: CurrentUser) -> 
 def read_team_model_history(
     db: SessionDep,
     user: CurrentUser,
-    team_id: int | None = None,
-    limit: Annotated[int, Query(ge=1, le=500)] = 50,
+    team_id: Id | None = None,
+    limit: Limit = 50,
 ) -> list[TeamModelOut]:
     """The team's saved models, newest first."""
     team = team_models.required_team(db, user=user, team_id=team_id)

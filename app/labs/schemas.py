@@ -12,6 +12,7 @@ from typing import Any, Literal
 
 from pydantic import BaseModel, Field
 
+from app.core.inputs import Id
 from app.labs.controller_schemas import PidGainsIn, PlantIn, PlantSource, PoleChoiceIn, Strict
 from app.runs.schemas import LimitsIn, Reference, RunCreate
 
@@ -111,7 +112,7 @@ class PidDesignIn(PidGainsIn, _PredictionIn):
     """
 
     plant: PlantIn | None = None
-    team_id: int | None = None
+    team_id: Id | None = None
     ts_ms: int | None = Field(default=10, ge=1, le=1000, description="whole ms; null: continuous")
     plant_method: Literal["zoh", "tustin"] = Field(
         default="zoh", description="plant discretization of the analysis (tustin: to see why not)"
@@ -189,7 +190,7 @@ class StateSpaceDesignIn(PoleChoiceIn, _PredictionIn):
     """
 
     plant: PlantIn | None = None
-    team_id: int | None = None
+    team_id: Id | None = None
     ts_ms: int | None = Field(default=10, ge=1, le=1000, description="whole ms; null: eq. 4")
 
 

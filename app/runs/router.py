@@ -9,6 +9,7 @@ from fastapi.responses import JSONResponse, PlainTextResponse
 
 from app.core.deps import CurrentUser, SessionDep, SettingsDep
 from app.core.errors import Conflict
+from app.core.inputs import Id, Limit, Offset
 from app.runs import cancel, export, service, storage
 from app.runs.models import ACTIVE, Run, RunPurpose, RunStatus
 from app.runs.schemas import RunCreate, RunRead
@@ -53,9 +54,9 @@ def read_runs(
     db: SessionDep,
     user: CurrentUser,
     status_filter: Annotated[RunStatus | None, Query(alias="status")] = None,
-    station_id: int | None = None,
-    limit: Annotated[int, Query(ge=1, le=500)] = 50,
-    offset: Annotated[int, Query(ge=0)] = 0,
+    station_id: Id | None = None,
+    limit: Limit = 50,
+    offset: Offset = 0,
     purpose: RunPurpose | None = None,
 ) -> list[RunRead]:
     """Runs the caller may see, newest first (students: their experiments only)."""
@@ -72,13 +73,13 @@ def read_runs(
 
 
 @router.get("/{run_id}", response_model=RunRead)
-def read_run(run_id: int, request: Request, db: SessionDep, user: CurrentUser) -> RunRead:
+def read_run(run_id: Id, request: Request, db: SessionDep, user: CurrentUser) -> RunRead:
     """One run with its status and queue position."""
     return _read(request, db, service.get_visible(db, user=user, run_id=run_id))
 
 
 @router.post("/{run_id}/cancel", response_model=RunRead)
-def cancel_run(run_id: int, request: Request, db: SessionDep, user: CurrentUser) -> RunRead:
+def cancel_run(run_id: Id, request: Request, db: SessionDep, user: CurrentUser) -> RunRead:
     """Cancel a queued run at once, or ask its station to stop it (motor stopped, data kept)."""
     run = service.get_visible(db, user=user, run_id=run_id)
     if run.status not in ACTIVE:
@@ -93,7 +94,7 @@ def cancel_run(run_id: int, request: Request, db: SessionDep, user: CurrentUser)
     responses={200: {"content": {"text/csv": {}, "application/json": {}}}},
 )
 def read_run_data(
-    run_id: int,
+    run_id: Id,
     db: SessionDep,
     user: CurrentUser,
     format: Literal["csv", "json", "mat"] = "csv",

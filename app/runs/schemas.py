@@ -7,6 +7,7 @@ from typing import Annotated, Any, Literal
 
 from pydantic import BaseModel, ConfigDict, Field
 
+from app.core.inputs import Id, Text
 from app.labs.controller_schemas import PidControllerIn, StateSpaceControllerIn
 
 Finite = Annotated[float, Field(allow_inf_nan=False, ge=-1e6, le=1e6)]
@@ -125,10 +126,10 @@ class RunCreate(_Strict):
     station, and every export labels it.
     """
 
-    station_id: int | None = None
+    station_id: Id | None = None
     simulate: bool = False
-    team_id: int | None = None
-    label: str = Field(default="", max_length=200)
+    team_id: Id | None = None
+    label: Text = Field(default="", max_length=200)
     ts_ms: int = Field(ge=1, le=1000, description="sample period, whole milliseconds")
     duration_s: float = Field(gt=0, allow_inf_nan=False, description="run length in seconds")
     reference: Reference

@@ -17,6 +17,7 @@ from sqlalchemy import select
 from sqlalchemy.orm import Session
 
 from app.core.errors import DomainError, InvalidInput
+from app.core.inputs import Id
 from app.courses.models import CourseGroup, Team
 from app.scheduling import assignments, service
 from app.scheduling.models import LabSession
@@ -48,7 +49,7 @@ class PlanImport(BaseModel):
 
     model_config = ConfigDict(extra="forbid")
 
-    course_id: int
+    course_id: Id
     timezone: str = Field(default="UTC", description="IANA name, e.g. Europe/Madrid")
     sessions: list[PlannedSessionIn]
 

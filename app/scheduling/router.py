@@ -12,6 +12,7 @@ from fastapi import APIRouter, Query, status
 from pydantic import AwareDatetime
 
 from app.core.deps import CurrentUser, SessionDep
+from app.core.inputs import Id
 from app.courses import access
 from app.courses.models import CourseGroup
 from app.scheduling import assignments, calendar, plan_import, service
@@ -81,8 +82,8 @@ def import_sessions(body: PlanImport, db: SessionDep, user: CurrentUser) -> list
 def read_sessions(
     db: SessionDep,
     user: CurrentUser,
-    course_id: int | None = None,
-    group_id: int | None = None,
+    course_id: Id | None = None,
+    group_id: Id | None = None,
     starts_from: Annotated[
         AwareDatetime | None, Query(alias="from", description="sessions ending after this")
     ] = None,
@@ -103,14 +104,14 @@ def read_sessions(
 
 
 @router.get("/{session_id}", response_model=SessionRead, responses=REFUSALS)
-def read_session(session_id: int, db: SessionDep, user: CurrentUser) -> SessionRead:
+def read_session(session_id: Id, db: SessionDep, user: CurrentUser) -> SessionRead:
     """One session with its assignments (a student sees their own team's)."""
     return _read(db, user, service.get_visible(db, user=user, session_id=session_id))
 
 
 @router.patch("/{session_id}", response_model=SessionRead, responses=REFUSALS)
 def update_session(
-    session_id: int, body: SessionUpdate, db: SessionDep, user: CurrentUser
+    session_id: Id, body: SessionUpdate, db: SessionDep, user: CurrentUser
 ) -> SessionRead:
     """Change a session's lab, times or title (the course's instructors)."""
     session = service.get_visible(db, user=user, session_id=session_id, manage=True)
@@ -120,7 +121,7 @@ def update_session(
 
 
 @router.delete("/{session_id}", response_model=SessionRead, responses=REFUSALS)
-def delete_session(session_id: int, db: SessionDep, user: CurrentUser) -> SessionRead:
+def delete_session(session_id: Id, db: SessionDep, user: CurrentUser) -> SessionRead:
     """Delete a session and its assignments; the reply is the session as it was."""
     session = service.get_visible(db, user=user, session_id=session_id, manage=True)
     gone = _read(db, user, session)
@@ -130,14 +131,14 @@ def delete_session(session_id: int, db: SessionDep, user: CurrentUser) -> Sessio
 
 
 @router.get("/{session_id}/assignments", response_model=list[AssignmentRead], responses=REFUSALS)
-def read_assignments(session_id: int, db: SessionDep, user: CurrentUser) -> list[AssignmentRead]:
+def read_assignments(session_id: Id, db: SessionDep, user: CurrentUser) -> list[AssignmentRead]:
     """Who works at which station (a student sees their own team's)."""
     return _read(db, user, service.get_visible(db, user=user, session_id=session_id)).assignments
 
 
 @router.put("/{session_id}/assignments", response_model=list[AssignmentRead], responses=REFUSALS)
 def replace_assignments(
-    session_id: int, body: list[AssignmentIn], db: SessionDep, user: CurrentUser
+    session_id: Id, body: list[AssignmentIn], db: SessionDep, user: CurrentUser
 ) -> list[AssignmentRead]:
     """Set the session's assignments (all of them; the previous ones are replaced)."""
     session = service.get_visible(db, user=user, session_id=session_id, manage=True)
@@ -149,9 +150,7 @@ def replace_assignments(
 @router.post(
     "/{session_id}/assignments/auto", response_model=list[AssignmentRead], responses=REFUSALS
 )
-def assign_automatically(
-    session_id: int, db: SessionDep, user: CurrentUser
-) -> list[AssignmentRead]:
+def assign_automatically(session_id: Id, db: SessionDep, user: CurrentUser) -> list[AssignmentRead]:
     """Pair the group's teams (by name) with the free stations in service (by name)."""
     session = service.get_visible(db, user=user, session_id=session_id, manage=True)
     rows = assignments.auto_assign(db, session=session)

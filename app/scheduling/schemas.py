@@ -7,6 +7,8 @@ from typing import Annotated
 
 from pydantic import AfterValidator, AwareDatetime, BaseModel, ConfigDict, Field
 
+from app.core.inputs import Id, Text
+
 UtcTime = Annotated[AwareDatetime, AfterValidator(lambda at: at.astimezone(UTC))]
 """A timezone-aware time, given with any offset, kept in UTC."""
 
@@ -18,12 +20,12 @@ class _Strict(BaseModel):
 class SessionCreate(_Strict):
     """A session of one course group; times are timezone-aware (stored as UTC)."""
 
-    course_id: int
-    group_id: int
+    course_id: Id
+    group_id: Id
     lab: int = Field(ge=1, le=3, description="which of the three labs: 1, 2 or 3")
     starts_at: UtcTime
     ends_at: UtcTime = Field(description="after starts_at")
-    title: str | None = Field(default=None, max_length=200)
+    title: Text | None = Field(default=None, max_length=200)
 
 
 class SessionUpdate(_Strict):
@@ -32,14 +34,14 @@ class SessionUpdate(_Strict):
     lab: int | None = Field(default=None, ge=1, le=3)
     starts_at: UtcTime | None = None
     ends_at: UtcTime | None = None
-    title: str | None = Field(default=None, max_length=200)
+    title: Text | None = Field(default=None, max_length=200)
 
 
 class AssignmentIn(_Strict):
     """A team of the session's group at a station."""
 
-    team_id: int
-    station_id: int
+    team_id: Id
+    station_id: Id
 
 
 class AssignmentRead(BaseModel):

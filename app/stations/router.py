@@ -11,6 +11,7 @@ from starlette.concurrency import run_in_threadpool
 
 from app.core.deps import CurrentUser, SessionDep, SettingsDep, StaffUser
 from app.core.errors import Conflict
+from app.core.inputs import Id
 from app.runs import cancel
 from app.runs.models import Run, RunPurpose
 from app.stations import calibration, service
@@ -45,7 +46,7 @@ def read_stations(db: SessionDep, settings: SettingsDep, _user: CurrentUser) -> 
 
 @router.get("/{station_id}", response_model=StationDetail)
 def read_station(
-    station_id: int, db: SessionDep, settings: SettingsDep, _user: CurrentUser
+    station_id: Id, db: SessionDep, settings: SettingsDep, _user: CurrentUser
 ) -> StationDetail:
     """One station, with its calibration history (newest first)."""
     station = service.get(db, station_id=station_id)
@@ -62,7 +63,7 @@ def read_station(
     status_code=status.HTTP_202_ACCEPTED,
 )
 def calibrate_station(
-    station_id: int, request: Request, db: SessionDep, staff: StaffUser
+    station_id: Id, request: Request, db: SessionDep, staff: StaffUser
 ) -> CalibrationQueued:
     """Queue the standard pulse test on the station (instructors), also in maintenance; its fit
     becomes the baseline. A test without motion faults the station ("calibration: …")."""
@@ -77,7 +78,7 @@ def calibrate_station(
     status_code=status.HTTP_202_ACCEPTED,
 )
 def check_station_health(
-    station_id: int, request: Request, db: SessionDep, settings: SettingsDep, staff: StaffUser
+    station_id: Id, request: Request, db: SessionDep, settings: SettingsDep, staff: StaffUser
 ) -> CalibrationQueued:
     """Queue a health check now (instructors); 409 for a station without a baseline."""
     station = service.get(db, station_id=station_id)
@@ -121,7 +122,7 @@ def create_station(
 
 @router.post("/{station_id}/maintenance", response_model=StationRead)
 def take_station_out_of_service(
-    station_id: int,
+    station_id: Id,
     body: StationMaintenance,
     request: Request,
     db: SessionDep,
@@ -138,7 +139,7 @@ def take_station_out_of_service(
 
 @router.post("/{station_id}/return", response_model=StationRead)
 def return_station_to_service(
-    station_id: int, request: Request, db: SessionDep, settings: SettingsDep, _staff: StaffUser
+    station_id: Id, request: Request, db: SessionDep, settings: SettingsDep, _staff: StaffUser
 ) -> StationRead:
     """Put a station back in service (instructors), ending maintenance and clearing a fault."""
     station = service.get(db, station_id=station_id)
@@ -150,7 +151,7 @@ def return_station_to_service(
 
 @router.post("/{station_id}/identify", response_model=StationIdentified, responses=NO_REPLY)
 async def identify_station(
-    station_id: int, request: Request, db: SessionDep, settings: SettingsDep, _staff: StaffUser
+    station_id: Id, request: Request, db: SessionDep, settings: SettingsDep, _staff: StaffUser
 ) -> StationIdentified | JSONResponse:
     """Make the station noticeable (instructors): a brick beeps. Waits ≤ identify_timeout_s for
     the agent's reply; 409 when no agent is connected, 504 when it does not answer in time."""
@@ -170,7 +171,7 @@ async def identify_station(
 
 @router.post("/{station_id}/abort", response_model=StationAborted)
 def abort_station_run(
-    station_id: int, request: Request, db: SessionDep, _staff: StaffUser
+    station_id: Id, request: Request, db: SessionDep, _staff: StaffUser
 ) -> StationAborted:
     """Cancel the station's current run (instructors), as its owner's cancel would: the agent
     stops the motor and the samples so far are kept. 409 when the station holds no run."""

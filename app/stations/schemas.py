@@ -7,6 +7,7 @@ from typing import Annotated, Literal
 
 from pydantic import BaseModel, Field, StringConstraints
 
+from app.core.inputs import Text
 from app.runs.models import RunStatus
 
 StationStatus = Literal["offline", "idle", "busy", "maintenance", "faulted"]
@@ -16,7 +17,7 @@ Reason = Annotated[str, StringConstraints(strip_whitespace=True, min_length=1, m
 class StationCreate(BaseModel):
     """An instructor registers a station; its agent token is returned once."""
 
-    name: str = Field(min_length=1, max_length=64)
+    name: Text = Field(min_length=1, max_length=64)
     kind: Literal["sim", "nxt"] = "sim"
 
 

@@ -7,6 +7,7 @@ from fastapi.responses import JSONResponse
 
 from app.core.deps import CurrentUser, SessionDep
 from app.core.errors import Unauthorized
+from app.core.inputs import Id
 from app.courses.service import team_ids_for
 from app.users import service
 from app.users.schemas import (
@@ -56,7 +57,7 @@ def read_tokens(db: SessionDep, user: CurrentUser) -> list[TokenRead]:
 
 
 @router.post("/auth/tokens/{token_id}/revoke", response_model=TokenRead)
-def revoke_token(token_id: int, db: SessionDep, user: CurrentUser) -> TokenRead:
+def revoke_token(token_id: Id, db: SessionDep, user: CurrentUser) -> TokenRead:
     """Revoke one of the caller's tokens; it stops working at once."""
     token = service.revoke_api_token(db, user=user, token_id=token_id)
     db.commit()

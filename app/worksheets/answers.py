@@ -15,6 +15,7 @@ from typing import Any
 from sqlalchemy.orm import Session
 
 from app.core.errors import InvalidInput
+from app.core.inputs import MAX_ID
 from app.labs.models import TeamModel
 from app.runs.models import Run, RunData
 from app.worksheets.questions import (
@@ -30,7 +31,7 @@ from app.worksheets.questions import (
 
 
 def _is_id(value: Any) -> bool:
-    return isinstance(value, int) and not isinstance(value, bool) and value > 0
+    return isinstance(value, int) and not isinstance(value, bool) and 0 < value <= MAX_ID
 
 
 def _team_run(db: Session, *, team_id: int, run_id: Any, field: str) -> int:

@@ -12,8 +12,11 @@ from typing import Annotated, Literal, Self
 
 from pydantic import BaseModel, ConfigDict, Field, model_validator
 
+from app.core.inputs import MultilineText
+from app.core.inputs import Text as OneLine
+
 Key = Annotated[str, Field(pattern=r"^[a-z][a-z0-9_]{0,63}$", description="a-z, 0-9, _")]
-Text = Annotated[str, Field(max_length=4000)]
+Text = Annotated[MultilineText, Field(max_length=4000)]
 
 
 class SectionKind(StrEnum):
@@ -140,7 +143,7 @@ class TemplateContent(BaseModel):
 
     model_config = ConfigDict(extra="forbid")
 
-    title: str = Field(min_length=1, max_length=200)
+    title: OneLine = Field(min_length=1, max_length=200)
     intro: Text = ""
     due_minutes: int = Field(default=90, ge=1, le=7 * 24 * 60, description="time to finish")
     immediate_feedback: bool = Field(

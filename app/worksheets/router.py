@@ -9,6 +9,7 @@ from fastapi.responses import JSONResponse
 
 from app.core.deps import CurrentUser, SessionDep
 from app.core.errors import NotFound
+from app.core.inputs import Id
 from app.courses import access
 from app.runs import storage
 from app.runs.models import Run, RunData
@@ -34,7 +35,7 @@ CONFLICT: dict[int | str, dict[str, Any]] = {
 
 
 @router.get("/courses/{course_id}/worksheet-templates", response_model=list[TemplateRead])
-def read_templates(course_id: int, db: SessionDep, user: CurrentUser) -> list[TemplateRead]:
+def read_templates(course_id: Id, db: SessionDep, user: CurrentUser) -> list[TemplateRead]:
     """The course's three lab forms (course staff); the paper's are created on first use."""
     access.require_course(db, user=user, course_id=course_id)
     rows = templates.seed(db, course_id=course_id, reset=False, user=user)
@@ -44,7 +45,7 @@ def read_templates(course_id: int, db: SessionDep, user: CurrentUser) -> list[Te
 
 @router.post("/courses/{course_id}/worksheet-templates/seed", response_model=list[TemplateRead])
 def seed_templates(
-    course_id: int, db: SessionDep, user: CurrentUser, reset: bool = False
+    course_id: Id, db: SessionDep, user: CurrentUser, reset: bool = False
 ) -> list[TemplateRead]:
     """Create the paper's forms for the course (instructors); ``reset`` restores their text."""
     access.require_course(db, user=user, course_id=course_id, manage=True)
@@ -54,14 +55,14 @@ def seed_templates(
 
 
 @router.get("/worksheet-templates/{template_id}", response_model=TemplateRead)
-def read_template(template_id: int, db: SessionDep, user: CurrentUser) -> TemplateRead:
+def read_template(template_id: Id, db: SessionDep, user: CurrentUser) -> TemplateRead:
     """One form with its expected answers (course staff)."""
     return templates.to_read(templates.get(db, user=user, template_id=template_id))
 
 
 @router.put("/worksheet-templates/{template_id}", response_model=TemplateRead)
 def update_template(
-    template_id: int, body: TemplateContent, db: SessionDep, user: CurrentUser
+    template_id: Id, body: TemplateContent, db: SessionDep, user: CurrentUser
 ) -> TemplateRead:
     """Replace a form's content (the course's instructors; assistants get 403). Worksheets
     already opened keep the version they were opened with."""
@@ -86,9 +87,9 @@ def open_worksheet(
 def read_worksheets(
     db: SessionDep,
     user: CurrentUser,
-    course_id: int | None = None,
+    course_id: Id | None = None,
     lab: Annotated[int | None, Query(ge=1, le=3)] = None,
-    group_id: int | None = None,
+    group_id: Id | None = None,
 ) -> list[WorksheetSummary]:
     """The worksheets of the caller's teams and of the courses they are staff of."""
     found = service.list_visible(db, user=user, course_id=course_id, lab=lab, group_id=group_id)
@@ -96,7 +97,7 @@ def read_worksheets(
 
 
 @router.get("/worksheets/{worksheet_id}", response_model=WorksheetRead)
-def read_worksheet(worksheet_id: int, db: SessionDep, user: CurrentUser) -> WorksheetRead:
+def read_worksheet(worksheet_id: Id, db: SessionDep, user: CurrentUser) -> WorksheetRead:
     """A worksheet with its answers (the team's members and its course's staff)."""
     ws = service.require_worksheet(db, user=user, worksheet_id=worksheet_id)
     return views.to_read(db, ws=ws, user=user)
@@ -104,7 +105,7 @@ def read_worksheet(worksheet_id: int, db: SessionDep, user: CurrentUser) -> Work
 
 @router.put("/worksheets/{worksheet_id}/answers", response_model=WorksheetRead, responses=CONFLICT)
 def update_answers(
-    worksheet_id: int, body: AnswersSave, db: SessionDep, user: CurrentUser
+    worksheet_id: Id, body: AnswersSave, db: SessionDep, user: CurrentUser
 ) -> WorksheetRead | JSONResponse:
     """Autosave: store the given answers, merged with the partner's changes since
     ``base_revision``; the same question changed by both is a 409 with both versions."""
@@ -120,7 +121,7 @@ def update_answers(
 
 @router.post("/worksheets/{worksheet_id}/submit", response_model=WorksheetRead)
 def submit_worksheet(
-    worksheet_id: int, db: SessionDep, user: CurrentUser, body: SubmitIn | None = None
+    worksheet_id: Id, db: SessionDep, user: CurrentUser, body: SubmitIn | None = None
 ) -> WorksheetRead:
     """Hand the worksheet in before its deadline; it is locked from then on."""
     revision = body.revision if body else None
@@ -130,16 +131,14 @@ def submit_worksheet(
 
 
 @router.get("/worksheets/{worksheet_id}/evidence", response_model=Evidence)
-def read_evidence_choices(worksheet_id: int, db: SessionDep, user: CurrentUser) -> Evidence:
+def read_evidence_choices(worksheet_id: Id, db: SessionDep, user: CurrentUser) -> Evidence:
     """The team's runs (with stored data) and saved models, for the attach pickers."""
     ws = service.require_worksheet(db, user=user, worksheet_id=worksheet_id)
     return views.choices(db, team_id=ws.team_id)
 
 
 @router.get("/worksheets/{worksheet_id}/runs/{run_id}/data", response_model=RunSeries)
-def read_evidence_run(
-    worksheet_id: int, run_id: int, db: SessionDep, user: CurrentUser
-) -> RunSeries:
+def read_evidence_run(worksheet_id: Id, run_id: Id, db: SessionDep, user: CurrentUser) -> RunSeries:
     """A team run's samples for an evidence plot (at most 4000 points per column)."""
     ws = service.require_worksheet(db, user=user, worksheet_id=worksheet_id)
     run, row = db.get(Run, run_id), db.get(RunData, run_id)

@@ -9,6 +9,7 @@ from fastapi import APIRouter, Depends, Query
 from fastapi.responses import PlainTextResponse, StreamingResponse
 
 from app.core.deps import CurrentUser, FactoryDep, SessionDep
+from app.core.inputs import Id
 from app.courses import access
 from app.worksheets import analytics, exports, grading, views
 from app.worksheets.schemas import Analytics, GradesSave, Reopen, WorksheetRead
@@ -19,12 +20,12 @@ Lab = Annotated[int | None, Query(ge=1, le=3)]
 
 
 def _selection(
-    course_id: int,
+    course_id: Id,
     lab: Lab = None,
-    group_id: int | None = None,
+    group_id: Id | None = None,
     due_from: datetime | None = None,
     due_to: datetime | None = None,
-    session_id: int | None = None,
+    session_id: Id | None = None,
 ) -> Selection:
     """The worksheets a review export covers, from the path and the query."""
     return Selection(course_id, lab, group_id, due_from, due_to, session_id)
@@ -35,7 +36,7 @@ SelectionDep = Annotated[Selection, Depends(_selection)]
 
 @router.put("/worksheets/{worksheet_id}/grades", response_model=WorksheetRead)
 def update_grades(
-    worksheet_id: int, body: GradesSave, db: SessionDep, user: CurrentUser
+    worksheet_id: Id, body: GradesSave, db: SessionDep, user: CurrentUser
 ) -> WorksheetRead:
     """Points, comment and "matched" per question (the course's instructors and assistants)."""
     ws = grading.grade(db, user=user, worksheet_id=worksheet_id, body=body)
@@ -44,7 +45,7 @@ def update_grades(
 
 
 @router.post("/worksheets/{worksheet_id}/return", response_model=WorksheetRead)
-def return_worksheet(worksheet_id: int, db: SessionDep, user: CurrentUser) -> WorksheetRead:
+def return_worksheet(worksheet_id: Id, db: SessionDep, user: CurrentUser) -> WorksheetRead:
     """Return the graded worksheet to its team, who then see the grades and comments."""
     ws = grading.return_to_team(db, user=user, worksheet_id=worksheet_id)
     db.commit()
@@ -53,7 +54,7 @@ def return_worksheet(worksheet_id: int, db: SessionDep, user: CurrentUser) -> Wo
 
 @router.post("/worksheets/{worksheet_id}/reopen", response_model=WorksheetRead)
 def reopen_worksheet(
-    worksheet_id: int, db: SessionDep, user: CurrentUser, body: Reopen | None = None
+    worksheet_id: Id, db: SessionDep, user: CurrentUser, body: Reopen | None = None
 ) -> WorksheetRead:
     """Unlock the worksheet for its team, with a new ``due_at`` once the old one has passed."""
     due_at = body.due_at if body else None
@@ -68,7 +69,7 @@ def reopen_worksheet(
     responses={200: {"content": {"text/csv": {}}, "description": "one row per team and lab"}},
 )
 def read_gradebook(
-    course_id: int, sel: SelectionDep, db: SessionDep, user: CurrentUser
+    course_id: Id, sel: SelectionDep, db: SessionDep, user: CurrentUser
 ) -> PlainTextResponse:
     """The gradebook: team, group, members, state, deadline, points per question, total."""
     access.require_course(db, user=user, course_id=course_id)
@@ -86,7 +87,7 @@ def read_gradebook(
     responses={200: {"content": {"application/zip": {}}, "description": "manifest + CSVs"}},
 )
 def read_runs_zip(
-    course_id: int, sel: SelectionDep, db: SessionDep, factory: FactoryDep, user: CurrentUser
+    course_id: Id, sel: SelectionDep, db: SessionDep, factory: FactoryDep, user: CurrentUser
 ) -> StreamingResponse:
     """Every run cited by the selected worksheets: a CSV per run and ``manifest.csv``."""
     access.require_course(db, user=user, course_id=course_id)
@@ -101,14 +102,14 @@ def read_runs_zip(
 
 @router.get("/courses/{course_id}/worksheet-analytics", response_model=Analytics)
 def read_analytics(
-    course_id: int,
+    course_id: Id,
     lab: Annotated[int, Query(ge=1, le=3)],
     db: SessionDep,
     user: CurrentUser,
-    group_id: int | None = None,
+    group_id: Id | None = None,
     due_from: datetime | None = None,
     due_to: datetime | None = None,
-    session_id: int | None = None,
+    session_id: Id | None = None,
 ) -> Analytics:
     """Per group: the share of teams that finished in time, the share of submitted worksheets
     with the expected observations, and time on task (the paper's Section IV)."""

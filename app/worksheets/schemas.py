@@ -7,6 +7,7 @@ from typing import Annotated, Any
 
 from pydantic import BaseModel, ConfigDict, Field
 
+from app.core.inputs import Id, MultilineText
 from app.worksheets.questions import TemplateContent
 
 
@@ -28,11 +29,11 @@ class WorksheetOpen(_In):
     """Open (or fetch) the worksheet of ``lab`` for a team (the caller's by default)."""
 
     lab: int = Field(ge=1, le=3)
-    team_id: int | None = None
+    team_id: Id | None = None
     due_at: datetime | None = Field(
         default=None, description="staff only; default: the session's end, else the template's"
     )
-    session_id: int | None = Field(
+    session_id: Id | None = Field(
         default=None, description="staff only; default: the group's current or next session"
     )
 
@@ -60,7 +61,7 @@ class GradeIn(_In):
     """A grader's marks for one question; fields left out are unchanged."""
 
     points: float | None = Field(default=None, ge=0)
-    comment: str | None = Field(default=None, max_length=4000)
+    comment: MultilineText | None = Field(default=None, max_length=4000)
     matched: bool | None = Field(default=None, description="the observation is the expected one")
 
 
