@@ -12,6 +12,7 @@ from pydantic import BaseModel, ConfigDict, Field
 
 from app.labs.pid import PidGains
 from app.labs.plant import PlantModel
+from app.labs.statespace import MIN_DECAY_RAD_S
 
 Gain = Annotated[float, Field(allow_inf_nan=False, ge=-1e6, le=1e6)]
 EstimatorName = Literal["prediction", "current"]
@@ -56,12 +57,17 @@ class PidGainsIn(Strict):
         return PidGains(self.kp, self.ki, self.kd, self.filter_rad_s)
 
 
+_SLOWEST = f"; p and ζ̄·ω̄n at least {MIN_DECAY_RAD_S} (poles slower never settle in a run)"
+
+
 class PoleChoiceIn(Strict):
     """Paper eq. 3 poles, s = −p and −ζ̄ω̄n ± jω̄n√(1 − ζ̄²), and the estimator γ times faster."""
 
     zeta_cl: float = Field(gt=0, le=1, description="damping ζ̄ of the dominant pair [-]")
-    wn_cl_rad_s: float = Field(gt=0, le=1e5, description="ω̄n of the dominant pair [rad/s]")
-    p: float = Field(gt=0, le=1e5, description="the real pole is at s = −p [rad/s]")
+    wn_cl_rad_s: float = Field(
+        gt=0, le=1e5, description=f"ω̄n of the dominant pair [rad/s]{_SLOWEST}"
+    )
+    p: float = Field(gt=0, le=1e5, description=f"the real pole is at s = −p [rad/s]{_SLOWEST}")
     gamma: float | None = Field(
         default=None,
         gt=0,

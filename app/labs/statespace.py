@@ -30,11 +30,25 @@ from app.labs.plant import DiscretePlant, PlantModel
 from app.labs.validate import ComplexArray, FloatArray, polymul
 
 SINGULAR_RCOND = 1e-12
+MIN_DECAY_RAD_S = 0.01
+"""The slowest decay a desired pole may have [rad/s]: a time constant of 100 s, within the
+longest run (120 s). A slower pole never settles in any run, and its numbers are meaningless:
+ω̄n² and p·ω̄n² underflow, kp goes to 0 and the step response has no end."""
+
+
+def _check_decay(field: str, rate_rad_s: float, what: str) -> None:
+    if rate_rad_s < MIN_DECAY_RAD_S:
+        raise LabInputError(
+            field,
+            f"{what} = {rate_rad_s:.3g} rad/s is too slow: a pole must decay at least at "
+            f"{MIN_DECAY_RAD_S} rad/s (a time constant of 100 s, within the longest run)",
+        )
 
 
 @dataclass(frozen=True)
 class PoleSpec:
-    """Paper eq. 3: dominant pair (ζ̄ [-] in (0, 1], ω̄n [rad/s] > 0) and a real pole at −p."""
+    """Paper eq. 3: dominant pair (ζ̄ [-] in (0, 1], ω̄n [rad/s]) and a real pole at −p [rad/s];
+    both must decay at least at ``MIN_DECAY_RAD_S`` (p ≥ it, ζ̄·ω̄n ≥ it)."""
 
     zeta_bar: float
     wn_bar_rad_s: float
@@ -50,6 +64,9 @@ class PoleSpec:
             self, "wn_bar_rad_s", validate.positive("wn_bar_rad_s", self.wn_bar_rad_s)
         )
         object.__setattr__(self, "p_rad_s", validate.positive("p_rad_s", self.p_rad_s))
+        _check_decay("wn_bar_rad_s", self.wn_bar_rad_s, "ω̄n")
+        _check_decay("p_rad_s", self.p_rad_s, "p")
+        _check_decay("zeta_bar", zeta * self.wn_bar_rad_s, "the pair's decay rate ζ̄·ω̄n")
 
     def polynomial(self) -> FloatArray:
         """[1, α1, α2, α3] of (s + p)(s² + 2ζ̄ω̄n s + ω̄n²)."""

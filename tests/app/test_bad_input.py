@@ -145,3 +145,40 @@ def test_body_ids_beyond_64_bits_are_refused_naming_the_field(
         if reply.status_code != 422 or f"body.{field}" not in _locations(reply):
             wrong.append(f"{method} {path} {field}: {reply.status_code} {reply.text[:160]}")
     assert not wrong, "\n".join(wrong)
+
+
+SS = "/api/v1/designs/state-space"
+PAPER_POLES = {"zeta_cl": 0.5, "wn_cl_rad_s": 40.0, "p": 60.0}
+MEANINGLESS_POLES = [
+    ("p", {"p": 1e-300}),
+    ("p", {"p": 1e-6}),
+    ("wn_cl_rad_s", {"wn_cl_rad_s": 1e-160}),
+    ("wn_cl_rad_s", {"wn_cl_rad_s": 1e-6}),
+    ("zeta_cl", {"zeta_cl": 1e-300}),
+]
+
+
+@pytest.mark.parametrize(("field", "change"), MEANINGLESS_POLES)
+@pytest.mark.parametrize("ts_ms", [None, 10])
+def test_state_space_poles_slower_than_any_run_are_refused(
+    raw_client: TestClient, field: str, change: dict[str, float], ts_ms: int | None
+) -> None:
+    """A pole that would take ages to decay is a 422 saying why, not a 500."""
+    headers = api_token(raw_client, "alice", "pw-alice")
+    body = {**PAPER_POLES, **change, "gamma": 4, "ts_ms": ts_ms}
+    reply = raw_client.post(SS, json=body, headers=headers)
+    assert reply.status_code == 422, (reply.status_code, reply.text[:100])
+    errors = {".".join(map(str, e["loc"])): e["msg"] for e in reply.json()["detail"]}
+    assert f"body.{field}" in errors, errors
+    assert "rad/s" in errors[f"body.{field}"], errors
+
+
+@pytest.mark.parametrize("ts_ms", [None, 10])
+def test_the_papers_state_space_design_stays_valid(
+    raw_client: TestClient, ts_ms: int | None
+) -> None:
+    """(ζ̄, ω̄n, p) = (0.5, 40, 60) and a slow but observable pole are designed as before."""
+    headers = api_token(raw_client, "alice", "pw-alice")
+    for poles in (PAPER_POLES, {**PAPER_POLES, "p": 0.05}):
+        reply = raw_client.post(SS, json={**poles, "gamma": 4, "ts_ms": ts_ms}, headers=headers)
+        assert reply.status_code == 200, reply.text
