@@ -7,8 +7,6 @@ reason) and nothing changes; ``dry_run=true`` checks and reports without saving.
 
 from __future__ import annotations
 
-import csv
-import io
 from typing import Annotated, Any
 
 from fastapi import APIRouter, Query, Request
@@ -18,6 +16,7 @@ from sqlalchemy.orm import Session
 from starlette.concurrency import run_in_threadpool
 from starlette.datastructures import UploadFile
 
+from app.core import csv_export
 from app.core.deps import CurrentUser, SessionDep, SettingsDep
 from app.core.errors import Conflict, InvalidInput
 from app.core.inputs import Id
@@ -84,11 +83,8 @@ def _rejected(errors: list[RowError]) -> JSONResponse:
 
 
 def _credentials_csv(credentials: list[Credential]) -> str:
-    out = io.StringIO()
-    writer = csv.writer(out, lineterminator="\n")
-    writer.writerow(["username", "display_name", "initial_password"])
-    writer.writerows([c.username, c.display_name, c.password] for c in credentials)
-    return out.getvalue()
+    rows = [[c.username, c.display_name, c.password] for c in credentials]
+    return csv_export.to_text([["username", "display_name", "initial_password"], *rows])
 
 
 def _result(plan: ImportPlan, credentials: list[Credential], dry_run: bool) -> ImportResult:

@@ -7,6 +7,7 @@ from typing import Any
 
 import numpy as np
 
+from app.core import csv_export
 from app.runs.models import Run
 from app.runs.twin import stored_twin
 from hardware.station.frames import FloatArray
@@ -19,12 +20,13 @@ def twin_label(run: Run) -> str | None:
 
 
 def to_csv(names: list[str], columns: FloatArray, *, comment: str | None = None) -> str:
-    """Header line of column names, then one line per sample (``%.9g``); ``comment`` first as
-    a ``# …`` line (MATLAB's ``readmatrix(..., 'CommentStyle', '#')``, numpy's ``loadtxt``)."""
+    """Header line of column names (through :mod:`app.core.csv_export`), then one line of
+    numbers per sample (``%.9g``, negative numbers as they are); ``comment`` first as a
+    ``# …`` line (MATLAB's ``readmatrix(..., 'CommentStyle', '#')``, numpy's ``loadtxt``)."""
     buffer = io.StringIO()
     if comment:
         buffer.write(f"# {comment}\n")
-    buffer.write(",".join(names) + "\n")
+    csv_export.Writer(buffer).writerow(names)
     np.savetxt(buffer, columns.T, delimiter=",", fmt="%.9g")
     return buffer.getvalue()
 

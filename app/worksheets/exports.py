@@ -9,7 +9,6 @@ the columns of ``GET /api/v1/runs/{id}/data``.
 
 from __future__ import annotations
 
-import csv
 import io
 import re
 import zipfile
@@ -18,6 +17,7 @@ from collections.abc import Iterator
 from sqlalchemy import select
 from sqlalchemy.orm import Session, sessionmaker
 
+from app.core import csv_export
 from app.courses.models import CourseGroup, Team, TeamMember
 from app.runs import storage
 from app.runs.export import to_csv
@@ -84,7 +84,7 @@ def gradebook(db: Session, *, sel: Selection) -> str:
     found = worksheets(db, sel)
     keys = list(questions_of(parse_sections(found[0][0].sections))) if found and sel.lab else []
     out = io.StringIO()
-    writer = csv.writer(out, lineterminator="\n")
+    writer = csv_export.Writer(out)
     writer.writerow([*HEAD, *keys, "total", "max_points"])
     for ws, team in found:
         group = groups.get(team.group_id, "")
@@ -163,7 +163,7 @@ def stream_zip(
     """The zip of ``entries`` (from :func:`cited_runs`), chunk by chunk."""
     sink = _Sink()
     manifest = io.StringIO()
-    writer = csv.writer(manifest, lineterminator="\n")
+    writer = csv_export.Writer(manifest)
     writer.writerow(MANIFEST)
     with zipfile.ZipFile(sink, mode="w", compression=zipfile.ZIP_DEFLATED) as archive:
         for entry in entries:
