@@ -29,21 +29,26 @@ _CONTROL = re.compile(r"[\x00-\x1f\x7f-\x9f]")
 _CONTROL_MULTILINE = re.compile(r"[\x00-\x08\x0b-\x1f\x7f-\x9f]")
 
 
-def _reason(found: re.Match[str]) -> str:
+def control_characters(value: str, *, multiline: bool = False) -> str | None:
+    """Why ``value`` is refused (it holds a control character; tab and newline are allowed
+    when ``multiline``), or None when it is fine."""
+    found = (_CONTROL_MULTILINE if multiline else _CONTROL).search(value)
+    if found is None:
+        return None
     return f"must not contain control characters (found U+{ord(found.group()):04X})"
 
 
 def _single_line(value: str) -> str:
-    found = _CONTROL.search(value)
-    if found:
-        raise ValueError(_reason(found))
+    reason = control_characters(value)
+    if reason:
+        raise ValueError(reason)
     return value
 
 
 def _multiline(value: str) -> str:
-    found = _CONTROL_MULTILINE.search(value)
-    if found:
-        raise ValueError(_reason(found))
+    reason = control_characters(value, multiline=True)
+    if reason:
+        raise ValueError(reason)
     return value
 
 

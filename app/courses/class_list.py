@@ -23,6 +23,7 @@ import io
 import re
 from dataclasses import dataclass
 
+from app.core.inputs import control_characters
 from app.courses.schemas import GROUP_NAME, USERNAME
 
 COLUMNS = ("username", "display_name", "email", "group", "team")
@@ -95,6 +96,9 @@ def _header(cells: list[str], line: int) -> tuple[list[str], list[RowError]]:
 
 
 def _check(field: str, value: str, line: int) -> RowError | None:
+    refused = control_characters(value)
+    if refused:
+        return RowError(line, field, refused, "invalid")
     limit = _LIMITS.get(field)
     if limit is not None and len(value) > limit:
         return RowError(line, field, f"is longer than {limit} characters", "invalid")

@@ -19,7 +19,7 @@ USERNAME = r"^[A-Za-z0-9][A-Za-z0-9._@-]{0,63}$"
 class CourseCreate(BaseModel):
     """A new course (lab staff only)."""
 
-    code: str = Field(min_length=1, max_length=32, pattern=r"^\S+$", examples=["CTRL3"])
+    code: Text = Field(min_length=1, max_length=32, pattern=r"^\S+$", examples=["CTRL3"])
     title: Text = Field(min_length=1, max_length=200, examples=["Control Engineering 3"])
 
 

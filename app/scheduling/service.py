@@ -106,10 +106,14 @@ def get_visible(db: Session, *, user: User, session_id: int, manage: bool = Fals
     """A session the user may see (course staff; students of its group) or, with ``manage``,
     change (the course's instructors); ``NotFound`` for a session that is none of theirs."""
     session = get(db, session_id=session_id)
+    missing = NotFound(f"no session {session_id}")
     if manage or access.staff_role(db, user=user, course_id=session.course_id) is not None:
-        access.require_course(db, user=user, course_id=session.course_id, manage=manage)
+        try:
+            access.require_course(db, user=user, course_id=session.course_id, manage=manage)
+        except NotFound as err:  # another course's session is missing too: no existence leak
+            raise missing from err
     elif not student_team_ids(db, user=user, group_id=session.group_id):
-        raise NotFound(f"no session {session_id}")
+        raise missing
     return session
 
 

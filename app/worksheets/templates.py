@@ -64,10 +64,14 @@ def _touch(row: WorksheetTemplate, user: User) -> None:
 
 def get(db: Session, *, user: User, template_id: int, manage: bool = False) -> WorksheetTemplate:
     """A template of a course the caller is staff of (an instructor when ``manage``)."""
+    missing = NotFound(f"no worksheet template {template_id}")
     row = db.get(WorksheetTemplate, template_id)
     if row is None:
-        raise NotFound(f"no worksheet template {template_id}")
-    access.require_course(db, user=user, course_id=row.course_id, manage=manage)
+        raise missing
+    try:
+        access.require_course(db, user=user, course_id=row.course_id, manage=manage)
+    except NotFound as err:  # another course's template is missing too: no existence leak
+        raise missing from err
     return row
 
 

@@ -15,6 +15,7 @@ from app.main import create_app
 from tests.conftest import api_token
 from tests.support.factories import PULSE_RUN, Lab
 from tests.support.live import settings_for
+from tests.support.people import People, make_people
 
 BEYOND_64_BITS = 2**63
 Operation = tuple[str, str, str, str]
@@ -182,3 +183,110 @@ def test_the_papers_state_space_design_stays_valid(
     for poles in (PAPER_POLES, {**PAPER_POLES, "p": 0.05}):
         reply = raw_client.post(SS, json={**poles, "gamma": 4, "ts_ms": ts_ms}, headers=headers)
         assert reply.status_code == 200, reply.text
+
+
+@pytest.fixture
+def people(app: FastAPI, lab: Lab) -> People:
+    """Courses T and U with their teams and staff."""
+    with app.state.sessions() as db:
+        return make_people(db)
+
+
+def test_another_courses_template_is_missing_like_a_missing_one(
+    raw_client: TestClient, people: People, staff: dict[str, str]
+) -> None:
+    """An assistant of course U cannot tell course T's templates from ids that do not exist."""
+    path = f"/api/v1/courses/{people.course_t}/worksheet-templates"
+    template = raw_client.get(path, headers=staff).json()[0]
+    template_id, content = template["id"], {k: template[k] for k in _CONTENT}
+    uma = api_token(raw_client, "uma", "pw-uma")
+    for wanted in (template_id, template_id + 1000):
+        url = f"/api/v1/worksheet-templates/{wanted}"
+        for reply in (
+            raw_client.get(url, headers=uma),
+            raw_client.put(url, json=content, headers=uma),
+        ):
+            assert reply.status_code == 404, reply.text
+            assert reply.json()["detail"] == f"no worksheet template {wanted}"
+
+
+_CONTENT = ("title", "intro", "due_minutes", "immediate_feedback", "sections")
+
+
+def test_another_courses_session_is_missing_like_a_missing_one(
+    raw_client: TestClient, people: People
+) -> None:
+    """An assistant of course T cannot tell course U's sessions from ids that do not exist."""
+    ivan = api_token(raw_client, "ivan", "pw-ivan")
+    group_id = raw_client.get(f"/api/v1/courses/{people.course_u}/groups", headers=ivan).json()
+    body = {"course_id": people.course_u, "group_id": group_id[0]["id"], "lab": 1}
+    times = {"starts_at": "2027-02-01T09:00:00Z", "ends_at": "2027-02-01T11:00:00Z"}
+    created = raw_client.post("/api/v1/sessions", json={**body, **times}, headers=ivan)
+    assert created.status_code == 201, created.text
+    tina = api_token(raw_client, "tina", "pw-tina")
+    for wanted in (created.json()["id"], created.json()["id"] + 1000):
+        url = f"/api/v1/sessions/{wanted}"
+        for reply in (
+            raw_client.get(url, headers=tina),
+            raw_client.patch(url, json={"title": "mine"}, headers=tina),
+            raw_client.delete(url, headers=tina),
+            raw_client.put(f"{url}/assignments", json=[], headers=tina),
+        ):
+            assert reply.status_code == 404, reply.text
+            assert reply.json()["detail"] == f"no session {wanted}"
+
+
+CONTROL_IN_NAMES: list[tuple[str, str, Any, str]] = [
+    ("POST", "/api/v1/courses", {"code": "X\x00", "title": "X"}, "code"),
+    ("POST", "/api/v1/courses", {"code": "X", "title": "Control\x00 3"}, "title"),
+    ("POST", "/api/v1/courses/1/teams", {"name": "Team\x00"}, "name"),
+    ("POST", "/api/v1/courses/1/teams", {"name": "Team\t1"}, "name"),
+    ("PATCH", "/api/v1/courses/1/teams/1", {"name": "\x00"}, "name"),
+    ("POST", "/api/v1/sessions", {"title": "Lab\x00"}, "title"),
+    ("POST", "/api/v1/runs", {**PULSE_RUN, "label": "step\x00"}, "label"),
+    ("POST", "/api/v1/runs", {**PULSE_RUN, "label": "step\n2"}, "label"),
+    ("POST", "/api/v1/stations", {"name": "S\x0009"}, "name"),
+    ("PUT", "/api/v1/models/team", {"note": "hand\x00 tuned"}, "note"),
+    ("PUT", "/api/v1/worksheet-templates/1", {"title": "Lab\x00"}, "title"),
+]
+
+
+def test_control_characters_in_names_are_refused_naming_the_field(
+    raw_client: TestClient, staff: dict[str, str]
+) -> None:
+    """A NUL or another control character in a name or label is a 422 naming the field."""
+    wrong = []
+    for method, path, body, field in CONTROL_IN_NAMES:
+        reply = raw_client.request(method, path, json=body, headers=staff)
+        errors = {}
+        if reply.status_code == 422:
+            errors = {".".join(map(str, e["loc"])): e["msg"] for e in reply.json()["detail"]}
+        if "control characters" not in errors.get(f"body.{field}", ""):
+            wrong.append(f"{method} {path} {field}: {reply.status_code} {reply.text[:160]}")
+    assert not wrong, "\n".join(wrong)
+
+
+def test_multi_line_notes_keep_their_newlines(raw_client: TestClient) -> None:
+    """A model's note may span lines and be indented with tabs."""
+    alice = api_token(raw_client, "alice", "pw-alice")
+    plant = {"k": 8.34, "zeta": 1.0, "wn_rad_s": 40.0}
+    body = {"plant": plant, "note": "tuned by hand\n\tzeta from Fig. 3"}
+    reply = raw_client.put("/api/v1/models/team", json=body, headers=alice)
+    assert reply.status_code == 200, reply.text
+    assert reply.json()["note"] == body["note"]
+
+
+def test_class_list_names_with_control_characters_are_refused(
+    raw_client: TestClient, people: People, staff: dict[str, str]
+) -> None:
+    """A display name with an escape character in the class list is refused on its line."""
+    text = "username,display_name\nzed,Zed\x1b[31m Red\n"
+    reply = raw_client.post(
+        f"/api/v1/courses/{people.course_u}/import",
+        content=text.encode(),
+        headers={**staff, "Content-Type": "text/csv"},
+    )
+    assert reply.status_code == 422, reply.text
+    problem = reply.json()["detail"][0]
+    assert (problem["line"], problem["field"]) == (2, "display_name")
+    assert "control characters" in problem["msg"]
