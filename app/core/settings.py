@@ -10,6 +10,7 @@ from pydantic import Field, model_validator
 from pydantic_settings import BaseSettings, SettingsConfigDict
 
 from app.core.security import HashCost
+from hardware.nxt.runner.protocol import MAX_SAMPLES as RUNNER_MAX_SAMPLES
 
 DEFAULT_SECRET = "change-me-development-only"  # noqa: S105 - the refused default
 OWASP_MIN_MEMORY_KIB = 19 * 1024
@@ -58,6 +59,9 @@ class Settings(BaseSettings):
     """argon2id passes for login passwords (NXTLAB_PASSWORD_HASH_TIME_COST)."""
     password_hash_memory_kib: int = Field(default=64 * 1024, ge=8, le=4 * 1024 * 1024)
     """argon2id memory for login passwords [KiB]; outside ``test`` at least OWASP's 19 MiB."""
+    max_run_samples: int = Field(default=RUNNER_MAX_SAMPLES, ge=1, le=200_000)
+    """The most samples one run on a station may log (NXTLAB_MAX_RUN_SAMPLES) while no connected
+    agent declares its own limit; by default the NXT runner's (hardware/nxt/runner)."""
 
     @model_validator(mode="after")
     def _refuse_weak_hashing(self) -> Self:

@@ -10,7 +10,7 @@ from fastapi.responses import JSONResponse, PlainTextResponse
 from app.core.deps import CurrentUser, SessionDep, SettingsDep
 from app.core.errors import Conflict
 from app.core.inputs import Id, Limit, Offset
-from app.runs import cancel, export, service, storage
+from app.runs import cancel, capacity, export, service, storage
 from app.runs.models import ACTIVE, Run, RunPurpose, RunStatus
 from app.runs.schemas import RunCreate, RunRead
 
@@ -41,7 +41,8 @@ def create_run(
     body: RunCreate, request: Request, db: SessionDep, settings: SettingsDep, user: CurrentUser
 ) -> RunRead:
     """Queue an experiment; it starts on the first idle station it may use."""
-    run = service.create(db, user=user, body=body, settings=settings)
+    declared = capacity.declared_max_samples(request.app.state.agents)
+    run = service.create(db, user=user, body=body, settings=settings, declared=declared)
     db.commit()
     _wake_dispatcher(request)
     request.app.state.loop.call_soon_threadsafe(request.app.state.twins.wake)

@@ -18,7 +18,7 @@ from app.labs import team_models
 from app.labs.controller_schemas import PlantIn, StateSpaceControllerIn
 from app.labs.controllers import compile_controller
 from app.labs.plant import PlantModel
-from app.runs import twin
+from app.runs import capacity, twin
 from app.runs.models import ACTIVE, Run, RunData, RunPurpose, RunStatus
 from app.runs.schemas import LtiControllerIn, OpenLoop, RunCreate, RunRead
 from app.scheduling import queue_state
@@ -119,13 +119,29 @@ def _check_quota(db: Session, *, team_id: int, quota: int) -> None:
         )
 
 
-def create(db: Session, *, user: User, body: RunCreate, settings: Settings) -> Run:
-    """Validate and queue a run; raises ``InvalidInput`` naming the bad field, ``Conflict`` for
-    a station out of service or a team over its quota (nothing is stored then)."""
+def create(
+    db: Session,
+    *,
+    user: User,
+    body: RunCreate,
+    settings: Settings,
+    declared: capacity.Declared | None = None,
+) -> Run:
+    """Validate and queue a run; raises ``InvalidInput`` naming the bad field (also for more
+    samples than a station could log: ``declared`` by the connected agents, else the setting
+    ``max_run_samples``), ``Conflict`` for a station out of service or a team over its quota
+    (nothing is stored then)."""
     if body.simulate:
         return _create_twin_run(db, user=user, body=body, settings=settings)
     if body.station_id is not None:
         _check_station(db, station_id=body.station_id)
+    capacity.check_samples(
+        ts_ms=body.ts_ms,
+        duration_s=body.duration_s,
+        settings=settings,
+        declared=declared or {},
+        station_id=body.station_id,
+    )
     team_id = _team_for_new_run(db, user=user, team_id=body.team_id)
     spec, controller = compile_spec(db, body=body, settings=settings, team_id=team_id)
     run = Run(

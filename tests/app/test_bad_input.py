@@ -12,6 +12,7 @@ from fastapi import FastAPI
 from fastapi.testclient import TestClient
 
 from app.main import create_app
+from app.runs import capacity
 from tests.conftest import api_token
 from tests.support.factories import PULSE_RUN, Lab
 from tests.support.live import settings_for
@@ -290,3 +291,41 @@ def test_class_list_names_with_control_characters_are_refused(
     problem = reply.json()["detail"][0]
     assert (problem["line"], problem["field"]) == (2, "display_name")
     assert "control characters" in problem["msg"]
+
+
+def test_a_run_longer_than_any_station_can_log_is_refused(raw_client: TestClient) -> None:
+    """120 s at 5 ms (24 000 samples) is refused up front, saying the runner's 20 000 limit."""
+    alice = api_token(raw_client, "alice", "pw-alice")
+    for station in (None, 1):
+        body = {**PULSE_RUN, "ts_ms": 5, "duration_s": 120.0, "station_id": station}
+        reply = raw_client.post("/api/v1/runs", json=body, headers=alice)
+        assert reply.status_code == 422, reply.text
+        errors = {".".join(map(str, e["loc"])): e["msg"] for e in reply.json()["detail"]}
+        assert "20000" in errors["body.duration_s"], errors
+    assert raw_client.get("/api/v1/runs", headers=alice).json() == []
+
+
+def test_a_run_a_station_can_log_is_queued(raw_client: TestClient) -> None:
+    """60 s at 5 ms (12 000 samples) is queued as before."""
+    alice = api_token(raw_client, "alice", "pw-alice")
+    body = {**PULSE_RUN, "ts_ms": 5, "duration_s": 60.0}
+    reply = raw_client.post("/api/v1/runs", json=body, headers=alice)
+    assert reply.status_code == 201, reply.text
+
+
+def test_the_sample_limit_follows_what_the_agents_declare() -> None:
+    """A station whose agent declares a bigger log takes longer runs; others keep the setting."""
+    settings = settings_for("sqlite://")
+
+    class Registry:
+        def capabilities(self) -> dict[int, dict[str, Any]]:
+            return {1: {"max_samples": 100_000}, 2: {"max_order": 6}}
+
+    declared = capacity.declared_max_samples(Registry())
+    assert declared == {1: 100_000}
+    assert capacity.declared_max_samples(object()) == {}
+    limit = capacity.max_run_samples
+    assert limit(settings=settings, declared=declared, station_id=None) == 100_000
+    assert limit(settings=settings, declared=declared, station_id=1) == 100_000
+    assert limit(settings=settings, declared=declared, station_id=2) == 20_000
+    assert limit(settings=settings, declared={}, station_id=None) == 20_000
