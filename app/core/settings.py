@@ -11,6 +11,7 @@ from pydantic_settings import BaseSettings, SettingsConfigDict
 
 from app.core.limits import DEFAULT_MAX_BODY_BYTES
 from app.core.security import HashCost, load_or_create_secret
+from hardware.nxt.runner.protocol import MAX_SAMPLES as RUNNER_MAX_SAMPLES
 
 PUBLISHED_SECRET = "change-me-development-only"  # noqa: S105 - once the default, now refused
 OWASP_MIN_MEMORY_KIB = 19 * 1024
@@ -75,6 +76,9 @@ class Settings(BaseSettings):
     than the per-account limit because a class may share one NAT address."""
     login_window_s: float = Field(default=900.0, gt=0)
     """How far back failed logins count [s] (NXTLAB_LOGIN_WINDOW_S)."""
+    max_run_samples: int = Field(default=RUNNER_MAX_SAMPLES, ge=1, le=200_000)
+    """The most samples one run on a station may log (NXTLAB_MAX_RUN_SAMPLES) while no connected
+    agent declares its own limit; by default the NXT runner's (hardware/nxt/runner)."""
 
     @model_validator(mode="after")
     def _refuse_weak_hashing(self) -> Self:

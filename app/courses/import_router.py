@@ -7,8 +7,6 @@ reason) and nothing changes; ``dry_run=true`` checks and reports without saving.
 
 from __future__ import annotations
 
-import csv
-import io
 from typing import Annotated, Any
 
 from fastapi import APIRouter, Query, Request
@@ -18,8 +16,10 @@ from sqlalchemy.orm import Session
 from starlette.concurrency import run_in_threadpool
 from starlette.datastructures import UploadFile
 
+from app.core import csv_export
 from app.core.deps import CurrentUser, SessionDep, SettingsDep
 from app.core.errors import Conflict, InvalidInput
+from app.core.inputs import Id
 from app.courses import access, class_import, class_import_apply, class_list
 from app.courses.class_import import ImportOptions, ImportPlan
 from app.courses.class_import_apply import Credential
@@ -83,11 +83,8 @@ def _rejected(errors: list[RowError]) -> JSONResponse:
 
 
 def _credentials_csv(credentials: list[Credential]) -> str:
-    out = io.StringIO()
-    writer = csv.writer(out, lineterminator="\n")
-    writer.writerow(["username", "display_name", "initial_password"])
-    writer.writerows([c.username, c.display_name, c.password] for c in credentials)
-    return out.getvalue()
+    rows = [[c.username, c.display_name, c.password] for c in credentials]
+    return csv_export.to_text([["username", "display_name", "initial_password"], *rows])
 
 
 def _result(plan: ImportPlan, credentials: list[Credential], dry_run: bool) -> ImportResult:
@@ -146,7 +143,7 @@ def _import(
     openapi_extra=BODY,
 )
 async def import_class_list(
-    course_id: int,
+    course_id: Id,
     request: Request,
     db: SessionDep,
     settings: SettingsDep,
