@@ -1,7 +1,7 @@
 """How many samples a run may log: as many as a station that could execute it can.
 
 The limit comes from one place: what the connected agents declare in their ``hello``
-capabilities (``max_samples``), else the setting ``max_run_samples`` (by default the NXT
+capabilities (``max_log_samples``), else the setting ``max_run_samples`` (by default the NXT
 runner's 20 000). A run for a given station is held to that station's limit; a run for any
 station to the largest.
 """
@@ -9,7 +9,7 @@ station to the largest.
 from __future__ import annotations
 
 from collections.abc import Mapping
-from typing import Any
+from typing import Protocol
 
 from app.core.errors import InvalidInput
 from app.core.settings import Settings
@@ -18,27 +18,32 @@ Declared = Mapping[int, int]
 """Station id → the samples its connected agent declares it can log."""
 
 
-def declared_max_samples(registry: object) -> dict[int, int]:
-    """What the connected agents declare, from ``registry.capabilities()`` (station id → the
-    ``hello`` capabilities dict) when the agent registry keeps them; empty until it does.
+class DeclaresLimits(Protocol):
+    """The agent registry as seen from here: its stations and what each agent declared."""
 
-    The one place where the agent registry is read: wire its capabilities here."""
-    capabilities = getattr(registry, "capabilities", None)
-    if not callable(capabilities):
-        return {}
+    def station_ids(self) -> set[int]:
+        """Stations with a connected agent."""
+        ...
+
+    def capabilities(self, station_id: int) -> _Capabilities | None:
+        """What the station's agent declared in its hello, if anything."""
+        ...
+
+
+class _Capabilities(Protocol):
+    @property
+    def max_log_samples(self) -> int | None: ...
+
+
+def declared_max_samples(registry: DeclaresLimits) -> dict[int, int]:
+    """Station id → the log length its connected agent declares (``max_log_samples`` of the
+    hello's capabilities), for the stations whose agents declare one."""
     declared: dict[int, int] = {}
-    for station_id, caps in dict(capabilities()).items():
-        value = _max_samples(caps)
-        if value is not None:
-            declared[int(station_id)] = value
+    for station_id in registry.station_ids():
+        caps = registry.capabilities(station_id)
+        if caps is not None and caps.max_log_samples is not None:
+            declared[station_id] = caps.max_log_samples
     return declared
-
-
-def _max_samples(caps: Any) -> int | None:
-    value = caps.get("max_samples") if isinstance(caps, Mapping) else None
-    if isinstance(value, int) and not isinstance(value, bool) and value > 0:
-        return value
-    return None
 
 
 def max_run_samples(*, settings: Settings, declared: Declared, station_id: int | None) -> int:

@@ -3,19 +3,24 @@ state-space designs with meaningless poles and objects of another course."""
 
 from __future__ import annotations
 
+import asyncio
+import json
 from collections.abc import Iterator
 from typing import Any
 
+import httpx
 import httpx2
 import pytest
 from fastapi import FastAPI
 from fastapi.testclient import TestClient
+from websockets.asyncio.client import connect
 
+from app.core.db import make_engine, make_sessionmaker
 from app.main import create_app
-from app.runs import capacity
 from tests.conftest import api_token
-from tests.support.factories import PULSE_RUN, Lab
-from tests.support.live import settings_for
+from tests.support.api import bearer
+from tests.support.factories import PULSE_RUN, Lab, make_lab
+from tests.support.live import serve, settings_for
 from tests.support.people import People, make_people
 
 BEYOND_64_BITS = 2**63
@@ -313,19 +318,34 @@ def test_a_run_a_station_can_log_is_queued(raw_client: TestClient) -> None:
     assert reply.status_code == 201, reply.text
 
 
-def test_the_sample_limit_follows_what_the_agents_declare() -> None:
-    """A station whose agent declares a bigger log takes longer runs; others keep the setting."""
-    settings = settings_for("sqlite://")
+def test_the_sample_limit_follows_what_the_agents_declare(sqlite_url: str) -> None:
+    """A station whose connected agent declares a longer log takes longer runs; a station whose
+    agent declares nothing keeps the runner's 20 000; an any-station run gets the longest."""
+    engine = make_engine(sqlite_url)
+    with make_sessionmaker(engine)() as db:
+        lab = make_lab(db)
+    engine.dispose()
+    body = {**PULSE_RUN, "ts_ms": 1, "duration_s": 90.0}  # 90 000 samples
+    with serve(settings_for(sqlite_url)) as server:
+        alice = bearer(server.base_url, "alice", "pw-alice")
 
-    class Registry:
-        def capabilities(self) -> dict[int, dict[str, Any]]:
-            return {1: {"max_samples": 100_000}, 2: {"max_order": 6}}
+        async def scenario() -> list[tuple[int, str]]:
+            hello = {"type": "hello", "protocol": 1, "pending_results": []}
+            auth = {"Authorization": f"Bearer {lab.station_tokens['S01']}"}
+            async with connect(f"{server.ws_url}/ws/agent", additional_headers=auth) as ws:
+                await ws.send(json.dumps({**hello, "capabilities": {"max_log_samples": 100_000}}))
+                while json.loads(await ws.recv())["type"] != "welcome":
+                    pass
+                replies = []
+                for station in ("S01", "S02", None):
+                    wanted = {**body, "station_id": lab.station_ids[station] if station else None}
+                    reply = await asyncio.to_thread(
+                        httpx.post, f"{server.base_url}/api/v1/runs", json=wanted, headers=alice
+                    )
+                    replies.append((reply.status_code, reply.text))
+                return replies
 
-    declared = capacity.declared_max_samples(Registry())
-    assert declared == {1: 100_000}
-    assert capacity.declared_max_samples(object()) == {}
-    limit = capacity.max_run_samples
-    assert limit(settings=settings, declared=declared, station_id=None) == 100_000
-    assert limit(settings=settings, declared=declared, station_id=1) == 100_000
-    assert limit(settings=settings, declared=declared, station_id=2) == 20_000
-    assert limit(settings=settings, declared={}, station_id=None) == 20_000
+        (s01, s01_text), (s02, s02_text), (anywhere, _) = asyncio.run(scenario())
+    assert s01 == 201, s01_text
+    assert s02 == 422 and "20000" in s02_text, s02_text
+    assert anywhere == 201
