@@ -45,8 +45,9 @@ from hardware.station.device import (
 )
 from hardware.transports.base import Transport, open_transport
 
-CAPABILITIES: Final = Capabilities(max_order=MAX_ORDER, min_ts_ms=1)
-"""The runner executes orders up to 8 at any Ts ≥ 1 ms: the loop runs on the brick."""
+CAPABILITIES: Final = Capabilities(max_order=MAX_ORDER, min_ts_ms=1, max_log_samples=rp.MAX_SAMPLES)
+"""The runner executes orders up to 8 at any Ts ≥ 1 ms (the loop runs on the brick) and logs
+up to its ``MAX_SAMPLES`` in the brick's memory."""
 RECOVER_S: Final = 10.0
 """After a link loss mid-run, how long beyond the runner's watchdog to try to reconnect [s]."""
 RECOVER_RETRY_S: Final = 0.25

@@ -23,19 +23,24 @@ REFERENCE_KINDS = tuple(sorted(cls.kind for cls in (Chirp, Pulse, Ramp, Sine, St
 
 @dataclass(frozen=True)
 class Capabilities:
-    """What a device can execute: controller order, shortest Ts [ms], reference kinds."""
+    """What a device can execute: controller order, shortest Ts [ms], reference kinds, and the
+    longest log it can keep (``max_log_samples``; None: no limit of its own)."""
 
     max_order: int = MAX_ORDER
     min_ts_ms: int = 1
     references: tuple[str, ...] = REFERENCE_KINDS
+    max_log_samples: int | None = None
 
     def to_dict(self) -> dict[str, Any]:
         """Plain-dict form for the ``hello`` message."""
-        return {
+        declared: dict[str, Any] = {
             "max_order": self.max_order,
             "min_ts_ms": self.min_ts_ms,
             "references": list(self.references),
         }
+        if self.max_log_samples is not None:
+            declared["max_log_samples"] = self.max_log_samples
+        return declared
 
 
 @dataclass(frozen=True)

@@ -121,6 +121,8 @@ def test_identify(device: NxtDevice, server: VirtualBrickServer) -> None:
     assert (info.kind, info.simulated, info.name) == ("nxt", False, "NXT")
     assert (info.firmware, info.battery_mv) == ("1.29", 7500)
     assert (info.capabilities.max_order, info.capabilities.min_ts_ms) == (8, 1)
+    assert info.capabilities.max_log_samples == 20_000  # the runner's log, declared in the hello
+    assert info.capabilities.to_dict()["max_log_samples"] == 20_000
     assert NxtDevice(server.url, name="bench 3").info().name == "bench 3"
 
 
