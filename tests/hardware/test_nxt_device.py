@@ -251,6 +251,7 @@ def test_link_drop_mid_run_is_recovered_and_the_next_run_uses_the_new_link(
 
 def test_closed_server_fails_the_run(device: NxtDevice, server: VirtualBrickServer) -> None:
     """The brick vanishing mid-run gives a failed result, not a hang."""
+    device.recover_s = 0.5  # the recovery window itself: tests/hardware/test_nxt_faults.py
     outcome = _run(device, LONG, on_first_batch=lambda _: server.close())
     assert outcome.result.outcome == "failed"
     assert outcome.result.reason is not None

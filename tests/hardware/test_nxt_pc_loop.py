@@ -151,18 +151,17 @@ def test_pc_loop_refuses_a_ts_the_link_cannot_keep(vbrick: VirtualBrick) -> None
 
 def test_a_sample_later_than_half_a_period_stops_the_run(vbrick: VirtualBrick) -> None:
     """The loop's clock jumps 1 s a few samples in: the run stops there, the motor at 0."""
-    ticks = itertools.count()
+    lockstep = LockStep(vbrick)
 
-    def clock() -> float:
-        n = next(ticks)
-        return n * 0.001 + (1.0 if n > 40 else 0.0)
+    def clock() -> float:  # the brick's time, but one second later from sample 40 on
+        return lockstep.clock() + (1.0 if lockstep.now_ms > 40 * P_STEP.ts_ms else 0.0)
 
-    with VirtualBrickServer(vbrick, realtime=True) as server:
+    with VirtualBrickServer(vbrick) as server:
         transport = open_transport(server.url)
         try:
             brick = Brick(transport, timeout_s=5.0)
             session = PcLoopSession(
-                brick, P_STEP, port=0, emit=lambda b: None, cancel=threading.Event(), clock=clock
+                brick, P_STEP, port=0, emit=lambda b: None, cancel=lockstep, clock=clock
             )
             result = session.execute()
             power = brick.get_output_state(0).power_pct
