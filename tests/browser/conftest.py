@@ -11,8 +11,13 @@ from pathlib import Path
 from typing import Any
 
 import pytest
+from playwright.sync_api import expect
 
 from tests.support.live import LiveServer
+
+# Assertions wait for their condition up to 30 s (Playwright's default is 5 s): a page on a busy
+# machine (both cores taken by the rest of the suite) may take that long to settle.
+expect.set_options(timeout=30_000)
 
 CHROMIUM = Path("/usr/bin/chromium")
 CHROMIUM_ARGS = [

@@ -27,7 +27,7 @@ def _run_the_pulse(page: Page) -> str:
         page.locator(f"#{field}").fill(value)
     page.locator("#start").click()
     expect(page.locator("#run-status")).to_have_attribute(
-        "data-status", "completed", timeout=30_000
+        "data-status", "completed", timeout=60_000
     )
     expect(page.locator("#sample-count")).to_have_text("300")
     return page.locator("#run-id").inner_text().lstrip("#")
@@ -54,7 +54,7 @@ def test_pulse_fit_trial_and_error_and_save(page: Page) -> None:
     expect(page.locator("#fit-section")).to_be_visible()
     expect(page.locator("#fit-run-id")).to_have_text(f"#{run_id}")
     page.locator("#fit").click()
-    expect(page.locator("#fit-state")).to_have_text("Fitted", timeout=10_000)
+    expect(page.locator("#fit-state")).to_have_text("Fitted", timeout=60_000)
     k, sigma_k = numbers(page.locator("#fit-k").inner_text())
     assert 7.5 < k < 9.2, k  # the simulated motor: 8.34 by the area method, friction aside
     assert 0 < sigma_k < 0.1

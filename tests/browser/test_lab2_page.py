@@ -87,9 +87,9 @@ def test_run_on_the_motor_over_the_prediction_and_download(page: Page) -> None:
 
     panel = page.locator("#motor")
     panel.locator('[data-role="run"]').click()
-    page.wait_for_function(TURNING_LIVE, timeout=20_000)  # the wheel follows the live samples
+    page.wait_for_function(TURNING_LIVE, timeout=60_000)  # the wheel follows the live samples
     status = panel.locator('[data-role="status"]')
-    expect(status).to_have_attribute("data-status", "completed", timeout=30_000)
+    expect(status).to_have_attribute("data-status", "completed", timeout=60_000)
     expect(panel).to_have_attribute("data-complete", "true")
     expect(panel.locator('[data-role="samples"]')).to_have_text("300")
     legend = panel.locator(".u-legend")

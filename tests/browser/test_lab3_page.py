@@ -69,7 +69,7 @@ def test_the_papers_design_and_one_experiment(page: Page) -> None:
     panel = page.locator("#motor-a")
     panel.locator('[data-role="run"]').click()
     expect(panel.locator('[data-role="status"]')).to_have_attribute(
-        "data-status", "completed", timeout=30_000
+        "data-status", "completed", timeout=60_000
     )
     expect(panel).to_have_attribute("data-complete", "true")
     data = csv_columns(download(page, panel.locator('[data-export="csv"]')))

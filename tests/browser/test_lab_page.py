@@ -41,7 +41,7 @@ LIVE_SAMPLES = """() => Number(document.getElementById('sample-count').textConte
 
 def test_student_runs_the_pulse_live_and_downloads_the_csv(page: Page) -> None:
     log_in(page, "student1", "student", expect_path="/lab")
-    page.wait_for_function("document.querySelectorAll('#station option').length > 1")
+    page.wait_for_function("() => document.querySelectorAll('#station option').length > 1")
     for field, value in {
         "amplitude": "20",
         "width_s": "2.5",
@@ -56,11 +56,11 @@ def test_student_runs_the_pulse_live_and_downloads_the_csv(page: Page) -> None:
     status = page.locator("#run-status")
     expect(status).to_have_attribute("data-status", re.compile("queued|assigned|running"))
     expect(page.locator("#cancel")).to_be_visible()
-    page.wait_for_function(LIVE_SAMPLES, timeout=20_000)  # the plot fills while running
+    page.wait_for_function(LIVE_SAMPLES, timeout=60_000)  # the plot fills while running
     live_count = int(page.locator("#sample-count").inner_text())
     expect(page.locator("#plot canvas")).to_have_count(1)
 
-    expect(status).to_have_attribute("data-status", "completed", timeout=30_000)
+    expect(status).to_have_attribute("data-status", "completed", timeout=60_000)
     expect(page.locator("#sample-count")).to_have_text("1000")
     assert live_count < 1000
     expect(page.locator("#cancel")).to_be_hidden()
@@ -93,13 +93,13 @@ def test_a_run_waiting_for_a_busy_station_shows_its_place_and_start(
     busy = httpx.post(f"{live_server.base_url}/api/v1/runs", json=body, headers=staff).json()
     wait_for_run(live_server.base_url, staff, busy["id"], {"running"}, 10)
     log_in(page, "student4", "student", expect_path="/lab")
-    page.wait_for_function("document.querySelectorAll('#station option').length > 1")
+    page.wait_for_function("() => document.querySelectorAll('#station option').length > 1")
     page.locator("#duration_s").fill("1")
     page.select_option("#station", str(s15))
     page.locator("#start").click()
     status = page.locator("#run-status")
     expect(status).to_contain_text(re.compile(r"position 1, starts ≈ \d\d:\d\d:\d\d"))
-    expect(status).to_have_attribute("data-status", "completed", timeout=30_000)
+    expect(status).to_have_attribute("data-status", "completed", timeout=60_000)
 
 
 def test_bad_input_is_shown_next_to_its_field(page: Page) -> None:

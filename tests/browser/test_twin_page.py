@@ -16,7 +16,7 @@ def test_student_runs_the_pulse_on_a_simulated_twin(page: Page) -> None:
     """Ticking "simulated twin" runs on the server's simulator; the status names the twin and
     the downloaded CSV opens with the twin's label."""
     log_in(page, "student2", "student", then="/lab")
-    page.wait_for_function("document.querySelectorAll('#station option').length > 1")
+    page.wait_for_function("() => document.querySelectorAll('#station option').length > 1")
     twin = page.get_by_label("Run on the simulated twin", exact=False)
     expect(twin).to_be_visible()
     twin.check()
@@ -24,7 +24,7 @@ def test_student_runs_the_pulse_on_a_simulated_twin(page: Page) -> None:
     page.locator("#start").click()
     status = page.locator("#run-status")
     expect(page.locator("#run-station")).to_contain_text("Simulated twin of station")
-    expect(status).to_have_attribute("data-status", "completed", timeout=30_000)
+    expect(status).to_have_attribute("data-status", "completed", timeout=60_000)
     expect(page.locator("#sample-count")).to_have_text("300")
     with page.expect_download() as info:
         page.locator("#download-csv").click()

@@ -50,15 +50,15 @@ def test_the_wall_shows_a_run_live_on_its_station(page: Page, live_server: LiveS
     assert created.status_code == 201, created.text
     run_id = created.json()["id"]
 
-    expect(tile).to_have_attribute("data-status", "busy", timeout=10_000)
+    expect(tile).to_have_attribute("data-status", "busy", timeout=60_000)
     expect(tile).to_have_attribute("data-run-id", str(run_id))
     expect(tile.locator(".tile-run")).to_contain_text(f"#{run_id} wall check")
     expect(tile.locator(".tile-left")).to_contain_text("s left")
     page.wait_for_function(
-        "(el) => Number(el.dataset.points) >= 20", arg=tile.element_handle(), timeout=10_000
+        "(el) => Number(el.dataset.points) >= 20", arg=tile.element_handle(), timeout=60_000
     )
     page.screenshot(path=str(SCREENSHOT), full_page=True)
-    expect(tile).to_have_attribute("data-status", "idle", timeout=20_000)
+    expect(tile).to_have_attribute("data-status", "idle", timeout=60_000)
     expect(tile.locator(".tile-run")).to_have_text(f"last run #{run_id}")
     assert int(tile.get_attribute("data-points") or 0) >= 60  # 4 s at 20 samples/s, nearly
     expect(page.locator("#wall-progress")).to_contain_text("completed")
@@ -89,7 +89,7 @@ def test_the_wall_reconnects_by_itself_after_a_server_restart(page: Page, sqlite
         expect(page.locator("#tiles .tile").first).to_have_attribute("data-status", "offline")
     expect(page.locator("#ws-state")).to_have_attribute("data-state", "down")
     with serve(settings_for(sqlite_url), port=port):
-        expect(page.locator("#ws-state")).to_have_attribute("data-state", "live", timeout=15_000)
+        expect(page.locator("#ws-state")).to_have_attribute("data-state", "live", timeout=60_000)
         expect(page.locator("#tiles .tile")).to_have_count(2)
         expect(page.locator("#wall-queue")).to_have_text("Queue: 0 waiting")
 

@@ -30,17 +30,17 @@ def test_same_answer_edited_by_both_partners(browser: Browser, live_server: Live
     second = _open(browser, live_server, "student4", fake_clock=True)
     first.locator("#q-effect_kp").fill("Larger kp: smaller ramp error")
     first.locator("#q-effect_ki").fill("No steady-state error")
-    expect(first.locator("#save-state")).to_have_attribute("data-state", "saved", timeout=15_000)
+    expect(first.locator("#save-state")).to_have_attribute("data-state", "saved", timeout=60_000)
 
     second.locator("#q-effect_kp").fill("Too large a kp is unstable")
     second.clock.run_for(1000)  # the debounce elapses: the save goes and meets her change
     conflict = second.locator('.question[data-key="effect_kp"] .conflict')
-    expect(conflict).to_be_visible(timeout=15_000)
+    expect(conflict).to_be_visible(timeout=60_000)
     expect(conflict.locator(".yours")).to_have_text("Too large a kp is unstable")
     expect(conflict.locator(".theirs")).to_have_text("Larger kp: smaller ramp error")
     expect(second.locator("#save-state")).to_have_attribute("data-state", "conflict")
     conflict.get_by_role("button", name="Keep mine").click()
-    expect(second.locator("#save-state")).to_have_attribute("data-state", "saved", timeout=15_000)
+    expect(second.locator("#save-state")).to_have_attribute("data-state", "saved", timeout=60_000)
     expect(conflict).to_be_hidden()
 
     headers = bearer(live_server.base_url, "student3", "student")

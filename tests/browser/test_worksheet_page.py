@@ -38,7 +38,7 @@ def _worksheet(server: LiveServer, headers: dict[str, str], ws_id: int) -> Any:
 
 
 def _saved(page: Page) -> None:
-    expect(page.locator("#save-state")).to_have_attribute("data-state", "saved", timeout=15_000)
+    expect(page.locator("#save-state")).to_have_attribute("data-state", "saved", timeout=60_000)
 
 
 def test_fill_go_offline_submit_and_grade(
@@ -66,7 +66,7 @@ def test_fill_go_offline_submit_and_grade(
 
     page.context.set_offline(True)
     page.locator("#q-why_refine").press_sequentially("k/s ignores the lag", delay=5)
-    expect(page.locator("#save-state")).to_have_attribute("data-state", "offline", timeout=10_000)
+    expect(page.locator("#save-state")).to_have_attribute("data-state", "offline", timeout=60_000)
     expect(page.locator("#save-state")).to_contain_text("1 unsaved change")
     page.context.set_offline(False)
     _saved(page)
@@ -75,7 +75,7 @@ def test_fill_go_offline_submit_and_grade(
 
     page.context.set_offline(True)  # typing, then the tab closes before the connection is back
     page.locator("#q-model_issues").fill("Bluetooth packet loss")
-    expect(page.locator("#save-state")).to_have_attribute("data-state", "offline", timeout=10_000)
+    expect(page.locator("#save-state")).to_have_attribute("data-state", "offline", timeout=60_000)
     context = page.context
     page.close()
     context.set_offline(False)
