@@ -53,6 +53,16 @@ def db_url(
 
 
 @pytest.fixture
+def lab_db(db_url: str) -> tuple[str, Lab]:
+    """A fresh database with a small lab, for tests that serve it themselves (``serve``)."""
+    engine = make_engine(db_url)
+    with make_sessionmaker(engine)() as db:
+        lab = make_lab(db)
+    engine.dispose()
+    return db_url, lab
+
+
+@pytest.fixture
 def sqlite_url(sqlite_factory: databases.SqliteFactory) -> str:
     """A fresh migrated SQLite database (for tests whose subject is not the database)."""
     return sqlite_factory.new()

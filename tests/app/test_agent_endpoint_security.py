@@ -10,29 +10,17 @@ from typing import Any
 
 import httpx
 import numpy as np
-import pytest
 from websockets.asyncio.client import ClientConnection, connect
 from websockets.exceptions import ConnectionClosed
 
-from app.core.db import make_engine, make_sessionmaker
 from hardware.station.agent import StationConfig
 from hardware.station.frames import encode_frame
 from tests.support.api import bearer, read_run, wait_for_run
-from tests.support.factories import PULSE_RUN, Lab, make_lab
+from tests.support.factories import PULSE_RUN, Lab
 from tests.support.live import Agents, LiveServer, serve, settings_for, wait_online
 
 HELLO: dict[str, Any] = {"type": "hello", "protocol": 1, "pending_results": []}
 FAKE = [[0.0], [1.0], [12345.0], [1.0]]  # a sample no simulated run produces
-
-
-@pytest.fixture
-def lab_db(db_url: str) -> tuple[str, Lab]:
-    """A fresh database with a small lab."""
-    engine = make_engine(db_url)
-    with make_sessionmaker(engine)() as db:
-        lab = make_lab(db)
-    engine.dispose()
-    return db_url, lab
 
 
 @contextlib.asynccontextmanager

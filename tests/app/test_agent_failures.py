@@ -9,25 +9,13 @@ import time
 from typing import Any
 
 import httpx
-import pytest
 from websockets.asyncio.client import connect
 
-from app.core.db import make_engine, make_sessionmaker
 from hardware.station.agent import StationConfig
 from hardware.station.frames import encode_frame
 from tests.support.api import bearer, read_run, wait_for_run
-from tests.support.factories import PULSE_RUN, Lab, make_lab
+from tests.support.factories import PULSE_RUN, Lab
 from tests.support.live import Agents, LiveServer, free_port, serve, settings_for, wait_online
-
-
-@pytest.fixture
-def lab_db(db_url: str) -> tuple[str, Lab]:
-    """A fresh database with a small lab."""
-    engine = make_engine(db_url)
-    with make_sessionmaker(engine)() as db:
-        lab = make_lab(db)
-    engine.dispose()
-    return db_url, lab
 
 
 async def _silent_agent(server: LiveServer, token: str, *, start: bool, hold_s: float) -> None:

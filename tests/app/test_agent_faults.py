@@ -20,28 +20,17 @@ import numpy as np
 import pytest
 from websockets.asyncio.client import connect
 
-from app.core.db import make_engine, make_sessionmaker
 from hardware.sim.loop import simulate
 from hardware.sim.plant import NxtPlant
 from hardware.station.agent import StationConfig
 from hardware.station.frames import encode_frame
 from tests.hardware.link_proxy import LinkProxy
 from tests.support.api import bearer, read_run, wait_for_run
-from tests.support.factories import PULSE_RUN, Lab, make_lab, station_spec
+from tests.support.factories import PULSE_RUN, Lab, station_spec
 from tests.support.live import Agents, LiveServer, free_port, serve, settings_for, wait_online
 from tests.support.patience import patient
 
 ROOT = Path(__file__).resolve().parents[2]
-
-
-@pytest.fixture
-def lab_db(db_url: str) -> tuple[str, Lab]:
-    """A fresh database with a small lab."""
-    engine = make_engine(db_url)
-    with make_sessionmaker(engine)() as db:
-        lab = make_lab(db)
-    engine.dispose()
-    return db_url, lab
 
 
 @pytest.fixture

@@ -10,26 +10,15 @@ from typing import Any
 import httpx
 import pytest
 
-from app.core.db import make_engine, make_sessionmaker
 from hardware.sim.plant import Fault, NxtPlant, params_for_model
 from hardware.station.agent import StationConfig
 from hardware.station.sim_device import SimDevice
 from tests.support.api import bearer, wait_for_run
-from tests.support.factories import PULSE_RUN, Lab, make_lab
+from tests.support.factories import PULSE_RUN, Lab
 from tests.support.live import Agents, LiveServer, serve, settings_for, wait_online
 from tests.support.patience import patient
 
 PAPER_K = 8.34
-
-
-@pytest.fixture
-def lab_db(db_url: str) -> tuple[str, Lab]:
-    """A fresh database with a small lab."""
-    engine = make_engine(db_url)
-    with make_sessionmaker(engine)() as db:
-        lab = make_lab(db)
-    engine.dispose()
-    return db_url, lab
 
 
 @pytest.fixture
