@@ -69,7 +69,10 @@ class LabWall:
         """A new viewer: the current snapshot, the last 20 s of every running run, then live."""
         if self._task is None or self._task.done() or self._dirty:
             await self._refresh()
-        self._decimate()  # bring every run up to date before taking its history
+        # Bring every run up to date before taking its history; what that finds is new to the
+        # viewers already watching too, so they get it now (else a wall loses the samples of
+        # the tick in which another wall joins).
+        self._publish_samples()
         backlog: list[Payload] = [self._status] if self._status else []
         history = self._samples_message(
             {run_id: list(d.history) for run_id, (_, d) in self._decimators.items()}
