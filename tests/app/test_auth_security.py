@@ -26,6 +26,7 @@ from app.users import service as users
 from app.users.models import Role, User
 from tests.support.factories import make_lab
 from tests.support.live import settings_for
+from tests.support.patience import patient
 from tests.support.people import make_people
 
 COOKIE = "nxtlab_session"
@@ -208,11 +209,12 @@ def test_one_address_guessing_many_accounts_is_throttled(make_client: MakeClient
 
 def test_the_throttle_lifts_after_the_window(make_client: MakeClient) -> None:
     """Once the failures are older than the window the right password works again."""
-    client = make_client(login_max_failures=3, login_window_s=0.5)
+    # The window must outlast the four requests below even on a busy machine (0.5 s did not).
+    client = make_client(login_max_failures=3, login_window_s=3.0)
     for _ in range(3):
         assert _token(client, "alice", "guess").status_code == 401
     _retry_after(_token(client, "alice", "pw-alice"))
-    deadline = time.monotonic() + 20
+    deadline = time.monotonic() + patient(20)
     while (reply := _token(client, "alice", "pw-alice")).status_code == 429:
         assert time.monotonic() < deadline, "the throttle never lifted"
         time.sleep(0.1)
