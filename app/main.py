@@ -14,7 +14,7 @@ from fastapi.templating import Jinja2Templates
 from starlette.middleware.gzip import GZipMiddleware
 from starlette.middleware.sessions import SessionMiddleware
 
-from app.core import api_docs
+from app.core import api_docs, openapi_errors
 from app.core.db import make_engine, make_sessionmaker
 from app.core.deps import get_current_user
 from app.core.errors import install_error_handlers
@@ -143,4 +143,5 @@ def create_app(settings: Settings) -> FastAPI:
     app.include_router(web_router)
     app.include_router(people_pages_router)
     app.mount("/static", StaticFiles(directory=FRONTEND / "static"), name="static")
+    openapi_errors.install(app)
     return app

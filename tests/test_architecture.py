@@ -52,4 +52,5 @@ def test_every_api_operation_has_tags_and_a_documented_reply(sqlite_url: str) ->
         assert op.get("tags"), f"{method} {path} has no tags"
         success = [code for code in op["responses"] if code.startswith("2")]
         assert success, f"{method} {path} documents no success reply"
-        assert op["responses"][success[0]].get("content"), f"{method} {path}: reply undescribed"
+        if success[0] != "204":  # No Content: a reply with no body, by definition
+            assert op["responses"][success[0]].get("content"), f"{method} {path}: undescribed"

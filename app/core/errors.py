@@ -5,8 +5,10 @@ from __future__ import annotations
 from typing import Any
 
 from fastapi import FastAPI, Request
+from fastapi.exception_handlers import http_exception_handler
 from fastapi.exceptions import RequestValidationError
-from fastapi.responses import JSONResponse
+from fastapi.responses import JSONResponse, Response
+from starlette.exceptions import HTTPException
 
 from hardware.control.errors import SpecError
 
@@ -97,7 +99,23 @@ async def _handle_validation_error(_request: Request, err: Exception) -> JSONRes
     return JSONResponse({"detail": [_safe_error(e) for e in err.errors()]}, status_code=422)
 
 
+async def _handle_http_exception(request: Request, err: Exception) -> Response:
+    # FastAPI answers a body it cannot decode (a JSON body that is not UTF-8, a broken
+    # multipart form) with a bare 400; say which part and why, as for a JSON syntax error.
+    assert isinstance(err, HTTPException)
+    if err.status_code == 400:
+        problem = {
+            "loc": ["body"],
+            "msg": "the body cannot be read: send UTF-8 JSON (or the form the route documents)",
+            "type": "body_unreadable",
+        }
+        return JSONResponse({"detail": [problem]}, status_code=422)
+    return await http_exception_handler(request, err)
+
+
 def install_error_handlers(app: FastAPI) -> None:
-    """Register the translation of ``DomainError`` and validation errors to JSON responses."""
+    """Register the translation of ``DomainError``, validation errors and unreadable bodies to
+    JSON responses."""
     app.add_exception_handler(DomainError, _handle_domain_error)
     app.add_exception_handler(RequestValidationError, _handle_validation_error)
+    app.add_exception_handler(HTTPException, _handle_http_exception)

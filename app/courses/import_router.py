@@ -16,7 +16,7 @@ from sqlalchemy.orm import Session
 from starlette.concurrency import run_in_threadpool
 from starlette.datastructures import UploadFile
 
-from app.core import csv_export
+from app.core import csv_export, openapi_errors
 from app.core.deps import CurrentUser, SessionDep, SettingsDep
 from app.core.errors import Conflict, InvalidInput
 from app.core.inputs import Id
@@ -139,7 +139,10 @@ def _import(
 @router.post(
     "/{course_id}/import",
     response_model=ImportResult,
-    responses={422: {"model": ImportRejected, "description": "bad rows; nothing was changed"}},
+    responses={
+        **openapi_errors.errors(409),
+        422: {"model": ImportRejected, "description": "bad rows; nothing was changed"},
+    },
     openapi_extra=BODY,
 )
 async def import_class_list(

@@ -52,8 +52,12 @@ class ImportProblem(BaseModel):
     type: str = Field(
         description="malformed, missing, invalid, duplicate, conflict, team_size or unknown_group"
     )
-    line: int = Field(description="the file's line, counting the header as line 1")
-    field: str | None = Field(description="the column, or null for the whole row")
+    line: int | None = Field(
+        default=None,
+        description="the file's line, counting the header as line 1 (null: the request's "
+        "parameters, not a row)",
+    )
+    field: str | None = Field(default=None, description="the column, or null for the whole row")
 
 
 class ImportRejected(BaseModel):

@@ -12,6 +12,7 @@ from sqlalchemy.orm import Session
 
 from app.core.deps import CurrentUser, SessionDep, StaffUser
 from app.core.inputs import Id
+from app.core.openapi_errors import errors
 from app.courses import access, service, staff
 from app.courses.models import Course, CourseGroup
 from app.courses.schemas import (
@@ -44,7 +45,9 @@ def _group_read(group: CourseGroup) -> GroupRead:
     return GroupRead(id=group.id, course_id=group.course_id, name=group.name)
 
 
-@router.post("", response_model=CourseRead, status_code=status.HTTP_201_CREATED)
+@router.post(
+    "", response_model=CourseRead, status_code=status.HTTP_201_CREATED, responses=errors(409)
+)
 def create_course(body: CourseCreate, db: SessionDep, user: StaffUser) -> CourseRead:
     """Add a course (lab instructors and admins); 409 when the code is taken."""
     course = service.create_course(db, code=body.code, title=body.title)
@@ -73,7 +76,12 @@ def read_groups(course_id: Id, db: SessionDep, user: CurrentUser) -> list[GroupR
     return [_group_read(g) for g in service.list_groups(db, course=course)]
 
 
-@router.post("/{course_id}/groups", response_model=GroupRead, status_code=status.HTTP_201_CREATED)
+@router.post(
+    "/{course_id}/groups",
+    response_model=GroupRead,
+    status_code=status.HTTP_201_CREATED,
+    responses=errors(409),
+)
 def create_group(course_id: Id, body: GroupWrite, db: SessionDep, user: CurrentUser) -> GroupRead:
     """Add a lab group (the course's instructors); 409 when the name is taken."""
     course = access.require_course(db, user=user, course_id=course_id, manage=True)
@@ -82,7 +90,7 @@ def create_group(course_id: Id, body: GroupWrite, db: SessionDep, user: CurrentU
     return _group_read(group)
 
 
-@router.patch("/{course_id}/groups/{group_id}", response_model=GroupRead)
+@router.patch("/{course_id}/groups/{group_id}", response_model=GroupRead, responses=errors(409))
 def update_group(
     course_id: Id, group_id: Id, body: GroupWrite, db: SessionDep, user: CurrentUser
 ) -> GroupRead:
@@ -98,7 +106,7 @@ def update_group(
     "/{course_id}/groups/{group_id}",
     status_code=status.HTTP_204_NO_CONTENT,
     response_class=Response,
-    responses={204: {"description": "deleted", "content": {"text/plain": {}}}},
+    responses={204: {"description": "Deleted."}, **errors(409)},
 )
 def delete_group(course_id: Id, group_id: Id, db: SessionDep, user: CurrentUser) -> Response:
     """Delete a group that has no teams (409 otherwise); its students stay on the class list."""
@@ -140,7 +148,7 @@ def read_staff(course_id: Id, db: SessionDep, user: CurrentUser) -> list[StaffRe
     return _staff_reads(db, access.require_course_member(db, user=user, course_id=course_id))
 
 
-@router.put("/{course_id}/staff", response_model=list[StaffRead])
+@router.put("/{course_id}/staff", response_model=list[StaffRead], responses=errors(409))
 def set_staff(
     course_id: Id, body: StaffWrite, db: SessionDep, user: CurrentUser
 ) -> list[StaffRead]:

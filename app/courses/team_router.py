@@ -12,6 +12,7 @@ from sqlalchemy.orm import Session
 
 from app.core.deps import CurrentUser, SessionDep, SettingsDep
 from app.core.inputs import Id
+from app.core.openapi_errors import errors
 from app.courses import access, service, teams
 from app.courses.models import CourseGroup, Team
 from app.courses.schemas import MemberAdd, MemberRead, TeamCreate, TeamRead, TeamUpdate
@@ -51,7 +52,9 @@ def read_team(course_id: Id, team_id: Id, db: SessionDep, user: CurrentUser) -> 
     return team_read(db, team=teams.get(db, course=course, team_id=team_id))
 
 
-@router.post("", response_model=TeamRead, status_code=status.HTTP_201_CREATED)
+@router.post(
+    "", response_model=TeamRead, status_code=status.HTTP_201_CREATED, responses=errors(409)
+)
 def create_team(
     course_id: Id, body: TeamCreate, db: SessionDep, settings: SettingsDep, user: CurrentUser
 ) -> TeamRead:
@@ -74,7 +77,7 @@ def create_team(
     return team_read(db, team=team)
 
 
-@router.patch("/{team_id}", response_model=TeamRead)
+@router.patch("/{team_id}", response_model=TeamRead, responses=errors(409))
 def update_team(
     course_id: Id, team_id: Id, body: TeamUpdate, db: SessionDep, user: CurrentUser
 ) -> TeamRead:
@@ -96,7 +99,7 @@ def update_team(
     "/{team_id}",
     status_code=status.HTTP_204_NO_CONTENT,
     response_class=Response,
-    responses={204: {"description": "deleted", "content": {"text/plain": {}}}},
+    responses={204: {"description": "Deleted."}, **errors(409)},
 )
 def delete_team(course_id: Id, team_id: Id, db: SessionDep, user: CurrentUser) -> Response:
     """Delete a team without runs (409 otherwise); its students stay on the class list."""
@@ -106,7 +109,7 @@ def delete_team(course_id: Id, team_id: Id, db: SessionDep, user: CurrentUser) -
     return Response(status_code=status.HTTP_204_NO_CONTENT)
 
 
-@router.post("/{team_id}/members", response_model=TeamRead)
+@router.post("/{team_id}/members", response_model=TeamRead, responses=errors(409))
 def add_member(
     course_id: Id,
     team_id: Id,

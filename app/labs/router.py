@@ -8,6 +8,7 @@ from fastapi import APIRouter, Body, Query
 
 from app.core.deps import CurrentUser, SessionDep, SettingsDep
 from app.core.inputs import Id, Limit
+from app.core.openapi_errors import errors
 from app.labs import fit_csv, fit_service, pid_design, service, ss_design, team_models
 from app.labs.fit_schemas import FitCsvQuery, FitIn, FitOut, TeamModelOut, TeamModelPut
 from app.labs.schemas import (
@@ -48,7 +49,7 @@ def create_simulation(
     return service.simulate(db, user=user, body=body, settings=settings)
 
 
-@router.post("/fits", response_model=FitOut)
+@router.post("/fits", response_model=FitOut, responses=errors(404))
 def create_fit(body: FitIn, db: SessionDep, user: CurrentUser) -> FitOut:
     """Lab 1: fit k, ζ, ωn and the dead zone to a stored run or to uploaded samples."""
     result = fit_service.fit(db, user=user, body=body)
@@ -71,13 +72,13 @@ def create_fit_from_csv(
     return result
 
 
-@router.get("/models/team", response_model=TeamModelOut)
+@router.get("/models/team", response_model=TeamModelOut, responses=errors(403, 404))
 def read_team_model(db: SessionDep, user: CurrentUser, team_id: Id | None = None) -> TeamModelOut:
     """The team's current model (the caller's first team by default); 404 when none."""
     return fit_service.team_model_out(team_models.get_current(db, user=user, team_id=team_id))
 
 
-@router.put("/models/team", response_model=TeamModelOut)
+@router.put("/models/team", response_model=TeamModelOut, responses=errors(404))
 def update_team_model(body: TeamModelPut, db: SessionDep, user: CurrentUser) -> TeamModelOut:
     """Make ``plant`` the team's current model; the previous ones stay in the history."""
     row = fit_service.put_team_model(db, user=user, body=body)
@@ -85,7 +86,7 @@ def update_team_model(body: TeamModelPut, db: SessionDep, user: CurrentUser) -> 
     return fit_service.team_model_out(row)
 
 
-@router.get("/models/team/history", response_model=list[TeamModelOut])
+@router.get("/models/team/history", response_model=list[TeamModelOut], responses=errors(403))
 def read_team_model_history(
     db: SessionDep,
     user: CurrentUser,

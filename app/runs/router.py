@@ -10,6 +10,7 @@ from fastapi.responses import JSONResponse, PlainTextResponse
 from app.core.deps import CurrentUser, SessionDep, SettingsDep
 from app.core.errors import Conflict
 from app.core.inputs import Id, Limit, Offset
+from app.core.openapi_errors import ErrorReply, errors
 from app.runs import cancel, capacity, export, service, storage
 from app.runs.models import ACTIVE, Run, RunPurpose, RunStatus
 from app.runs.schemas import RunCreate, RunRead
@@ -35,7 +36,12 @@ def _wake_dispatcher(request: Request) -> None:
     "",
     response_model=RunRead,
     status_code=status.HTTP_201_CREATED,
-    responses={409: {"description": "the station is out of service, or the team's quota is full"}},
+    responses={
+        409: {
+            "model": ErrorReply,
+            "description": "The station is out of service, or the team's quota is full.",
+        }
+    },
 )
 def create_run(
     body: RunCreate, request: Request, db: SessionDep, settings: SettingsDep, user: CurrentUser
@@ -79,7 +85,7 @@ def read_run(run_id: Id, request: Request, db: SessionDep, user: CurrentUser) ->
     return _read(request, db, service.get_visible(db, user=user, run_id=run_id))
 
 
-@router.post("/{run_id}/cancel", response_model=RunRead)
+@router.post("/{run_id}/cancel", response_model=RunRead, responses=errors(409))
 def cancel_run(run_id: Id, request: Request, db: SessionDep, user: CurrentUser) -> RunRead:
     """Cancel a queued run at once, or ask its station to stop it (motor stopped, data kept)."""
     run = service.get_visible(db, user=user, run_id=run_id)
@@ -92,7 +98,13 @@ def cancel_run(run_id: Id, request: Request, db: SessionDep, user: CurrentUser) 
 
 @router.get(
     "/{run_id}/data",
-    responses={200: {"content": {"text/csv": {}, "application/json": {}}}},
+    responses={
+        200: {
+            "content": {"text/csv": {}, "application/json": {}, "application/x-matlab-data": {}},
+            "description": "The samples in the format asked for.",
+        },
+        **errors(409),
+    },
 )
 def read_run_data(
     run_id: Id,

@@ -6,13 +6,14 @@ the sessions of their own group, with their own team's station only.
 
 from __future__ import annotations
 
-from typing import Annotated, Any
+from typing import Annotated
 
 from fastapi import APIRouter, Query, status
 from pydantic import AwareDatetime
 
 from app.core.deps import CurrentUser, SessionDep
 from app.core.inputs import Id
+from app.core.openapi_errors import errors
 from app.courses import access
 from app.courses.models import CourseGroup
 from app.scheduling import assignments, calendar, plan_import, service
@@ -28,10 +29,8 @@ from app.scheduling.schemas import (
 from app.users.models import User
 
 router = APIRouter(prefix="/api/v1/sessions", tags=["sessions"])
-REFUSALS: dict[int | str, dict[str, Any]] = {
-    404: {"description": "no such session or course, or not yours"},
-    409: {"description": "overlaps another session of the group, or a team or station twice"},
-}
+# The course in the body may be missing or not the caller's; a session may clash with another.
+CREATES = errors(404, 409)
 
 
 def _read(db: SessionDep, user: User, session: LabSession) -> SessionRead:
@@ -53,9 +52,7 @@ def _read(db: SessionDep, user: User, session: LabSession) -> SessionRead:
     )
 
 
-@router.post(
-    "", response_model=SessionRead, status_code=status.HTTP_201_CREATED, responses=REFUSALS
-)
+@router.post("", response_model=SessionRead, status_code=status.HTTP_201_CREATED, responses=CREATES)
 def create_session(body: SessionCreate, db: SessionDep, user: CurrentUser) -> SessionRead:
     """Add a session of a course group (the course's instructors)."""
     access.require_course(db, user=user, course_id=body.course_id, manage=True)
@@ -68,7 +65,7 @@ def create_session(body: SessionCreate, db: SessionDep, user: CurrentUser) -> Se
     "/import",
     response_model=list[SessionRead],
     status_code=status.HTTP_201_CREATED,
-    responses=REFUSALS,
+    responses=CREATES,
 )
 def import_sessions(body: PlanImport, db: SessionDep, user: CurrentUser) -> list[SessionRead]:
     """Create the sessions of a term-planner result with their stations, all or none."""
@@ -103,13 +100,13 @@ def read_sessions(
     return [_read(db, user, s) for s in found]
 
 
-@router.get("/{session_id}", response_model=SessionRead, responses=REFUSALS)
+@router.get("/{session_id}", response_model=SessionRead)
 def read_session(session_id: Id, db: SessionDep, user: CurrentUser) -> SessionRead:
     """One session with its assignments (a student sees their own team's)."""
     return _read(db, user, service.get_visible(db, user=user, session_id=session_id))
 
 
-@router.patch("/{session_id}", response_model=SessionRead, responses=REFUSALS)
+@router.patch("/{session_id}", response_model=SessionRead, responses=errors(409))
 def update_session(
     session_id: Id, body: SessionUpdate, db: SessionDep, user: CurrentUser
 ) -> SessionRead:
@@ -120,7 +117,7 @@ def update_session(
     return _read(db, user, session)
 
 
-@router.delete("/{session_id}", response_model=SessionRead, responses=REFUSALS)
+@router.delete("/{session_id}", response_model=SessionRead)
 def delete_session(session_id: Id, db: SessionDep, user: CurrentUser) -> SessionRead:
     """Delete a session and its assignments; the reply is the session as it was."""
     session = service.get_visible(db, user=user, session_id=session_id, manage=True)
@@ -130,13 +127,13 @@ def delete_session(session_id: Id, db: SessionDep, user: CurrentUser) -> Session
     return gone
 
 
-@router.get("/{session_id}/assignments", response_model=list[AssignmentRead], responses=REFUSALS)
+@router.get("/{session_id}/assignments", response_model=list[AssignmentRead])
 def read_assignments(session_id: Id, db: SessionDep, user: CurrentUser) -> list[AssignmentRead]:
     """Who works at which station (a student sees their own team's)."""
     return _read(db, user, service.get_visible(db, user=user, session_id=session_id)).assignments
 
 
-@router.put("/{session_id}/assignments", response_model=list[AssignmentRead], responses=REFUSALS)
+@router.put("/{session_id}/assignments", response_model=list[AssignmentRead], responses=errors(409))
 def replace_assignments(
     session_id: Id, body: list[AssignmentIn], db: SessionDep, user: CurrentUser
 ) -> list[AssignmentRead]:
@@ -148,7 +145,7 @@ def replace_assignments(
 
 
 @router.post(
-    "/{session_id}/assignments/auto", response_model=list[AssignmentRead], responses=REFUSALS
+    "/{session_id}/assignments/auto", response_model=list[AssignmentRead], responses=errors(409)
 )
 def assign_automatically(session_id: Id, db: SessionDep, user: CurrentUser) -> list[AssignmentRead]:
     """Pair the group's teams (by name) with the free stations in service (by name)."""

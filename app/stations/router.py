@@ -12,6 +12,7 @@ from starlette.concurrency import run_in_threadpool
 from app.core.deps import CurrentUser, SessionDep, SettingsDep, StaffUser
 from app.core.errors import Conflict
 from app.core.inputs import Id
+from app.core.openapi_errors import errors
 from app.runs import cancel
 from app.runs.models import Run, RunPurpose
 from app.stations import calibration, service
@@ -61,6 +62,7 @@ def read_station(
     "/{station_id}/calibrate",
     response_model=CalibrationQueued,
     status_code=status.HTTP_202_ACCEPTED,
+    responses=errors(409),
 )
 def calibrate_station(
     station_id: Id, request: Request, db: SessionDep, staff: StaffUser
@@ -76,6 +78,7 @@ def calibrate_station(
     "/{station_id}/health-check",
     response_model=CalibrationQueued,
     status_code=status.HTTP_202_ACCEPTED,
+    responses=errors(409),
 )
 def check_station_health(
     station_id: Id, request: Request, db: SessionDep, settings: SettingsDep, staff: StaffUser
@@ -109,7 +112,9 @@ def _read(db: Session, station: Station, timeout_s: float) -> StationRead:
     return service.to_read_with_health(station, baseline=baseline, timeout_s=timeout_s)
 
 
-@router.post("", response_model=StationCreated, status_code=status.HTTP_201_CREATED)
+@router.post(
+    "", response_model=StationCreated, status_code=status.HTTP_201_CREATED, responses=errors(409)
+)
 def create_station(
     body: StationCreate, db: SessionDep, settings: SettingsDep, _staff: StaffUser
 ) -> StationCreated:
@@ -149,7 +154,11 @@ def return_station_to_service(
     return _read(db, station, settings.agent_timeout_s)
 
 
-@router.post("/{station_id}/identify", response_model=StationIdentified, responses=NO_REPLY)
+@router.post(
+    "/{station_id}/identify",
+    response_model=StationIdentified,
+    responses={**NO_REPLY, **errors(409)},
+)
 async def identify_station(
     station_id: Id, request: Request, db: SessionDep, settings: SettingsDep, _staff: StaffUser
 ) -> StationIdentified | JSONResponse:
@@ -169,7 +178,7 @@ async def identify_station(
     )
 
 
-@router.post("/{station_id}/abort", response_model=StationAborted)
+@router.post("/{station_id}/abort", response_model=StationAborted, responses=errors(409))
 def abort_station_run(
     station_id: Id, request: Request, db: SessionDep, _staff: StaffUser
 ) -> StationAborted:

@@ -8,6 +8,7 @@ from fastapi.responses import JSONResponse
 from app.core.deps import CurrentUser, SessionDep, SettingsDep
 from app.core.errors import Unauthorized
 from app.core.inputs import Id
+from app.core.openapi_errors import ErrorReply, errors
 from app.courses.service import team_ids_for
 from app.users import browser_sessions, service
 from app.users.login import TooManyFailedLogins, log_in
@@ -38,7 +39,10 @@ def too_many_failed_logins(err: TooManyFailedLogins) -> JSONResponse:
     "/token",
     response_model=TokenCreated,
     status_code=status.HTTP_201_CREATED,
-    responses={429: {"description": "too many failed logins; see Retry-After"}},
+    responses={
+        **errors(401),
+        429: {"model": ErrorReply, "description": "Too many failed logins; see Retry-After."},
+    },
 )
 def create_token(
     body: TokenRequest, request: Request, db: SessionDep, settings: SettingsDep

@@ -6,13 +6,15 @@ from datetime import datetime
 
 from pydantic import BaseModel, Field
 
+from app.core.inputs import Text
+
 
 class TokenRequest(BaseModel):
     """Exchange a username and password for an API token."""
 
     username: str = Field(min_length=1, max_length=64)
     password: str = Field(min_length=1, max_length=256)
-    name: str = Field(default="script", max_length=64, description="a label for the token")
+    name: Text = Field(default="script", max_length=64, description="a label for the token")
 
 
 class TokenCreated(BaseModel):
@@ -49,7 +51,7 @@ class UserRead(BaseModel):
 class TokenNew(BaseModel):
     """A new API token for the logged-in caller."""
 
-    name: str = Field(min_length=1, max_length=64, description="a label, e.g. the script's name")
+    name: Text = Field(min_length=1, max_length=64, description="a label, e.g. the script's name")
 
 
 class PasswordChange(BaseModel):

@@ -15,7 +15,7 @@ from typing import Any
 from sqlalchemy.orm import Session
 
 from app.core.errors import InvalidInput
-from app.core.inputs import MAX_ID
+from app.core.inputs import MAX_ID, control_characters
 from app.labs.models import TeamModel
 from app.runs.models import Run, RunData
 from app.worksheets.questions import (
@@ -93,6 +93,8 @@ def clean(db: Session, *, question: Question, value: Any, team_id: int) -> Any:
             raise InvalidInput("must be text", field=field)
         if len(value) > question.max_length:
             raise InvalidInput(f"at most {question.max_length} characters", field=field)
+        if reason := control_characters(value, multiline=True):
+            raise InvalidInput(reason, field=field)
         return value
     if isinstance(question, NumberQuestion):
         return _number(value, field)

@@ -10,6 +10,7 @@ from fastapi.responses import JSONResponse
 from app.core.deps import CurrentUser, SessionDep
 from app.core.errors import NotFound
 from app.core.inputs import Id
+from app.core.openapi_errors import ErrorReply, errors
 from app.courses import access
 from app.runs import storage
 from app.runs.models import Run, RunData
@@ -30,7 +31,17 @@ from app.worksheets.schemas import (
 router = APIRouter(prefix="/api/v1", tags=["worksheets"])
 MAX_PLOT_POINTS = 4000
 CONFLICT: dict[int | str, dict[str, Any]] = {
-    409: {"model": SaveConflict, "description": "changed by another page: both versions"}
+    409: {
+        "model": SaveConflict | ErrorReply,
+        "description": "Changed by another page (both versions), or the worksheet is locked.",
+    }
+}
+REOPENED: dict[int | str, dict[str, Any]] = {
+    200: {
+        "model": WorksheetRead,
+        "description": "The team's worksheet for this lab, opened before.",
+    },
+    **errors(404),
 }
 
 
@@ -71,7 +82,12 @@ def update_template(
     return templates.to_read(row)
 
 
-@router.post("/worksheets", response_model=WorksheetRead, status_code=status.HTTP_201_CREATED)
+@router.post(
+    "/worksheets",
+    response_model=WorksheetRead,
+    status_code=status.HTTP_201_CREATED,
+    responses=REOPENED,
+)
 def open_worksheet(
     body: WorksheetOpen, response: Response, db: SessionDep, user: CurrentUser
 ) -> WorksheetRead:
@@ -119,7 +135,9 @@ def update_answers(
     return views.to_read(db, ws=ws, user=user)
 
 
-@router.post("/worksheets/{worksheet_id}/submit", response_model=WorksheetRead)
+@router.post(
+    "/worksheets/{worksheet_id}/submit", response_model=WorksheetRead, responses=errors(409)
+)
 def submit_worksheet(
     worksheet_id: Id, db: SessionDep, user: CurrentUser, body: SubmitIn | None = None
 ) -> WorksheetRead:

@@ -10,6 +10,7 @@ from fastapi.responses import PlainTextResponse, StreamingResponse
 
 from app.core.deps import CurrentUser, FactoryDep, SessionDep
 from app.core.inputs import Id
+from app.core.openapi_errors import errors
 from app.courses import access
 from app.worksheets import analytics, exports, grading, views
 from app.worksheets.schemas import Analytics, GradesSave, Reopen, WorksheetRead
@@ -34,7 +35,9 @@ def _selection(
 SelectionDep = Annotated[Selection, Depends(_selection)]
 
 
-@router.put("/worksheets/{worksheet_id}/grades", response_model=WorksheetRead)
+@router.put(
+    "/worksheets/{worksheet_id}/grades", response_model=WorksheetRead, responses=errors(409)
+)
 def update_grades(
     worksheet_id: Id, body: GradesSave, db: SessionDep, user: CurrentUser
 ) -> WorksheetRead:
@@ -44,7 +47,9 @@ def update_grades(
     return views.to_read(db, ws=ws, user=user)
 
 
-@router.post("/worksheets/{worksheet_id}/return", response_model=WorksheetRead)
+@router.post(
+    "/worksheets/{worksheet_id}/return", response_model=WorksheetRead, responses=errors(409)
+)
 def return_worksheet(worksheet_id: Id, db: SessionDep, user: CurrentUser) -> WorksheetRead:
     """Return the graded worksheet to its team, who then see the grades and comments."""
     ws = grading.return_to_team(db, user=user, worksheet_id=worksheet_id)
@@ -52,7 +57,9 @@ def return_worksheet(worksheet_id: Id, db: SessionDep, user: CurrentUser) -> Wor
     return views.to_read(db, ws=ws, user=user)
 
 
-@router.post("/worksheets/{worksheet_id}/reopen", response_model=WorksheetRead)
+@router.post(
+    "/worksheets/{worksheet_id}/reopen", response_model=WorksheetRead, responses=errors(409)
+)
 def reopen_worksheet(
     worksheet_id: Id, db: SessionDep, user: CurrentUser, body: Reopen | None = None
 ) -> WorksheetRead:

@@ -254,6 +254,8 @@ CONTROL_IN_NAMES: list[tuple[str, str, Any, str]] = [
     ("POST", "/api/v1/stations", {"name": "S\x0009"}, "name"),
     ("PUT", "/api/v1/models/team", {"note": "hand\x00 tuned"}, "note"),
     ("PUT", "/api/v1/worksheet-templates/1", {"title": "Lab\x00"}, "title"),
+    ("POST", "/api/v1/auth/tokens", {"name": "ci\x00"}, "name"),
+    ("POST", "/api/v1/auth/token", {"username": "x", "password": "y", "name": "ci\x1b"}, "name"),
 ]
 
 
@@ -270,6 +272,18 @@ def test_control_characters_in_names_are_refused_naming_the_field(
         if "control characters" not in errors.get(f"body.{field}", ""):
             wrong.append(f"{method} {path} {field}: {reply.status_code} {reply.text[:160]}")
     assert not wrong, "\n".join(wrong)
+
+
+def test_a_body_that_is_not_utf8_is_a_422_naming_the_body(
+    raw_client: TestClient, staff: dict[str, str]
+) -> None:
+    """Bytes that are not UTF-8 under ``Content-Type: application/json`` are refused like broken
+    JSON (FastAPI alone answers a bare 400 "There was an error parsing the body")."""
+    headers = {**staff, "Content-Type": "application/json"}
+    reply = raw_client.post("/api/v1/runs", content=b'{"label": "\xff"}', headers=headers)
+    assert reply.status_code == 422, reply.text
+    assert reply.json()["detail"][0]["loc"] == ["body"]
+    assert "UTF-8" in reply.json()["detail"][0]["msg"]
 
 
 def test_multi_line_notes_keep_their_newlines(raw_client: TestClient) -> None:

@@ -61,6 +61,7 @@ BAD_ANSWERS: list[tuple[str, Any]] = [
     ("k", [8.34]),
     ("why_integrator", 12),
     ("why_integrator", "x" * 4001),
+    ("why_integrator", "ramp\x00"),
     ("output_shape", "spiral"),
     ("output_shape", 1),
     ("pulse_run", 5),
