@@ -132,7 +132,8 @@ def create_app(settings: Settings) -> FastAPI:
     app.add_middleware(WebSocketOriginCheck, allowed_origins=settings.allowed_origins)
     # An oversized body is refused before sessions, parsing or authentication see it.
     app.add_middleware(BodySizeLimit, default_bytes=settings.max_body_bytes, caps=BODY_CAPS)
-    app.add_middleware(SecurityHeaders)  # outside the size limit: its 413s get them too
+    # Outside the size limit: its 413s get them too.
+    app.add_middleware(SecurityHeaders, https_only=settings.secure_cookies)
     install_error_handlers(app)
     app.include_router(api_docs.router)
     app.include_router(auth_public_router)

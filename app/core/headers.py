@@ -3,7 +3,9 @@
 The pages load scripts, styles and images from this server only, open websockets to this host
 only and may not be framed. Their one inline script, the base template's import map, carries
 the per-response nonce ``request.state.csp_nonce``. A response that already has a
-Content-Security-Policy (the API documentation's, see ``app.core.api_docs``) keeps it.
+Content-Security-Policy (the API documentation's, see ``app.core.api_docs``) keeps it. Behind
+HTTPS (``NXTLAB_SECURE_COOKIES=true``) every response also carries Strict-Transport-Security, so
+a browser that has visited once never again sends a session cookie over plain HTTP.
 """
 
 from __future__ import annotations
@@ -21,6 +23,7 @@ FIXED_HEADERS = {
     "X-Content-Type-Options": "nosniff",
     "Referrer-Policy": "same-origin",
 }
+HSTS = "max-age=31536000"  # one year; not includeSubDomains: the lab does not own its domain
 
 
 def content_security_policy(*, nonce: str, host: str, inline_styles: bool = False) -> str:
@@ -53,10 +56,15 @@ def csp_nonce(scope: Scope) -> str:
 
 
 class SecurityHeaders:
-    """Add the policy and the fixed security headers to every HTTP response."""
+    """Add the policy and the fixed security headers to every HTTP response (and HSTS when
+    ``https_only``: the server is reached over HTTPS only)."""
 
-    def __init__(self, app: ASGIApp) -> None:
+    def __init__(self, app: ASGIApp, *, https_only: bool = False) -> None:
         self.app = app
+        self.fixed = {
+            **FIXED_HEADERS,
+            **({"Strict-Transport-Security": HSTS} if https_only else {}),
+        }
 
     async def __call__(self, scope: Scope, receive: Receive, send: Send) -> None:
         if scope["type"] != "http":
@@ -70,7 +78,7 @@ class SecurityHeaders:
                 headers = MutableHeaders(scope=message)
                 policy = content_security_policy(nonce=nonce, host=host)
                 headers.setdefault("Content-Security-Policy", policy)
-                for name, value in FIXED_HEADERS.items():
+                for name, value in self.fixed.items():
                     headers.setdefault(name, value)
             await send(message)
 

@@ -9,6 +9,9 @@ from pathlib import Path
 import pytest
 from fastapi.testclient import TestClient
 
+from app.main import create_app
+from tests.support.live import settings_for
+
 VENDOR = Path(__file__).resolve().parents[2] / "frontend" / "static" / "vendor"
 ASSET = re.compile(r'(?:src|href|spec-url)="([^"]*)"')
 
@@ -44,6 +47,17 @@ def test_a_refused_body_carries_them_too(client: TestClient) -> None:
     assert reply.status_code == 413
     assert _policy(reply.headers)["frame-ancestors"] == "'none'"
     assert reply.headers["x-content-type-options"] == "nosniff"
+
+
+def test_behind_https_browsers_are_told_to_stay_on_https(sqlite_url: str) -> None:
+    """With secure cookies (an HTTPS deployment) every reply carries Strict-Transport-Security,
+    so a later plain-HTTP visit cannot leak the session cookie; without them none does (HSTS
+    over plain HTTP would lock a lab out of its own demo)."""
+    for secure, expected in ((True, "max-age=31536000"), (False, None)):
+        app = create_app(settings_for(sqlite_url, secure_cookies=secure))
+        with TestClient(app, base_url="https://testserver") as client:
+            for path in ("/login", "/api/v1/me", "/static/js/api.js"):
+                assert client.get(path).headers.get("strict-transport-security") == expected
 
 
 def test_the_import_map_carries_its_responses_nonce(client: TestClient) -> None:

@@ -14,17 +14,28 @@ export function downloadBlob(blob, filename) {
   setTimeout(() => URL.revokeObjectURL(url), 10_000);
 }
 
+// A text cell starting like this is run as a formula by spreadsheets (app/core/csv_export.py).
+const FORMULA_START = /^[=+\-@\t\r]/;
+
+/** A text cell: a formula start gets a leading ', and a comma, quote or line break quotes it. */
+function textCell(s) {
+  const text = FORMULA_START.test(s) ? `'${s}` : s;
+  return /[",\n\r]/.test(text) ? `"${text.replaceAll('"', '""')}"` : text;
+}
+
 /** A CSV cell: 10 significant digits, so 3·0.1 reads 0.3 and float32 samples lose their noise. */
 function cell(v) {
   if (v == null || (typeof v === "number" && !Number.isFinite(v))) return "";
-  if (typeof v !== "number" || Number.isInteger(v)) return String(v);
+  if (typeof v !== "number") return textCell(String(v));
+  if (Number.isInteger(v)) return String(v);
   return String(Number(v.toPrecision(10)));
 }
 
-/** CSV text: a header of `names`, then one row per index of the equally long `columns`. */
+/** CSV text: a header of `names`, then one row per index of the equally long `columns`; a
+ * label typed as `=HYPERLINK(…)` stays text in a spreadsheet, a negative number a number. */
 export function csvText(names, columns) {
   const n = columns.reduce((m, c) => Math.max(m, c ? c.length : 0), 0);
-  const lines = [names.join(",")];
+  const lines = [names.map((name) => textCell(String(name))).join(",")];
   for (let i = 0; i < n; i++) lines.push(columns.map((c) => cell(c ? c[i] : null)).join(","));
   return `${lines.join("\n")}\n`;
 }
