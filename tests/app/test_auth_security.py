@@ -9,23 +9,25 @@ import stat
 import time
 from collections import Counter
 from collections.abc import Callable, Iterator
+from concurrent.futures import ThreadPoolExecutor
 from contextlib import ExitStack
 from pathlib import Path
 from typing import Any
 
 import argon2
+import httpx
 import pytest
 from fastapi.testclient import TestClient
 from itsdangerous import TimestampSigner
 
 from app.core import security
-from app.core.security import HashCost, configure_password_hashing
+from app.core.security import LOGIN_COST, HashCost, configure_password_hashing
 from app.core.settings import Settings
 from app.main import create_app
 from app.users import service as users
 from app.users.models import Role, User
 from tests.support.factories import make_lab
-from tests.support.live import settings_for
+from tests.support.live import serve, settings_for
 from tests.support.patience import patient
 from tests.support.people import make_people
 
@@ -205,6 +207,35 @@ def test_one_address_guessing_many_accounts_is_throttled(make_client: MakeClient
         assert _token(client, f"user{i}", "guess").status_code == 401
     _retry_after(_token(client, "alice", "pw-alice"))
     assert _token(make_client("10.0.0.2"), "alice", "pw-alice").status_code == 201
+
+
+def test_a_burst_of_parallel_guesses_gets_no_more_than_the_limit(db_url: str) -> None:
+    """20 wrong passwords sent at once against a limit of 5: at most 5 are checked (401), the
+    rest refused (429), and the right password after them too. Checking the count before
+    recording the failure let every one of the 20 through while the others were hashing."""
+    settings = settings_for(
+        db_url,
+        login_max_failures=5,
+        login_max_failures_per_ip=1000,
+        password_hash_time_cost=LOGIN_COST.time_cost,
+        password_hash_memory_kib=LOGIN_COST.memory_kib,
+    )
+    with serve(settings) as server:
+        with server.app.state.sessions() as db:  # hashed at the login cost: checks take a while
+            users.create(db, username="victim", password="correct horse battery")
+            db.commit()
+        url = f"{server.base_url}/api/v1/auth/token"
+
+        def guess(i: int) -> int:
+            body = {"username": "victim", "password": f"guess-{i}"}
+            return httpx.post(url, json=body, timeout=patient(60)).status_code
+
+        with ThreadPoolExecutor(max_workers=20) as pool:
+            codes = list(pool.map(guess, range(20)))
+        right = httpx.post(url, json={"username": "victim", "password": "correct horse battery"})
+    assert set(codes) <= {401, 429}, codes
+    assert codes.count(401) <= 5, codes
+    assert right.status_code == 429
 
 
 def test_the_throttle_lifts_after_the_window(make_client: MakeClient) -> None:
