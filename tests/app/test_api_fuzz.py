@@ -3,9 +3,9 @@ another course: no 5xx, only the status codes each operation documents, and bodi
 types as the OpenAPI document describes them.
 
 The server is ``nxtlab serve`` in its own process (the production warning filters, not
-pytest's); a fixed seed and a few examples per operation keep the run the same and short. Each
-example gets a fresh API token, so an example that revokes the caller's tokens does not blind
-the rest.
+pytest's); a fixed seed and a few examples per operation keep the run the same and short. An
+example that revokes the caller's tokens makes the next one mint a fresh token, so it does not
+blind the rest.
 """
 
 from __future__ import annotations
@@ -38,10 +38,15 @@ from tests.support.people import make_people
 from tests.support.server_process import ServerProcess, serve_process, server_env
 
 SEED = 20261220
-EXAMPLES_PER_OPERATION = int(os.environ.get("NXTLAB_FUZZ_EXAMPLES", "8"))
+# The suite's run: random examples only. NXTLAB_FUZZ_DEEP=1 adds schemathesis's coverage phase
+# (every boundary and every kind of wrong value of every parameter: ~13,000 requests, minutes).
+DEEP = os.environ.get("NXTLAB_FUZZ_DEEP") == "1"
+EXAMPLES_PER_OPERATION = int(os.environ.get("NXTLAB_FUZZ_EXAMPLES", "20"))
 SCHEMA = schemathesis.openapi.from_dict(
     create_app(settings_for("sqlite://")).openapi(),
-    config=schemathesis.config.SchemathesisConfig.from_dict({"seed": SEED}),
+    config=schemathesis.config.SchemathesisConfig.from_dict(
+        {"seed": SEED, "phases": {"coverage": {"enabled": DEEP}}}
+    ),
 )
 CHECKS = [
     not_a_server_error,
@@ -58,20 +63,26 @@ FUZZ = settings(
 
 
 class FuzzedLab:
-    """The server under the fuzzer and a way to mint API tokens in its database."""
+    """The server under the fuzzer and the fuzzing users' API tokens."""
 
     def __init__(self, server: ServerProcess, sessions: sessionmaker[Session]) -> None:
         self.server = server
         self.sessions = sessions
+        self._tokens: dict[str, str] = {}
 
     def bearer(self, username: str) -> dict[str, str]:
-        """``Authorization`` with a new token of ``username``'s (minted in the database, so a
-        fuzzed password change or token revocation cannot lock the fuzzer out)."""
-        with self.sessions() as db:
-            user = db.scalars(select(User).where(User.username == username)).one()
-            _row, secret = users.create_api_token(db, user=user, name="fuzzer")
-            db.commit()
-        return {"Authorization": f"Bearer {secret}"}
+        """``Authorization`` with a token of ``username``'s, minted in the database (so a fuzzed
+        password change cannot lock the fuzzer out) and kept until it stops working."""
+        if username not in self._tokens:
+            with self.sessions() as db:
+                user = db.scalars(select(User).where(User.username == username)).one()
+                _row, self._tokens[username] = users.create_api_token(db, user=user, name="fuzz")
+                db.commit()
+        return {"Authorization": f"Bearer {self._tokens[username]}"}
+
+    def forget(self, username: str) -> None:
+        """The token was revoked (by a fuzzed call): mint another for the next example."""
+        self._tokens.pop(username, None)
 
 
 @pytest.fixture(scope="module")
@@ -95,7 +106,10 @@ def fuzzed_lab(
 
 def _fuzz(case: Case[Any], lab: FuzzedLab, username: str) -> None:
     case.headers.update(lab.bearer(username))
-    case.call_and_validate(base_url=lab.server.base_url, checks=CHECKS, timeout=60)
+    response = case.call(base_url=lab.server.base_url, timeout=60)
+    if response.status_code == 401:
+        lab.forget(username)
+    case.validate_response(response, checks=CHECKS)
 
 
 @SCHEMA.parametrize()
