@@ -29,8 +29,10 @@ from app.courses.router import router as courses_router
 from app.courses.team_router import router as teams_router
 from app.labs import fit_csv
 from app.labs.router import router as labs_router
+from app.ops.router import router as ops_router
 from app.realtime import agent_ws, viewer_ws, wall_ws
 from app.realtime.agents import AgentRegistry
+from app.realtime.bus import EventBus, LocalBus
 from app.realtime.hub import Hub
 from app.realtime.wall import LabWall
 from app.runs.router import router as runs_router
@@ -83,6 +85,7 @@ def _lifespan(app: FastAPI) -> Any:
 
         state = app.state
         state.loop, state.background = asyncio.get_running_loop(), background
+        await state.bus.start()
         state.dispatcher = Dispatcher(
             sessions=state.sessions,
             registry=state.agents,
@@ -102,9 +105,19 @@ def _lifespan(app: FastAPI) -> Any:
             await state.health.stop()
             await state.twins.stop()
             await state.dispatcher.stop()
+            await state.bus.stop()
             state.engine.dispose()
 
     return lifespan
+
+
+def make_bus(settings: Settings) -> EventBus:
+    """Redis at ``NXTLAB_REDIS_URL`` between processes, or this process's own bus."""
+    if settings.redis_url is None:
+        return LocalBus()
+    from app.realtime.redis_bus import RedisBus  # only a lab of several processes needs redis
+
+    return RedisBus(settings.redis_url, prefix=settings.redis_prefix)
 
 
 def create_app(settings: Settings) -> FastAPI:
@@ -117,6 +130,7 @@ def create_app(settings: Settings) -> FastAPI:
     app.state.sessions = make_sessionmaker(app.state.engine)
     app.state.hub = Hub(max_frames=settings.viewer_queue_frames)
     app.state.agents = AgentRegistry()
+    app.state.bus = make_bus(settings)
     app.state.wall = LabWall(hub=app.state.hub, sessions=app.state.sessions, settings=settings)
     app.state.templates = Jinja2Templates(directory=FRONTEND / "templates")
     app.add_middleware(
@@ -136,6 +150,7 @@ def create_app(settings: Settings) -> FastAPI:
     app.add_middleware(SecurityHeaders, https_only=settings.secure_cookies)
     install_error_handlers(app)
     app.include_router(api_docs.router)
+    app.include_router(ops_router)
     app.include_router(auth_public_router)
     app.include_router(_api_router())
     app.include_router(agent_ws.router)

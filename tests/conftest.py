@@ -16,7 +16,7 @@ from app.core.settings import Settings
 from app.demo import rotate_station_tokens, seed
 from app.main import create_app
 from hardware.station.agent import StationConfig
-from tests.support import databases
+from tests.support import databases, redis_keys
 from tests.support.factories import Lab, make_lab
 from tests.support.live import Agents, LiveServer, serve, settings_for, wait_online
 
@@ -112,6 +112,12 @@ def api_token(client: TestClient, username: str, password: str) -> dict[str, str
     reply = client.post("/api/v1/auth/token", json={"username": username, "password": password})
     assert reply.status_code == 201, reply.text
     return {"Authorization": f"Bearer {reply.json()['token']}"}
+
+
+@pytest.fixture
+def redis_prefix() -> Iterator[str]:
+    """A Redis key prefix of this test's own (its keys are deleted afterwards)."""
+    yield from redis_keys.key_prefix()
 
 
 @pytest.fixture(scope="session")

@@ -80,6 +80,23 @@ class Settings(BaseSettings):
     """The most samples one run on a station may log (NXTLAB_MAX_RUN_SAMPLES) while no connected
     agent declares its own limit; by default the NXT runner's (hardware/nxt/runner)."""
 
+    redis_url: str | None = None
+    """The event bus between server processes (NXTLAB_REDIS_URL, e.g. ``redis://host:6379/0``);
+    unset, the bus lives in this one process (SQLite and ``make run`` need nothing more)."""
+    redis_prefix: str = Field(default="nxtlab:", min_length=1, max_length=64)
+    """Prefix of every Redis key and channel of this lab (NXTLAB_REDIS_PREFIX): one Redis may
+    serve several labs."""
+
+    @model_validator(mode="after")
+    def _refuse_redis_on_sqlite(self) -> Self:
+        if self.redis_url and self.is_sqlite:
+            raise ValueError(
+                "NXTLAB_REDIS_URL is for several server processes, and several processes need "
+                "PostgreSQL (NXTLAB_DATABASE_URL=postgresql+psycopg://…): an SQLite file is one "
+                "process's database. Unset NXTLAB_REDIS_URL, or move the database to PostgreSQL."
+            )
+        return self
+
     @model_validator(mode="after")
     def _refuse_weak_hashing(self) -> Self:
         if self.environment != "test" and (

@@ -92,6 +92,11 @@ class Dispatcher:
             await self._task
             self._task = None
 
+    @property
+    def running(self) -> bool:
+        """Whether the background loop is running in this process."""
+        return self._task is not None and not self._task.done()
+
     def wake(self) -> None:
         """Ask for a dispatch pass soon."""
         self._wake.set()

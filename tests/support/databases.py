@@ -62,6 +62,12 @@ class PostgresFactory:
         self._admin.execute(text(f'CREATE DATABASE "{name}" TEMPLATE "{self.template}"'))
         return self._url_for(name)
 
+    def drop_now(self, url: str) -> None:
+        """Drop ``url``'s database at once, under whoever uses it (a server losing its
+        database)."""
+        name = make_url(url).database
+        self._admin.execute(text(f'DROP DATABASE IF EXISTS "{name}" WITH (FORCE)'))
+
     def release(self, url: str) -> None:
         """The test that had ``url`` is over: drop its database in the background."""
         self._to_drop.put(make_url(url).database)
