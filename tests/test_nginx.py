@@ -27,7 +27,8 @@ from hardware.station.agent import StationConfig
 from hardware.station.frames import decode_frame
 from tests.support.api import bearer, read_run
 from tests.support.factories import PULSE_RUN, Lab, make_lab
-from tests.support.live import Agents, LiveServer, free_port, serve, settings_for
+from tests.support.forms import session_cookie
+from tests.support.live import Agents, LiveServer, OnLocalhost, free_port, serve, settings_for
 from tests.support.patience import patient
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -60,22 +61,12 @@ http {{
 
 
 @dataclass(frozen=True)
-class Proxied:
+class Proxied(OnLocalhost):
     """A live server with the small lab, and nginx in front of it on ``port``."""
 
     server: LiveServer
     lab: Lab
     port: int
-
-    @property
-    def base_url(self) -> str:
-        """``http://127.0.0.1:PORT`` of nginx."""
-        return f"http://127.0.0.1:{self.port}"
-
-    @property
-    def ws_url(self) -> str:
-        """``ws://127.0.0.1:PORT`` of nginx."""
-        return f"ws://127.0.0.1:{self.port}"
 
 
 def _require_nginx() -> None:
@@ -154,17 +145,6 @@ def proxied(sqlite_url: str, tmp_path: Path) -> Iterator[Proxied]:
         yield Proxied(server, lab, port)
 
 
-def _session_cookie(base_url: str, username: str, password: str) -> dict[str, str]:
-    """The session cookie of a real login through the form, as a request header."""
-    with httpx.Client(base_url=base_url) as client:
-        form = client.get("/login").text
-        csrf = re.search(r'name="csrf_token" value="([^"]+)"', form)
-        assert csrf is not None
-        data = {"username": username, "password": password, "csrf_token": csrf.group(1)}
-        assert client.post("/login", data=data).status_code == 303
-        return {"Cookie": f"nxtlab_session={client.cookies['nxtlab_session']}"}
-
-
 async def _watch(
     proxied: Proxied, cookie: dict[str, str], run_id: int, *, on_queued: Callable[[], None]
 ) -> list[Any]:
@@ -203,7 +183,7 @@ def test_a_station_runs_and_a_page_watches_live_through_nginx(proxied: Proxied) 
     created = httpx.post(f"{proxied.base_url}/api/v1/runs", json=SHORT_RUN, headers=headers)
     assert created.status_code == 201, created.text
     run_id = created.json()["id"]
-    cookie = _session_cookie(proxied.base_url, "alice", "pw-alice")
+    cookie = session_cookie(proxied.base_url, "alice", "pw-alice")
     station = StationConfig(token=proxied.lab.station_tokens["S01"], name="S01")
     agents: list[Agents] = []
 

@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import base64
 import json
-import re
 import stat
 import time
 from collections import Counter
@@ -27,6 +26,7 @@ from app.main import create_app
 from app.users import service as users
 from app.users.models import Role, User
 from tests.support.factories import make_lab
+from tests.support.forms import form_csrf, log_in
 from tests.support.live import serve, settings_for
 from tests.support.patience import patient
 from tests.support.people import make_people
@@ -59,19 +59,6 @@ def make_client(db_url: str) -> Iterator[MakeClient]:
 
     with stack:
         yield make
-
-
-def _login(client: TestClient, username: str, password: str) -> str:
-    """Log in through the form; returns the pages' CSRF token."""
-    form = client.get("/login").text
-    csrf = re.search(r'name="csrf_token" value="([^"]+)"', form)
-    assert csrf is not None
-    data = {"username": username, "password": password, "csrf_token": csrf.group(1)}
-    reply = client.post("/login", data=data, follow_redirects=False)
-    assert reply.status_code == 303, reply.text
-    page = re.search(r'<meta name="csrf-token" content="([^"]+)"', client.get("/settings").text)
-    assert page is not None
-    return page.group(1)
 
 
 def _replay(client: TestClient, cookie: str, csrf: str) -> tuple[int, int, str]:
@@ -141,7 +128,7 @@ def test_a_cookie_signed_with_the_published_secret_is_refused(
 def test_a_cookie_copied_before_logout_is_dead_after_it(make_client: MakeClient) -> None:
     """Copy the cookie, log out, replay the copy: the read, the write and the page refuse."""
     client = make_client()
-    csrf = _login(client, "bob", "pw-bob")
+    csrf = log_in(client, "bob", "pw-bob")
     copied = client.cookies[COOKIE]
     assert client.post("/logout", data={"csrf_token": csrf}, follow_redirects=False).is_redirect
     assert _replay(make_client(), copied, csrf) == (401, 401, "/login?next=/labs/1")
@@ -151,9 +138,9 @@ def test_a_password_change_ends_the_other_copies(make_client: MakeClient) -> Non
     """A cookie copied from another browser dies when the password changes; the changing
     browser carries on."""
     other, browser = make_client(), make_client()
-    other_csrf = _login(other, "alice", "pw-alice")
+    other_csrf = log_in(other, "alice", "pw-alice")
     copied = other.cookies[COOKIE]
-    csrf = _login(browser, "alice", "pw-alice")
+    csrf = log_in(browser, "alice", "pw-alice")
     body = {"current_password": "pw-alice", "new_password": "a better secret"}
     changed = browser.post("/api/v1/auth/password", json=body, headers={"X-CSRF-Token": csrf})
     assert changed.status_code == 200
@@ -164,7 +151,7 @@ def test_a_password_change_ends_the_other_copies(make_client: MakeClient) -> Non
 def test_a_reset_ends_every_copy(make_client: MakeClient) -> None:
     """An instructor's reset of erin's password ends all her sessions, copies included."""
     client = make_client()
-    csrf = _login(client, "erin", "pw-erin")
+    csrf = log_in(client, "erin", "pw-erin")
     copied, erin = client.cookies[COOKIE], client.get("/api/v1/me").json()["id"]
     ivan = {"Authorization": f"Bearer {_token(client, 'ivan', 'pw-ivan').json()['token']}"}
     client.cookies.clear()
@@ -190,10 +177,8 @@ def test_the_31st_guess_is_refused_even_when_right(make_client: MakeClient) -> N
     for _ in range(30):
         assert _token(client, "alice", "guess").status_code == 401
     _retry_after(_token(client, "alice", "pw-alice"))
-    form = client.get("/login").text
-    csrf = re.search(r'name="csrf_token" value="([^"]+)"', form)
-    assert csrf is not None
-    data = {"username": "alice", "password": "pw-alice", "csrf_token": csrf.group(1)}
+    data = {"username": "alice", "password": "pw-alice"}
+    data["csrf_token"] = form_csrf(client.get("/login").text)
     page = client.post("/login", data=data, follow_redirects=False)
     assert _retry_after(page) and "Too many failed logins" in page.text
     assert _token(client, "bob", "pw-bob").status_code == 201
@@ -211,8 +196,9 @@ def test_one_address_guessing_many_accounts_is_throttled(make_client: MakeClient
 
 def test_a_burst_of_parallel_guesses_gets_no_more_than_the_limit(db_url: str) -> None:
     """20 wrong passwords sent at once against a limit of 5: at most 5 are checked (401), the
-    rest refused (429), and the right password after them too. Checking the count before
-    recording the failure let every one of the 20 through while the others were hashing."""
+    rest refused (429); guessing on one at a time, exactly 5 checked guesses in all, then even
+    the right password is refused. Checking the count before recording the failure let every
+    one of the 20 through while the others were hashing."""
     settings = settings_for(
         db_url,
         login_max_failures=5,
@@ -232,10 +218,12 @@ def test_a_burst_of_parallel_guesses_gets_no_more_than_the_limit(db_url: str) ->
 
         with ThreadPoolExecutor(max_workers=20) as pool:
             codes = list(pool.map(guess, range(20)))
+        assert set(codes) <= {401, 429}, codes
+        assert codes.count(401) <= 5, codes
+        one_by_one = [guess(100 + i) for i in range(6)]
         right = httpx.post(url, json={"username": "victim", "password": "correct horse battery"})
-    assert set(codes) <= {401, 429}, codes
-    assert codes.count(401) <= 5, codes
-    assert right.status_code == 429
+    assert codes.count(401) + one_by_one.count(401) == 5, (codes, one_by_one)
+    assert one_by_one[-1] == 429 and right.status_code == 429
 
 
 def test_the_throttle_lifts_after_the_window(make_client: MakeClient) -> None:

@@ -2,8 +2,6 @@
 
 from __future__ import annotations
 
-import re
-
 import pytest
 from fastapi import FastAPI
 from fastapi.testclient import TestClient
@@ -12,6 +10,7 @@ from sqlalchemy import select
 from app.users.models import User
 from tests.conftest import api_token
 from tests.support.factories import Lab
+from tests.support.forms import log_in
 from tests.support.people import People, make_people
 
 COOKIE = "nxtlab_session"
@@ -24,20 +23,6 @@ def people(app: FastAPI, lab: Lab) -> People:
         return make_people(db)
 
 
-def _login(client: TestClient, username: str, password: str) -> str:
-    """Log in through the form; returns the page's CSRF token."""
-    form = client.get("/login").text
-    csrf = re.search(r'name="csrf_token" value="([^"]+)"', form)
-    assert csrf is not None
-    data = {"username": username, "password": password, "csrf_token": csrf.group(1)}
-    reply = client.post("/login", data=data, follow_redirects=False)
-    assert reply.status_code == 303, reply.text
-    page = client.get("/settings").text
-    token = re.search(r'<meta name="csrf-token" content="([^"]+)"', page)
-    assert token is not None
-    return token.group(1)
-
-
 def _user_id(client: TestClient, headers: dict[str, str]) -> int:
     user_id: int = client.get("/api/v1/me", headers=headers).json()["id"]
     return user_id
@@ -48,7 +33,7 @@ def test_a_reset_ends_the_students_sessions_and_tokens(client: TestClient, peopl
     too; the temporary password works."""
     token = api_token(client, "erin", "pw-erin")
     erin = _user_id(client, token)
-    _login(client, "erin", "pw-erin")
+    log_in(client, "erin", "pw-erin")
     assert client.get("/api/v1/me").json()["username"] == "erin"
     ivan = api_token(client, "ivan", "pw-ivan")
     reply = client.post(f"/api/v1/users/{erin}/password-reset", headers=ivan)
@@ -105,7 +90,7 @@ def test_changing_your_password_ends_your_other_sessions(
 ) -> None:
     """The current password is required; this browser stays logged in, an older session
     cookie does not; the new password logs in."""
-    csrf = _login(client, "alice", "pw-alice")
+    csrf = log_in(client, "alice", "pw-alice")
     old_cookie = client.cookies.get(COOKIE)
     url, headers = "/api/v1/auth/password", {"X-CSRF-Token": csrf}
     wrong = client.post(
@@ -138,7 +123,7 @@ def test_a_logged_in_user_creates_and_revokes_their_own_tokens(
     client: TestClient, people: People
 ) -> None:
     """The settings page's calls: a named token (secret once), listed, used, revoked."""
-    csrf = _login(client, "bob", "pw-bob")
+    csrf = log_in(client, "bob", "pw-bob")
     made = client.post(
         "/api/v1/auth/tokens", json={"name": "my script"}, headers={"X-CSRF-Token": csrf}
     )
@@ -157,7 +142,7 @@ def test_a_logged_in_user_creates_and_revokes_their_own_tokens(
 
 
 @pytest.mark.real_password_hashing
-def test_a_generated_password_is_rehashed_with_the_full_cost_on_first_login(
+def test_a_generated_password_is_rehashed_with_the_full_cost_on_firstlog_in(
     app: FastAPI, client: TestClient, people: People
 ) -> None:
     """The lighter hash of an initial password is replaced when its owner logs in."""

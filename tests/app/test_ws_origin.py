@@ -4,11 +4,9 @@ from __future__ import annotations
 
 import asyncio
 import json
-import re
 from collections.abc import Iterator
 from typing import Any
 
-import httpx
 import pytest
 from websockets.asyncio.client import connect
 from websockets.exceptions import ConnectionClosed, InvalidStatus
@@ -17,6 +15,7 @@ from websockets.typing import Origin
 from app.core.db import make_engine, make_sessionmaker
 from hardware.station import messages
 from tests.support.factories import make_lab
+from tests.support.forms import session_cookie
 from tests.support.live import LiveServer, serve, settings_for
 
 EVIL = Origin("http://evil.example")
@@ -35,17 +34,6 @@ def server(sqlite_url: str) -> Iterator[LiveServer]:
         yield s
 
 
-def _instructor_cookie(server: LiveServer) -> dict[str, str]:
-    """The session cookie of a real login through the form, as a request header."""
-    with httpx.Client(base_url=server.base_url) as client:
-        form = client.get("/login").text
-        csrf = re.search(r'name="csrf_token" value="([^"]+)"', form)
-        assert csrf is not None
-        data = {"username": "instructor", "password": "instructor", "csrf_token": csrf.group(1)}
-        assert client.post("/login", data=data).status_code == 303
-        return {"Cookie": f"nxtlab_session={client.cookies['nxtlab_session']}"}
-
-
 async def _first_message(url: str, origin: Origin | None, headers: dict[str, str]) -> Any:
     async with connect(url, origin=origin, additional_headers=headers) as ws:
         return json.loads(await asyncio.wait_for(ws.recv(), 10))
@@ -61,7 +49,7 @@ async def _refusal(url: str, origin: Origin, headers: dict[str, str]) -> int:
 
 def test_a_foreign_page_cannot_read_the_instructors_lab_stream(server: LiveServer) -> None:
     """With the instructor's cookie, a handshake from another origin is refused (403)."""
-    cookie = _instructor_cookie(server)
+    cookie = session_cookie(server.base_url, "instructor", "instructor")
     assert asyncio.run(_refusal(f"{server.ws_url}/ws/lab", EVIL, cookie)) == 403
 
 
@@ -69,14 +57,14 @@ def test_a_foreign_page_cannot_read_the_instructors_lab_stream(server: LiveServe
 def test_every_browser_socket_checks_the_origin(server: LiveServer, path: str) -> None:
     """The run stream, the stations feed and the lab wall all refuse a foreign origin,
     also a sandboxed page's ``null`` origin."""
-    cookie = _instructor_cookie(server)
+    cookie = session_cookie(server.base_url, "instructor", "instructor")
     assert asyncio.run(_refusal(f"{server.ws_url}{path}", EVIL, cookie)) == 403
     assert asyncio.run(_refusal(f"{server.ws_url}{path}", Origin("null"), cookie)) == 403
 
 
 def test_the_own_origin_and_listed_origins_are_served(server: LiveServer) -> None:
     """The lab's own pages and NXTLAB_ALLOWED_ORIGINS' pages get the wall's snapshot."""
-    cookie = _instructor_cookie(server)
+    cookie = session_cookie(server.base_url, "instructor", "instructor")
     url = f"{server.ws_url}/ws/lab"
     for origin in (Origin(server.base_url), PORTAL):
         assert asyncio.run(_first_message(url, origin, cookie))["type"] == "stations"
@@ -85,7 +73,7 @@ def test_the_own_origin_and_listed_origins_are_served(server: LiveServer) -> Non
 def test_clients_without_an_origin_are_still_served(server: LiveServer) -> None:
     """Scripts and agents send no Origin: a script with the cookie reads the wall, and an
     agent's handshake reaches the token check (closed as unauthorized, not refused)."""
-    cookie = _instructor_cookie(server)
+    cookie = session_cookie(server.base_url, "instructor", "instructor")
     first = asyncio.run(_first_message(f"{server.ws_url}/ws/lab", None, cookie))
     assert first["type"] == "stations"
 

@@ -66,14 +66,10 @@ def free_port() -> int:
     raise RuntimeError(f"no free port in this worker's block of {PORTS_PER_WORKER}")
 
 
-@dataclass
-class LiveServer:
-    """A running server: ``base_url`` (http) and ``ws_url`` (ws) on 127.0.0.1."""
+class OnLocalhost:
+    """Something listening on 127.0.0.1 at ``port``: its ``base_url`` (http) and ``ws_url``."""
 
     port: int
-    settings: Settings
-    server: uvicorn.Server
-    app: FastAPI
 
     @property
     def base_url(self) -> str:
@@ -84,6 +80,16 @@ class LiveServer:
     def ws_url(self) -> str:
         """``ws://127.0.0.1:PORT``."""
         return f"ws://127.0.0.1:{self.port}"
+
+
+@dataclass
+class LiveServer(OnLocalhost):
+    """A running server in this process (a uvicorn thread)."""
+
+    port: int
+    settings: Settings
+    server: uvicorn.Server
+    app: FastAPI
 
 
 def settings_for(database_url: str, **overrides: object) -> Settings:

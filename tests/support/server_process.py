@@ -15,21 +15,16 @@ from pathlib import Path
 
 import httpx
 
-from tests.support.live import free_port
+from tests.support.live import OnLocalhost, free_port
 from tests.support.patience import patient
 
 
 @dataclass(frozen=True)
-class ServerProcess:
-    """A running ``nxtlab serve``: ``base_url`` on 127.0.0.1 and the process itself."""
+class ServerProcess(OnLocalhost):
+    """A running ``nxtlab serve`` on 127.0.0.1: its port and the process itself."""
 
     port: int
     process: subprocess.Popen[bytes]
-
-    @property
-    def base_url(self) -> str:
-        """``http://127.0.0.1:PORT``."""
-        return f"http://127.0.0.1:{self.port}"
 
 
 def server_env(database_url: str, var_dir: Path, **extra: str) -> dict[str, str]:
