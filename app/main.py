@@ -2,9 +2,8 @@
 
 from __future__ import annotations
 
-import asyncio
 import contextlib
-from collections.abc import AsyncIterator, Coroutine
+from collections.abc import AsyncIterator
 from pathlib import Path
 from typing import Any
 
@@ -31,15 +30,10 @@ from app.labs import fit_csv
 from app.labs.router import router as labs_router
 from app.ops.router import router as ops_router
 from app.realtime import agent_ws, viewer_ws, wall_ws
-from app.realtime.agents import AgentRegistry
 from app.realtime.bus import EventBus, LocalBus
-from app.realtime.hub import Hub
-from app.realtime.wall import LabWall
 from app.runs.router import router as runs_router
-from app.runs.twin_runner import TwinRunner
-from app.scheduling.dispatcher import Dispatcher
 from app.scheduling.router import router as sessions_router
-from app.stations.health_monitor import HealthMonitor
+from app.services import Services
 from app.stations.router import router as stations_router
 from app.users.router import public_router as auth_public_router
 from app.users.router import router as users_router
@@ -73,40 +67,14 @@ def _api_router() -> APIRouter:
     return authenticated
 
 
-def _lifespan(app: FastAPI) -> Any:
+def _lifespan(services: Services) -> Any:
     @contextlib.asynccontextmanager
     async def lifespan(_app: FastAPI) -> AsyncIterator[None]:
-        tasks: set[asyncio.Task[Any]] = set()
-
-        def background(coro: Coroutine[Any, Any, Any]) -> None:
-            task = asyncio.create_task(coro)
-            tasks.add(task)
-            task.add_done_callback(tasks.discard)
-
-        state = app.state
-        state.loop, state.background = asyncio.get_running_loop(), background
-        await state.bus.start()
-        state.dispatcher = Dispatcher(
-            sessions=state.sessions,
-            registry=state.agents,
-            hub=state.hub,
-            settings=state.settings,
-        )
-        state.twins = TwinRunner(sessions=state.sessions, hub=state.hub, settings=state.settings)
-        state.health = HealthMonitor(state=state)
-        if state.settings.start_dispatcher:
-            state.dispatcher.start()
-            state.twins.start()
-            state.health.start()
+        await services.start()
         try:
             yield
         finally:
-            await state.wall.stop()
-            await state.health.stop()
-            await state.twins.stop()
-            await state.dispatcher.stop()
-            await state.bus.stop()
-            state.engine.dispose()
+            await services.stop()
 
     return lifespan
 
@@ -117,22 +85,23 @@ def make_bus(settings: Settings) -> EventBus:
         return LocalBus()
     from app.realtime.redis_bus import RedisBus  # only a lab of several processes needs redis
 
-    return RedisBus(settings.redis_url, prefix=settings.redis_prefix)
+    return RedisBus(settings.redis_url, prefix=settings.redis_prefix, name=settings.process_name)
 
 
 def create_app(settings: Settings) -> FastAPI:
     """Build the application for ``settings``: database, hub, dispatcher, routes, pages."""
     app = FastAPI(title="nxtlab", version="0.1.0", docs_url=None, redoc_url=None)
-    app.router.lifespan_context = _lifespan(app)
-    app.state.settings = settings
     configure_password_hashing(settings.password_hash_cost)
-    app.state.engine = make_engine(settings.database_url)
-    app.state.sessions = make_sessionmaker(app.state.engine)
-    app.state.hub = Hub(max_frames=settings.viewer_queue_frames)
-    app.state.agents = AgentRegistry()
-    app.state.bus = make_bus(settings)
-    app.state.wall = LabWall(hub=app.state.hub, sessions=app.state.sessions, settings=settings)
-    app.state.templates = Jinja2Templates(directory=FRONTEND / "templates")
+    engine = make_engine(settings.database_url)
+    services = Services.build(
+        settings=settings,
+        engine=engine,
+        sessions=make_sessionmaker(engine),
+        templates=Jinja2Templates(directory=FRONTEND / "templates"),
+        bus=make_bus(settings),
+    )
+    app.state.services = services
+    app.router.lifespan_context = _lifespan(services)
     app.add_middleware(
         SessionMiddleware,
         secret_key=settings.session_secret(),

@@ -15,6 +15,7 @@ from app.core.security import LOGIN_COST, HashCost, configure_password_hashing
 from app.core.settings import Settings
 from app.demo import rotate_station_tokens, seed
 from app.main import create_app
+from app.services import services_of
 from hardware.station.agent import StationConfig
 from tests.support import databases, redis_keys
 from tests.support.factories import Lab, make_lab
@@ -89,14 +90,14 @@ def app(settings: Settings) -> FastAPI:
 @pytest.fixture
 def lab(app: FastAPI) -> Lab:
     """A small lab in the app's database."""
-    with app.state.sessions() as db:
+    with services_of(app).sessions() as db:
         return make_lab(db)
 
 
 @pytest.fixture
 def db(app: FastAPI) -> Iterator[Session]:
     """A session on the app's database."""
-    with app.state.sessions() as session:
+    with services_of(app).sessions() as session:
         yield session
 
 

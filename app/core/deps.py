@@ -22,13 +22,13 @@ _bearer = HTTPBearer(auto_error=False, description="An API token from POST /api/
 
 def get_settings_dep(request: Request) -> Settings:
     """The settings the application was created with."""
-    settings: Settings = request.app.state.settings
+    settings: Settings = request.app.state.services.settings
     return settings
 
 
 def get_sessionmaker(request: Request) -> sessionmaker[Session]:
     """The application's session factory."""
-    factory: sessionmaker[Session] = request.app.state.sessions
+    factory: sessionmaker[Session] = request.app.state.services.sessions
     return factory
 
 

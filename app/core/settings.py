@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import os
+import socket
 from functools import lru_cache
 from pathlib import Path
 from typing import Literal, Self
@@ -86,6 +88,17 @@ class Settings(BaseSettings):
     redis_prefix: str = Field(default="nxtlab:", min_length=1, max_length=64)
     """Prefix of every Redis key and channel of this lab (NXTLAB_REDIS_PREFIX): one Redis may
     serve several labs."""
+    server_id: str | None = Field(default=None, min_length=1, max_length=100)
+    """This process's name in the lab (NXTLAB_SERVER_ID), recorded next to the agents it holds
+    and shown by ``/healthz``; by default ``host-pid``."""
+    leader_poll_s: float = Field(default=0.5, gt=0, le=10)
+    """How often a standby process tries to become the dispatcher leader [s] (a leader that
+    dies is replaced within about this long)."""
+
+    @property
+    def process_name(self) -> str:
+        """``server_id``, or ``host-pid`` of this process."""
+        return self.server_id or f"{socket.gethostname()}-{os.getpid()}"
 
     @model_validator(mode="after")
     def _refuse_redis_on_sqlite(self) -> Self:

@@ -10,13 +10,15 @@ from __future__ import annotations
 
 from typing import Literal
 
-from fastapi import APIRouter, Request
+from fastapi import APIRouter
 from fastapi.concurrency import run_in_threadpool
 from fastapi.responses import JSONResponse
 from pydantic import BaseModel, Field
 from sqlalchemy import text
 from sqlalchemy.exc import SQLAlchemyError
 from sqlalchemy.orm import Session, sessionmaker
+
+from app.services import ServicesDep
 
 router = APIRouter(tags=["ops"])
 
@@ -37,7 +39,11 @@ class Health(BaseModel):
     )
     database: bool = Field(description="the database answered a query")
     bus: BusHealth
-    dispatcher: bool = Field(description="this process runs the dispatcher")
+    dispatcher: bool = Field(
+        description="this process leads the lab now: it runs the dispatcher, the watchdog, the "
+        "twin runner and the health checks (exactly one process does)"
+    )
+    server_id: str = Field(description="this process's name (NXTLAB_SERVER_ID, else host-pid)")
 
 
 def _database_answers(sessions: sessionmaker[Session]) -> bool:
@@ -54,12 +60,14 @@ def _database_answers(sessions: sessionmaker[Session]) -> bool:
     response_model=Health,
     responses={503: {"model": Health, "description": "The database does not answer."}},
 )
-async def read_health(request: Request) -> JSONResponse:
+async def read_health(services: ServicesDep) -> JSONResponse:
     """The database, the event bus and the dispatcher, as this process sees them."""
-    state = request.app.state
-    database = await run_in_threadpool(_database_answers, state.sessions)
-    kind = "in-process" if state.settings.redis_url is None else "redis"
-    bus = BusHealth(kind=kind, ok=await state.bus.ping())
+    database = await run_in_threadpool(_database_answers, services.sessions)
+    kind = "in-process" if services.settings.redis_url is None else "redis"
+    bus = BusHealth(kind=kind, ok=await services.bus.ping())
     status = "down" if not database else ("ok" if bus.ok else "degraded")
-    health = Health(status=status, database=database, bus=bus, dispatcher=state.dispatcher.running)
+    leads = services.leadership.leading and services.dispatcher.running
+    health = Health(
+        status=status, database=database, bus=bus, dispatcher=leads, server_id=services.server_id
+    )
     return JSONResponse(health.model_dump(), status_code=503 if status == "down" else 200)

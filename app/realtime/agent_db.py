@@ -2,9 +2,10 @@
 
 from __future__ import annotations
 
-from typing import Any
+from datetime import timedelta
+from typing import Any, cast
 
-from sqlalchemy import select, update
+from sqlalchemy import CursorResult, select, update
 from sqlalchemy.orm import Session, sessionmaker
 
 from app.core.db import transaction, utcnow
@@ -22,13 +23,21 @@ def authenticate(factory: sessionmaker[Session], token: str) -> tuple[int, str] 
 
 
 def mark_online(
-    factory: sessionmaker[Session], *, station_id: int, connection_id: str, device: DeviceHello
+    factory: sessionmaker[Session],
+    *,
+    station_id: int,
+    connection_id: str,
+    server_id: str,
+    device: DeviceHello,
+    max_log_samples: int | None,
 ) -> None:
-    """Record the agent's hello (validated): online, device facts, last seen now."""
+    """Record the agent's hello (validated): online on ``server_id`` with this connection,
+    device facts and declared log length, last seen now."""
     with transaction(factory) as db:
         station = db.get(Station, station_id)
         assert station is not None
         station.online, station.connection_id, station.last_seen_at = True, connection_id, utcnow()
+        station.server_id, station.max_log_samples = server_id, max_log_samples
         station.kind = device.kind or station.kind
         station.simulated = station.simulated if device.simulated is None else device.simulated
         station.device_name = device.name or None
@@ -69,11 +78,43 @@ def heartbeat(
         )
 
 
-def mark_offline(factory: sessionmaker[Session], *, station_id: int, connection_id: str) -> None:
-    """The connection ended: offline, unless a newer connection already took over."""
+def mark_offline(factory: sessionmaker[Session], *, station_id: int, connection_id: str) -> bool:
+    """The connection ended: offline, unless a newer connection already took over (then
+    False: the station and its run are the newer connection's)."""
     with transaction(factory) as db:
-        db.execute(
+        result = db.execute(
             update(Station)
             .where(Station.id == station_id, Station.connection_id == connection_id)
-            .values(online=False, connection_id=None)
+            .values(online=False, connection_id=None, server_id=None, max_log_samples=None)
         )
+        return bool(cast("CursorResult[Any]", result).rowcount)
+
+
+def connected(factory: sessionmaker[Session], *, timeout_s: float) -> dict[int, str]:
+    """Station id → connection id of every station whose agent is connected to some process
+    and was heard from within ``timeout_s`` [s]."""
+    cutoff = utcnow() - timedelta(seconds=timeout_s)
+    with factory() as db:
+        rows = db.execute(
+            select(Station.id, Station.connection_id).where(
+                Station.online.is_(True),
+                Station.connection_id.is_not(None),
+                Station.last_seen_at >= cutoff,
+            )
+        ).all()
+        return {row.id: row.connection_id for row in rows}
+
+
+def idle(factory: sessionmaker[Session], *, timeout_s: float) -> dict[int, str]:
+    """:func:`connected` stations that hold no run."""
+    cutoff = utcnow() - timedelta(seconds=timeout_s)
+    with factory() as db:
+        rows = db.execute(
+            select(Station.id, Station.connection_id).where(
+                Station.online.is_(True),
+                Station.connection_id.is_not(None),
+                Station.last_seen_at >= cutoff,
+                Station.current_run_id.is_(None),
+            )
+        ).all()
+        return {row.id: row.connection_id for row in rows}

@@ -9,6 +9,11 @@ reason; a live frame that is malformed or holds a non-finite sample is answered 
 ``run.result``, holds a non-finite sample or more samples than the run can have is answered
 ``error`` ``bad_result``, never stored nor acknowledged, and the run it was for ends
 interrupted with the reason and the live samples received.
+
+The process serving the connection owns the station while it lasts: it records itself with the
+station (``server_id``), serves the station's control channel (assign, cancel, forget,
+identify from any process; ``app.realtime.control``), and closes its connection when a newer
+one of the same station opens on any process. Run transitions go through ``Transitions``.
 """
 
 from __future__ import annotations
@@ -17,8 +22,9 @@ import asyncio
 import contextlib
 import logging
 import time
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
+from sqlalchemy import select
 from sqlalchemy.orm import Session, sessionmaker
 from starlette.concurrency import run_in_threadpool
 from starlette.websockets import WebSocketDisconnect
@@ -26,14 +32,18 @@ from starlette.websockets import WebSocketDisconnect
 from app.realtime import agent_db
 from app.realtime import agent_messages as wire
 from app.realtime.agents import AgentConnection
+from app.realtime.bus import Unsubscribe
+from app.realtime.control import Request
 from app.runs import lifecycle, storage
-from app.runs.models import Run, RunData, RunStatus
-from app.scheduling.dispatcher import end_message
+from app.runs.models import Run, RunData
 from app.stations import calibration
+from app.stations.models import Station
 from hardware.station import frames, messages
 
+if TYPE_CHECKING:
+    from app.services import Services
+
 log = logging.getLogger(__name__)
-STATIONS_CHANGED = messages.encode({"type": "stations.changed"})
 
 
 def _capacity(run: Run) -> int:
@@ -44,13 +54,16 @@ def _capacity(run: Run) -> int:
 class AgentSession:
     """Serves one authenticated agent connection (see ``hardware.station.messages``)."""
 
-    def __init__(self, *, conn: AgentConnection, state: Any) -> None:
+    def __init__(self, *, conn: AgentConnection, services: Services) -> None:
         self.conn = conn
-        self.sessions: sessionmaker[Session] = state.sessions
-        self.registry = state.agents
-        self.hub = state.hub
-        self.dispatcher = state.dispatcher
-        self.settings = state.settings
+        self.services = services
+        self.sessions: sessionmaker[Session] = services.sessions
+        self.registry = services.agents
+        self.live = services.live
+        self.transitions = services.transitions
+        self.settings = services.settings
+        self._detach: Unsubscribe | None = None
+        self._replaced = False
         self._result: wire.RunResult | None = None
         self._stray_frames = 0
         self._last_seen_write = time.monotonic()
@@ -59,22 +72,29 @@ class AgentSession:
     async def open(self, *, name: str, hello: wire.Hello) -> None:
         """Register the connection, record the device, send welcome.
 
-        The connection takes no run until its welcome is sent (``ready``): a ``run.assign``
+        The connection takes no run until its welcome is sent (``welcomed``): a ``run.assign``
         must never overtake the welcome.
         """
         self.conn.capabilities = hello.capabilities
+        control = self.services.control
+        # An older connection of the station, on any process, closes (it is replaced).
+        await control.send(self.station, Request("replaced", connection_id=self.conn.connection_id))
         old = self.registry.add(self.conn)
         if old is not None:
             await old.close(code=messages.CLOSE_REPLACED)
+        caps = hello.capabilities
         await run_in_threadpool(
             agent_db.mark_online,
             self.sessions,
             station_id=self.conn.station_id,
             connection_id=self.conn.connection_id,
+            server_id=self.services.server_id,
             device=hello.device,
+            max_log_samples=caps.max_log_samples if caps is not None else None,
         )
+        self._detach = await control.attach(self.station, self.on_request)
         refused = hello.current_run_id is not None and not await self._adopt(hello.current_run_id)
-        await self.dispatcher.reconcile(self.conn, pending=set(hello.pending_results))
+        await self._reconcile(pending=set(hello.pending_results))
         await self.conn.send(
             {
                 "type": "welcome",
@@ -85,9 +105,9 @@ class AgentSession:
         )
         if refused:  # the agent executes a run that is not its station's: stop it
             await self.conn.send({"type": "run.cancel", "run_id": hello.current_run_id})
-        self.conn.ready = True
-        self.hub.stations_changed(STATIONS_CHANGED)
-        self.dispatcher.wake()
+        self.conn.welcomed.set()
+        self.live.stations_changed()
+        self.services.wake()
 
     async def _adopt(self, run_id: int) -> bool:
         """Take the run the agent says it still executes, if the station holds it (again)."""
@@ -96,11 +116,58 @@ class AgentSession:
             agent_db.holds_run, self.sessions, station_id=self.conn.station_id, run_id=run_id
         ):
             self.conn.run_id = run_id
-            if received is not None:
-                self.hub.publish(run_id, received)
+            if resumed:  # its stream ended at the interruption: it starts over
+                self.live.restart(run_id, received)
             return True
         log.warning("station %s claims run %s it does not hold (refused)", self.station, run_id)
         return False
+
+    async def _reconcile(self, *, pending: set[int]) -> None:
+        """After a hello: a run the station held that its agent neither runs nor has a result
+        for was lost with it (the agent restarted): requeue it if it never started, else
+        interrupt it."""
+        held = await run_in_threadpool(self._held_run)
+        if held is None or held == self.conn.run_id or held in pending:
+            return
+        reason = "the station restarted and lost the run"
+        await self.transitions.lost(
+            run_id=held, station_id=self.station, before=reason, during=reason
+        )
+
+    def _held_run(self) -> int | None:
+        with self.sessions() as db:
+            return db.scalar(select(Station.current_run_id).where(Station.id == self.station))
+
+    async def on_request(self, request: Request) -> dict[str, Any] | None:
+        """Serve a control request for this station, from any process (see ``control``)."""
+        if request.op == "replaced":
+            if request.connection_id != self.conn.connection_id:
+                self._replaced = True
+                self.registry.remove(self.conn)
+                await self.conn.close(code=messages.CLOSE_REPLACED)
+            return None
+        with contextlib.suppress(TimeoutError):
+            await asyncio.wait_for(self.conn.welcomed.wait(), self.settings.agent_timeout_s)
+        if request.op == "assign" and request.run_id is not None:
+            await self._assign(request.run_id, request.spec or {})
+        elif request.op in ("cancel", "forget") and request.run_id == self.conn.run_id:
+            if request.op == "forget":
+                self.conn.run_id = None
+            await self.conn.send({"type": "run.cancel", "run_id": request.run_id})
+        elif request.op == "identify":
+            return dict(await self.conn.identify(self.settings.identify_timeout_s) or {})
+        return None
+
+    async def _assign(self, run_id: int, spec: dict[str, Any]) -> None:
+        if not self.conn.ready or self.conn.run_id not in (None, run_id):
+            why = "station went away before the start" if not self.conn.ready else "station busy"
+            await self.transitions.requeue(run_id=run_id, reason=why, station_id=self.station)
+            return
+        self.conn.run_id = run_id
+        if not await self.conn.send({"type": "run.assign", "run_id": run_id, "spec": spec}):
+            self.conn.run_id = None
+            reason = "station went away before the start"
+            await self.transitions.requeue(run_id=run_id, reason=reason, station_id=self.station)
 
     @property
     def station(self) -> int:
@@ -131,16 +198,35 @@ class AgentSession:
                         await self._on_text(event["text"])
 
     async def close(self) -> None:
-        """Forget the connection; requeue or interrupt the run it held."""
-        if self.registry.remove(self.conn):
-            await run_in_threadpool(
+        """Forget the connection; requeue or interrupt the run it held (unless a newer
+        connection of the station took over, on any process: the run is that one's)."""
+        removed = self.registry.remove(self.conn)
+        # Offline first, so that the dispatcher stops choosing the station, then deaf.
+        still_ours = (
+            removed
+            and not self._replaced
+            and await run_in_threadpool(
                 agent_db.mark_offline,
                 self.sessions,
                 station_id=self.conn.station_id,
                 connection_id=self.conn.connection_id,
             )
-            await self.dispatcher.agent_lost(self.conn)
-            self.hub.stations_changed(STATIONS_CHANGED)
+        )
+        if self._detach is not None:
+            await self._detach()
+            self._detach = None
+        if not removed or self._replaced:
+            return
+        run_id, self.conn.run_id = self.conn.run_id, None
+        if still_ours and run_id is not None:
+            await self.transitions.lost(
+                run_id=run_id,
+                station_id=self.station,
+                before="station disconnected before start",
+                during="station disconnected during the run",
+            )
+        self.live.stations_changed()
+        self.services.wake()
 
     async def _on_text(self, text: str) -> None:
         message = wire.parse(text)
@@ -176,10 +262,7 @@ class AgentSession:
         if run_id != self.conn.run_id:
             log.warning("station %s started run %r it was not given", self.station, run_id)
             return
-        started = await run_in_threadpool(self._mark_started, run_id)
-        if started:
-            self.hub.notify(run_id, messages.encode({"type": "status", "status": "running"}))
-            self.hub.stations_changed(STATIONS_CHANGED)
+        await self.transitions.started(run_id=run_id, station_id=self.station)
 
     def _resume(self, run_id: int) -> tuple[bool, bytes | None]:
         """The agent still executes a run that was interrupted when it lost us: running again.
@@ -197,10 +280,6 @@ class AgentSession:
             columns = storage.unpack(row)
         return True, frames.encode_frame(run_id=run_id, seq=0, first_index=0, columns=columns)
 
-    def _mark_started(self, run_id: int) -> bool:
-        with self.sessions() as db:
-            return lifecycle.mark_started(db, run_id=run_id, station_id=self.conn.station_id)
-
     async def _on_bytes(self, payload: bytes) -> None:
         try:
             header = frames.peek_header(payload)
@@ -215,7 +294,7 @@ class AgentSession:
         elif (why := wire.check_live(header, payload)) is not None:
             await self._complain("bad_frame", why)
         else:
-            self.hub.publish(run_id, payload)
+            self.live.publish(run_id, payload)
 
     def _stray(self, run_id: int) -> None:
         self._stray_frames += 1
@@ -243,7 +322,7 @@ class AgentSession:
         if (why := wire.check_log(frame, result)) is not None:
             await self._refuse_result(run_id, why)
             return
-        why, stored, run = await run_in_threadpool(self._finish, result, frame)
+        why, stored, moved, run = await run_in_threadpool(self._finish, result, frame)
         if why is not None:
             await self._refuse_result(run_id, why)
             return
@@ -256,12 +335,8 @@ class AgentSession:
             await self._complain("result_refused", refused)
             return
         await self.conn.send({"type": "run.ack", "run_id": run_id})
-        self._ended(run_id, run)
-
-    def _ended(self, run_id: int, run: Run | None) -> None:
-        self.hub.end(run_id, end_message(run))
-        self.hub.stations_changed(STATIONS_CHANGED)
-        self.dispatcher.wake()
+        if run is not None and moved:
+            self.transitions.emit_run(run)
 
     async def _refuse_result(self, run_id: int, why: str) -> None:
         """Refuse an invalid result; the run it was for (if this connection holds it) ends
@@ -272,22 +347,22 @@ class AgentSession:
             return
         self.conn.run_id = None
         reason = f"the station's result was refused: {why}"[:500]
-        run = await run_in_threadpool(
-            self.dispatcher.interrupt_live, run_id, reason, self.conn.station_id
-        )
-        if run is not None and run.status == RunStatus.INTERRUPTED:
-            self._ended(run_id, run)
+        await self.transitions.interrupt(run_id=run_id, reason=reason, station_id=self.station)
 
     def _finish(
         self, result: wire.RunResult, frame: frames.Frame
-    ) -> tuple[str | None, bool, Run | None]:
-        """(why the log is refused or None, whether it was stored, the run) — worker thread."""
+    ) -> tuple[str | None, bool, bool, Run | None]:
+        """(why the log is refused or None, whether it is stored, whether this stored it — a
+        result delivered again is acknowledged, not stored twice —, the run): worker thread."""
         run_id = result.run_id
         with self.sessions() as db:
             run = db.get(Run, run_id)
             mine = run is not None and run.station_id == self.conn.station_id
             if mine and run is not None and frame.n_samples > (most := _capacity(run)):
-                return f"log with {frame.n_samples} samples, the run has at most {most}", False, run
+                why = f"log with {frame.n_samples} samples, the run has at most {most}"
+                return why, False, False, run
+            row = db.get(RunData, run_id)
+            again = row is not None and row.complete
             stored = lifecycle.finish(
                 db,
                 run_id=run_id,
@@ -300,4 +375,4 @@ class AgentSession:
             )
             if not stored:
                 log.warning("station %s: result for run %s not accepted", self.station, run_id)
-            return None, stored, db.get(Run, run_id)
+            return None, stored, stored and not again, db.get(Run, run_id)

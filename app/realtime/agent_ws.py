@@ -19,6 +19,7 @@ from app.realtime import agent_db
 from app.realtime import agent_messages as wire
 from app.realtime.agent_session import AgentSession
 from app.realtime.agents import AgentConnection
+from app.services import services_of
 from hardware.station import messages
 
 log = logging.getLogger(__name__)
@@ -49,9 +50,11 @@ async def _receive_hello(websocket: WebSocket) -> wire.Hello | None:
 @router.websocket("/ws/agent")
 async def agent_socket(websocket: WebSocket) -> None:
     """Authenticate a station's agent, then serve it until it goes away."""
-    state = websocket.app.state
+    services = services_of(websocket.app)
     token = _bearer(websocket)
-    found = await run_in_threadpool(agent_db.authenticate, state.sessions, token) if token else None
+    found = (
+        await run_in_threadpool(agent_db.authenticate, services.sessions, token) if token else None
+    )
     await websocket.accept()
     if found is None:
         await websocket.close(code=messages.CLOSE_UNAUTHORIZED, reason="unknown station token")
@@ -67,7 +70,7 @@ async def agent_socket(websocket: WebSocket) -> None:
     if hello is None:
         return
     conn = AgentConnection(station_id, uuid.uuid4().hex, websocket)
-    session = AgentSession(conn=conn, state=state)
+    session = AgentSession(conn=conn, services=services)
     try:
         await session.open(name=name, hello=hello)
         await session.serve()

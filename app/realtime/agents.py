@@ -1,4 +1,7 @@
-"""The agents connected to this server process, and how to talk to them."""
+"""The agents connected to this server process, and how to talk to them.
+
+Other processes reach them through the stations' control channels (``app.realtime.control``);
+which stations are connected anywhere, and idle, is the database's (``agent_db``)."""
 
 from __future__ import annotations
 
@@ -25,12 +28,21 @@ class AgentConnection:
     connection_id: str
     websocket: WebSocket
     run_id: int | None = None
-    ready: bool = False
+    """The run this connection's agent executes (set when its ``run.assign`` is sent, cleared
+    by its result, a cancel of the server's, or the connection's end); the database's
+    ``stations.current_run_id`` is the lab's record, written only by ``runs.lifecycle``."""
     capabilities: AgentCapabilities | None = None
+    welcomed: asyncio.Event = field(default_factory=asyncio.Event)
+    """Set once the welcome is sent: nothing may overtake it."""
     lock: asyncio.Lock = field(default_factory=asyncio.Lock)
     _identify_waiters: list[asyncio.Future[messages.Message]] = field(
         default_factory=list, init=False, repr=False
     )
+
+    @property
+    def ready(self) -> bool:
+        """Whether the welcome has been sent."""
+        return self.welcomed.is_set()
 
     async def send(self, message: messages.Message) -> bool:
         """Send one JSON message; False (and the socket closed) if it cannot be delivered."""
@@ -94,16 +106,6 @@ class AgentRegistry:
         """The station's live connection in this process, if any."""
         return self._by_station.get(station_id)
 
-    def capabilities(self, station_id: int) -> AgentCapabilities | None:
-        """What the station's connected agent declared it can execute; None when no agent of
-        the station is connected to this process, or it declared nothing."""
-        conn = self._by_station.get(station_id)
-        return conn.capabilities if conn is not None else None
-
     def station_ids(self) -> set[int]:
         """Stations with a live agent in this process."""
         return set(self._by_station)
-
-    def idle_station_ids(self) -> set[int]:
-        """Welcomed stations whose agent holds no run."""
-        return {sid for sid, conn in self._by_station.items() if conn.ready and conn.run_id is None}

@@ -66,8 +66,20 @@ class EventBus(ABC):
         until then)."""
 
     @abstractmethod
+    async def discard(self, stream: str) -> None:
+        """Forget ``stream`` now (a run that starts over: its old entries must not be read)."""
+
+    @abstractmethod
+    async def read(self, stream: str) -> list[bytes]:
+        """The entries of ``stream`` so far ([] when it does not exist or cannot be read)."""
+
+    @abstractmethod
     async def ping(self) -> bool:
         """Whether the bus can be reached now."""
+
+    def on_connection(self, listener: Callable[[bool], None]) -> None:  # noqa: B027
+        """Call ``listener(connected)`` whenever the bus loses or regains its connection (an
+        in-process bus never does)."""
 
 
 def _call(handler: Handler, message: bytes) -> None:
@@ -133,6 +145,15 @@ class LocalBus(EventBus):
     def _forget(self, stream: str) -> None:
         self._expiries.pop(stream, None)
         self._streams.pop(stream, None)
+
+    async def discard(self, stream: str) -> None:
+        timer = self._expiries.pop(stream, None)
+        if timer is not None:
+            timer.cancel()
+        self._streams.pop(stream, None)
+
+    async def read(self, stream: str) -> list[bytes]:
+        return list(self._streams.get(stream, ()))
 
     async def ping(self) -> bool:
         return True

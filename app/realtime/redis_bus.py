@@ -18,6 +18,7 @@ import contextlib
 import logging
 import os
 import socket
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -73,6 +74,7 @@ class RedisBus(EventBus):
         self._follows_changed = asyncio.Event()
         self._tasks: list[asyncio.Task[None]] = []
         self._stopping = False
+        self._listeners: list[Callable[[bool], None]] = []
 
     def _key(self, name: str) -> bytes:
         return (self.prefix + name).encode()
@@ -118,15 +120,27 @@ class RedisBus(EventBus):
                 with contextlib.suppress(RedisError, OSError):
                     await client.aclose()
 
+    def on_connection(self, listener: Callable[[bool], None]) -> None:
+        self._listeners.append(listener)
+
     def _lost(self, what: str, err: BaseException) -> None:
         if self.connected:
             log.warning("event bus: lost Redis during %s (%s); retrying", what, err)
-        self.connected = False
+            self.connected = False
+            self._tell(False)
 
     def _back(self) -> None:
         if not self.connected:
             log.info("event bus: Redis is back")
-        self.connected = True
+            self.connected = True
+            self._tell(True)
+
+    def _tell(self, connected: bool) -> None:
+        for listener in list(self._listeners):
+            try:
+                listener(connected)
+            except Exception:
+                log.exception("event bus: connection listener %r failed", listener)
 
     async def publish(self, channel: str, message: bytes) -> int:
         try:
@@ -294,6 +308,15 @@ class RedisBus(EventBus):
             await self._db.expire(self._key(stream), max(1, round(ttl_s)))
         except RedisError as err:
             self._lost(f"retiring {stream}", err)
+
+    async def discard(self, stream: str) -> None:
+        try:
+            await self._db.delete(self._key(stream))
+        except RedisError as err:
+            self._lost(f"discarding {stream}", err)
+
+    async def read(self, stream: str) -> list[bytes]:
+        return [fields[FIELD] for _, fields in await self._range(self._key(stream), b"-")]
 
     async def ping(self) -> bool:
         try:

@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import asyncio
 import contextlib
-from typing import Any
 
 from fastapi import APIRouter, WebSocket
 from sqlalchemy.orm import Session, sessionmaker
@@ -15,9 +14,10 @@ from app.realtime import wsproto
 from app.realtime.hub import Payload, Viewer
 from app.runs import service as runs
 from app.runs import storage
+from app.runs.events import end_message
 from app.runs.models import FINISHED, Run, RunData, RunStatus
 from app.scheduling import queue_push
-from app.scheduling.dispatcher import end_message
+from app.services import Services, services_of
 from app.users import service as users
 from app.users.models import User
 from hardware.station import frames, messages
@@ -108,40 +108,38 @@ async def run_socket(websocket: WebSocket, run_id: int) -> None:
 
     A finished run is sent at once from storage (one LOG frame) followed by its end message.
     """
-    state = websocket.app.state
+    services = services_of(websocket.app)
     await websocket.accept()
-    run, data = await run_in_threadpool(_load, state.sessions, websocket, run_id)
+    run, data = await run_in_threadpool(_load, services.sessions, websocket, run_id)
     if run is not None and run.status not in FINISHED:
         writer = websocket.scope.get("extensions", {}).get(wsproto.EXTENSION)
-        prologue = [_hello(run), *await _queue_prologue(state, run)]
-        viewer = state.hub.subscribe(
+        prologue = [_hello(run), *await _queue_prologue(services, run)]
+        viewer = await services.live.watch(
             run_id, lambda p: _send(websocket, p), prologue=prologue, writer=writer
         )
         # The run may have ended between the load and the subscription: check once more.
-        run, data = await run_in_threadpool(_load, state.sessions, websocket, run_id)
+        run, data = await run_in_threadpool(_load, services.sessions, websocket, run_id)
         if run is not None and run.status not in FINISHED:
             try:
                 await _serve_viewer(websocket, viewer)
             finally:
-                state.hub.unsubscribe(run_id, viewer)
-                state.hub.discard_if_unused(run_id)
+                await services.live.unwatch(run_id, viewer)
             await _close(websocket)
             return
-        state.hub.unsubscribe(run_id, viewer)
-        state.hub.discard_if_unused(run_id)
+        await services.live.unwatch(run_id, viewer)
     if run is None:
         await websocket.close(code=CLOSE_POLICY, reason="no such run, or not yours")
         return
     await _send_stored(websocket, run, data)
 
 
-async def _queue_prologue(state: Any, run: Run) -> list[Payload]:
+async def _queue_prologue(services: Services, run: Run) -> list[Payload]:
     """A queued run's viewer first hears where it stands (later changes are pushed)."""
     if run.status != RunStatus.QUEUED:
         return []
-    timeout_s = state.settings.agent_timeout_s
+    timeout_s = services.settings.agent_timeout_s
     estimate = await run_in_threadpool(
-        queue_push.estimate_for, state.sessions, run_id=run.id, timeout_s=timeout_s
+        queue_push.estimate_for, services.sessions, run_id=run.id, timeout_s=timeout_s
     )
     return [queue_push.queue_message(estimate)] if estimate is not None else []
 
@@ -164,17 +162,17 @@ async def _close(websocket: WebSocket) -> None:
 @router.websocket("/ws/stations")
 async def stations_socket(websocket: WebSocket) -> None:
     """A ``{"type": "stations.changed"}`` message whenever any station's status changes."""
-    state = websocket.app.state
+    services = services_of(websocket.app)
     await websocket.accept()
-    user = await run_in_threadpool(_user_only, state.sessions, websocket)
+    user = await run_in_threadpool(_user_only, services.sessions, websocket)
     if user is None:
         await websocket.close(code=CLOSE_POLICY, reason="log in first")
         return
-    viewer = state.hub.subscribe_stations(lambda p: _send(websocket, p))
+    viewer = services.hub.subscribe_stations(lambda p: _send(websocket, p))
     try:
         await _serve_viewer(websocket, viewer)
     finally:
-        state.hub.unsubscribe_stations(viewer)
+        services.hub.unsubscribe_stations(viewer)
         await _close(websocket)
 
 

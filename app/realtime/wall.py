@@ -7,7 +7,8 @@ connected, a tick every ``TICK_S`` (100 ms) does the work once for all of them:
   (the hub's ``stations_changed``: agents coming and going, runs starting and ending,
   maintenance) and every ``REFRESH_S`` (queue length, battery, a station falling silent), and sent
   only when it differs from the last one;
-- **samples**: the live frames of every running run that arrived since the last tick are thinned
+- **samples**: the live frames of every running run (on any process: the wall follows their
+  streams, ``LiveRuns.hold``) that arrived since the last tick are thinned
   by one ``Decimator`` per run (``app.realtime.decimate``: ≤ 20 samples/s per station) and sent
   as one message. The agents' hot path is not touched: frames are read from the hub's record.
 
@@ -38,6 +39,7 @@ from starlette.concurrency import run_in_threadpool
 from app.core.settings import Settings
 from app.realtime.decimate import Decimator, Point
 from app.realtime.hub import Hub, Payload, PreparedWriter, Sender, Viewer, fan_out
+from app.realtime.live import LiveRuns
 from app.wall.schemas import WallSnapshot
 from app.wall.service import snapshot
 
@@ -49,8 +51,10 @@ REFRESH_S = 1.0
 class LabWall:
     """All ``/ws/lab`` viewers of this process, the snapshot they share and the decimators."""
 
-    def __init__(self, *, hub: Hub, sessions: sessionmaker[Session], settings: Settings) -> None:
-        self.hub, self.sessions, self.settings = hub, sessions, settings
+    def __init__(
+        self, *, hub: Hub, live: LiveRuns, sessions: sessionmaker[Session], settings: Settings
+    ) -> None:
+        self.hub, self.live, self.sessions, self.settings = hub, live, sessions, settings
         self._viewers: set[Viewer] = set()
         self._decimators: dict[int, tuple[int, Decimator]] = {}  # run id → (station id, …)
         self._status: str | None = None
@@ -59,6 +63,7 @@ class LabWall:
         self._refresh_at = 0.0
         self._task: asyncio.Task[None] | None = None
         self._stopping = False
+        self._held: set[int] = set()
         hub.station_listeners.append(self.changed)
 
     def changed(self) -> None:
@@ -107,6 +112,7 @@ class LabWall:
             except Exception:
                 log.exception("lab wall tick failed; retrying on the next tick")
             await asyncio.sleep(TICK_S)
+        await self._hold(set())
 
     async def _refresh(self) -> None:
         self._dirty = False
@@ -114,6 +120,7 @@ class LabWall:
         self._refresh_at = asyncio.get_running_loop().time() + REFRESH_S
         compare = snap.model_dump_json(exclude={"server_time"})
         running = {s.run.id: s.id for s in snap.stations if s.run and s.run.status == "running"}
+        await self._hold(set(running))
         self._decimators = {
             run_id: self._decimators.get(run_id, (station_id, Decimator()))
             for run_id, station_id in running.items()
@@ -123,6 +130,14 @@ class LabWall:
         self._compare = compare
         self._status = json.dumps({"type": "stations", **snap.model_dump(mode="json")})
         fan_out(self._viewers, self._status)
+
+    async def _hold(self, running: set[int]) -> None:
+        """Follow the running runs' streams (from other processes too) while they run."""
+        for run_id in running - self._held:
+            await self.live.hold(run_id)
+        for run_id in self._held - running:
+            await self.live.release(run_id)
+        self._held = running
 
     def _build(self) -> WallSnapshot:
         with self.sessions() as db:

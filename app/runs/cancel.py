@@ -2,38 +2,32 @@
 
 from __future__ import annotations
 
-from typing import Any
+from typing import TYPE_CHECKING
 
 from sqlalchemy.orm import Session
 
+from app.realtime.control import Request
 from app.runs import lifecycle
+from app.runs.events import RunChanged
 from app.runs.models import Run
-from hardware.station import messages
+
+if TYPE_CHECKING:
+    from app.services import Services
 
 
-def request_cancel(db: Session, *, run: Run, state: Any) -> None:
-    """Cancel an active ``run``; call from a worker thread, with the app's ``state``.
+def request_cancel(db: Session, *, run: Run, services: Services) -> None:
+    """Cancel an active ``run``; call from a worker thread.
 
     A queued run is cancelled at once and its viewers told. An assigned or running run gets
-    ``status_reason`` "cancel requested" and its station's agent a ``run.cancel``: the agent
-    stops the motor and sends the samples so far, and the run ends ``cancelled`` with them.
-    ``run`` is refreshed afterwards.
+    the cancel recorded (``status_reason`` "cancel requested") and its executor — the agent of
+    its station, or the twin runner — is told, on whichever process holds it: the agent stops
+    the motor and sends the samples so far, and the run ends ``cancelled`` with them. ``run`` is
+    refreshed afterwards.
     """
     if lifecycle.cancel(db, run=run):
-        state.loop.call_soon_threadsafe(state.hub.end, run.id, _end_cancelled())
+        services.call_soon(services.transitions.emit, RunChanged.of(run))
     elif run.twin_of_station_id is not None:  # running on the server's simulator
-        run.status_reason = "cancel requested"
-        db.commit()
-        state.loop.call_soon_threadsafe(state.twins.cancel, run.id)
+        services.background(services.twins.request_cancel(run.id))
     elif run.station_id is not None:
-        run.status_reason = "cancel requested"
-        db.commit()
-        conn = state.agents.get(run.station_id)
-        if conn is not None and conn.run_id == run.id:
-            message = {"type": "run.cancel", "run_id": run.id}
-            state.loop.call_soon_threadsafe(state.background, conn.send(message))
-    db.refresh(run)
-
-
-def _end_cancelled() -> str:
-    return messages.encode({"type": "end", "status": "cancelled", "reason": "cancelled"})
+        request = Request("cancel", run_id=run.id)
+        services.background(services.control.send(run.station_id, request))

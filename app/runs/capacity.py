@@ -1,49 +1,36 @@
 """How many samples a run may log: as many as a station that could execute it can.
 
 The limit comes from one place: what the connected agents declare in their ``hello``
-capabilities (``max_log_samples``), else the setting ``max_run_samples`` (by default the NXT
-runner's 20 000). A run for a given station is held to that station's limit; a run for any
-station to the largest.
+capabilities (``max_log_samples``, recorded with the station by whichever server process holds
+the agent), else the setting ``max_run_samples`` (by default the NXT runner's 20 000). A run
+for a given station is held to that station's limit; a run for any station to the largest.
 """
 
 from __future__ import annotations
 
 from collections.abc import Mapping
-from typing import Protocol
+
+from sqlalchemy import select
+from sqlalchemy.orm import Session
 
 from app.core.errors import InvalidInput
 from app.core.settings import Settings
+from app.stations.models import Station
 
 Declared = Mapping[int, int]
 """Station id → the samples its connected agent declares it can log."""
 
 
-class DeclaresLimits(Protocol):
-    """The agent registry as seen from here: its stations and what each agent declared."""
-
-    def station_ids(self) -> set[int]:
-        """Stations with a connected agent."""
-        ...
-
-    def capabilities(self, station_id: int) -> _Capabilities | None:
-        """What the station's agent declared in its hello, if anything."""
-        ...
-
-
-class _Capabilities(Protocol):
-    @property
-    def max_log_samples(self) -> int | None: ...
-
-
-def declared_max_samples(registry: DeclaresLimits) -> dict[int, int]:
+def declared_max_samples(db: Session) -> dict[int, int]:
     """Station id → the log length its connected agent declares (``max_log_samples`` of the
-    hello's capabilities), for the stations whose agents declare one."""
-    declared: dict[int, int] = {}
-    for station_id in registry.station_ids():
-        caps = registry.capabilities(station_id)
-        if caps is not None and caps.max_log_samples is not None:
-            declared[station_id] = caps.max_log_samples
-    return declared
+    hello's capabilities, recorded by whichever process holds the agent), for the stations
+    whose agents declare one."""
+    rows = db.execute(
+        select(Station.id, Station.max_log_samples).where(
+            Station.online.is_(True), Station.max_log_samples.is_not(None)
+        )
+    ).all()
+    return {row.id: row.max_log_samples for row in rows}
 
 
 def max_run_samples(*, settings: Settings, declared: Declared, station_id: int | None) -> int:

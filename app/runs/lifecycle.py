@@ -99,10 +99,11 @@ def _store(db: Session, *, run: Run, names: list[str], columns: FloatArray, comp
     run.n_samples = int(columns.shape[1])
 
 
-def outcome_status(outcome: str, reason: str | None) -> RunStatus:
-    """The run status for an agent's outcome; a stop on a limit keeps its data as completed."""
+def outcome_status(outcome: str, *, cancel_requested: bool) -> RunStatus:
+    """The run status for an agent's outcome: a stop is ``cancelled`` when someone asked for
+    it (``cancel_requested``), else a stop on a limit, which keeps its data as completed."""
     if outcome == "stopped":
-        return RunStatus.CANCELLED if reason == "cancelled" else RunStatus.COMPLETED
+        return RunStatus.CANCELLED if cancel_requested else RunStatus.COMPLETED
     return OUTCOMES.get(outcome, RunStatus.FAILED)
 
 
@@ -129,11 +130,13 @@ def finish(
         held = db.scalar(select(Run.station_id).where(Run.id == run_id)) == station_id
         db.rollback()
         return held
+    requested = db.scalar(select(Run.cancel_requested_at).where(Run.id == run_id)) is not None
+    status = outcome_status(outcome, cancel_requested=requested)
     moved = _changed(
         db,
         update(Run)
         .where(Run.id == run_id, Run.station_id == station_id, Run.status.in_(RESULT_FROM))
-        .values(status=outcome_status(outcome, reason), status_reason=reason),
+        .values(status=status, status_reason=reason),
     )
     run = db.get(Run, run_id, populate_existing=True) if moved else None
     if run is None:
@@ -245,17 +248,72 @@ def requeue(db: Session, *, run_id: int, station_id: int | None, reason: str) ->
     return True
 
 
-def cancel(db: Session, *, run: Run) -> bool:
-    """Cancel a run; True when it is done at once, False when its station must stop it."""
-    if run.status == RunStatus.QUEUED:
-        moved = _changed(
+def withdraw(db: Session, *, run_id: int, reason: str) -> bool:
+    """QUEUED → CANCELLED (not committed): its owner cancelled it before it started, or a
+    calibration superseded it; False when it is no longer queued."""
+    return bool(
+        _changed(
             db,
             update(Run)
-            .where(Run.id == run.id, Run.status == RunStatus.QUEUED)
-            .values(status=RunStatus.CANCELLED, finished_at=utcnow(), status_reason="cancelled"),
+            .where(Run.id == run_id, Run.status == RunStatus.QUEUED)
+            .values(status=RunStatus.CANCELLED, finished_at=utcnow(), status_reason=reason),
         )
-        db.commit()
-        if moved:
-            return True
-        db.refresh(run)
-    return False
+    )
+
+
+def cancel(db: Session, *, run: Run) -> bool:
+    """Cancel a run; True when it is done at once (it was queued), False when its station (or
+    the twin runner) must stop it: then the cancel is recorded, ``status_reason`` "cancel
+    requested", and the run ends ``cancelled`` with the samples so far. ``run`` is refreshed."""
+    done = run.status == RunStatus.QUEUED and withdraw(db, run_id=run.id, reason="cancelled")
+    if not done:
+        _changed(
+            db,
+            update(Run)
+            .where(Run.id == run.id, Run.status.in_(LIVE))
+            .values(cancel_requested_at=utcnow(), status_reason="cancel requested"),
+        )
+    db.commit()
+    db.refresh(run)
+    return done
+
+
+def take_twin(db: Session, *, run_id: int) -> bool:
+    """QUEUED → RUNNING for a twin run (executed by the server, no station); False when another
+    pass or process took it."""
+    now = utcnow()
+    moved = _changed(
+        db,
+        update(Run)
+        .where(
+            Run.id == run_id, Run.status == RunStatus.QUEUED, Run.twin_of_station_id.is_not(None)
+        )
+        .values(status=RunStatus.RUNNING, assigned_at=now, started_at=now, simulated=True),
+    )
+    db.commit()
+    return bool(moved)
+
+
+def finish_twin(
+    db: Session,
+    *,
+    run_id: int,
+    outcome: str,
+    reason: str | None,
+    names: list[str],
+    columns: FloatArray,
+    interrupted: str | None = None,
+) -> bool:
+    """RUNNING → the outcome's status for a twin run, storing its complete log; ``interrupted``
+    (a reason) ends it interrupted instead (the server stopped mid-simulation)."""
+    run = db.get(Run, run_id, with_for_update=True)
+    if run is None or run.status != RunStatus.RUNNING or run.twin_of_station_id is None:
+        db.rollback()
+        return False
+    status = outcome_status(outcome, cancel_requested=run.cancel_requested_at is not None)
+    if interrupted is not None:
+        status, reason = RunStatus.INTERRUPTED, interrupted
+    _store(db, run=run, names=names, columns=columns, complete=True)
+    run.status, run.status_reason, run.finished_at = status, reason, utcnow()
+    db.commit()
+    return True

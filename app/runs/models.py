@@ -87,6 +87,8 @@ class Run(Base):
     assigned_at: Mapped[datetime | None] = mapped_column(UtcDateTime, nullable=True)
     started_at: Mapped[datetime | None] = mapped_column(UtcDateTime, nullable=True)
     finished_at: Mapped[datetime | None] = mapped_column(UtcDateTime, nullable=True)
+    cancel_requested_at: Mapped[datetime | None] = mapped_column(UtcDateTime, nullable=True)
+    """When someone asked to stop the run (its owner, or an instructor's abort)."""
     n_samples: Mapped[int] = mapped_column(Integer, default=0)
 
 

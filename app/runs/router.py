@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from typing import Annotated, Literal
 
-from fastapi import APIRouter, Query, Request, Response, status
+from fastapi import APIRouter, Query, Response, status
 from fastapi.responses import JSONResponse, PlainTextResponse
 
 from app.core.deps import CurrentUser, SessionDep, SettingsDep
@@ -14,22 +14,23 @@ from app.core.openapi_errors import ErrorReply, errors
 from app.runs import cancel, capacity, export, service, storage
 from app.runs.models import ACTIVE, Run, RunPurpose, RunStatus
 from app.runs.schemas import RunCreate, RunRead
+from app.services import Services, ServicesDep
 
 router = APIRouter(prefix="/api/v1/runs", tags=["runs"])
 
 
-def _reads(request: Request, db: SessionDep, runs: list[Run]) -> list[RunRead]:
-    timeout_s = request.app.state.settings.agent_timeout_s
+def _reads(services: Services, db: SessionDep, runs: list[Run]) -> list[RunRead]:
+    timeout_s = services.settings.agent_timeout_s
     found = service.estimates_for(db, runs=runs, timeout_s=timeout_s)
     return [service.to_read(db, run=run, estimate=found.get(run.id)) for run in runs]
 
 
-def _read(request: Request, db: SessionDep, run: Run) -> RunRead:
-    return _reads(request, db, [run])[0]
+def _read(services: Services, db: SessionDep, run: Run) -> RunRead:
+    return _reads(services, db, [run])[0]
 
 
-def _wake_dispatcher(request: Request) -> None:
-    request.app.state.loop.call_soon_threadsafe(request.app.state.dispatcher.wake)
+def _wake_dispatcher(services: Services) -> None:
+    services.call_soon(services.wake)
 
 
 @router.post(
@@ -44,20 +45,19 @@ def _wake_dispatcher(request: Request) -> None:
     },
 )
 def create_run(
-    body: RunCreate, request: Request, db: SessionDep, settings: SettingsDep, user: CurrentUser
+    body: RunCreate, services: ServicesDep, db: SessionDep, settings: SettingsDep, user: CurrentUser
 ) -> RunRead:
     """Queue an experiment; it starts on the first idle station it may use."""
-    declared = capacity.declared_max_samples(request.app.state.agents)
+    declared = capacity.declared_max_samples(db)
     run = service.create(db, user=user, body=body, settings=settings, declared=declared)
     db.commit()
-    _wake_dispatcher(request)
-    request.app.state.loop.call_soon_threadsafe(request.app.state.twins.wake)
-    return _read(request, db, run)
+    _wake_dispatcher(services)
+    return _read(services, db, run)
 
 
 @router.get("", response_model=list[RunRead])
 def read_runs(
-    request: Request,
+    services: ServicesDep,
     db: SessionDep,
     user: CurrentUser,
     status_filter: Annotated[RunStatus | None, Query(alias="status")] = None,
@@ -76,24 +76,24 @@ def read_runs(
         offset=offset,
         purpose=purpose,
     )
-    return _reads(request, db, found)
+    return _reads(services, db, found)
 
 
 @router.get("/{run_id}", response_model=RunRead)
-def read_run(run_id: Id, request: Request, db: SessionDep, user: CurrentUser) -> RunRead:
+def read_run(run_id: Id, services: ServicesDep, db: SessionDep, user: CurrentUser) -> RunRead:
     """One run with its status and queue position."""
-    return _read(request, db, service.get_visible(db, user=user, run_id=run_id))
+    return _read(services, db, service.get_visible(db, user=user, run_id=run_id))
 
 
 @router.post("/{run_id}/cancel", response_model=RunRead, responses=errors(409))
-def cancel_run(run_id: Id, request: Request, db: SessionDep, user: CurrentUser) -> RunRead:
+def cancel_run(run_id: Id, services: ServicesDep, db: SessionDep, user: CurrentUser) -> RunRead:
     """Cancel a queued run at once, or ask its station to stop it (motor stopped, data kept)."""
     run = service.get_visible(db, user=user, run_id=run_id)
     if run.status not in ACTIVE:
         raise Conflict(f"run {run_id} is already {run.status}")
-    cancel.request_cancel(db, run=run, state=request.app.state)
-    _wake_dispatcher(request)
-    return _read(request, db, run)
+    cancel.request_cancel(db, run=run, services=services)
+    _wake_dispatcher(services)
+    return _read(services, db, run)
 
 
 @router.get(

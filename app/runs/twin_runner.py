@@ -1,12 +1,14 @@
 """Executing simulated-twin runs on the server, off the event loop and bounded.
 
-One ``TwinRunner`` per server process. It claims queued twin runs (compare-and-set, oldest
-first) while fewer than ``twin_max_concurrent`` execute, and runs each in a worker thread with
+The lab's leader process runs the one ``TwinRunner`` (``app.scheduling.leader``), so
+``twin_max_concurrent`` holds for the whole lab. It claims queued twin runs (compare-and-set,
+oldest first) while fewer than that execute, and runs each in a worker thread with
 its own small event loop, on a :class:`~hardware.station.sim_device.SimDevice` holding the
 twin's plant: the same device code as a simulated station, so the log equals
-``hardware.sim.loop.simulate`` of the spec and plant. Live batches go to the hub as the same
-binary frames an agent sends (the pages' live plot works unchanged); the complete log is stored
-like a station's, and the viewers get the end message.
+``hardware.sim.loop.simulate`` of the spec and plant. Live batches go to ``LiveRuns`` as the same
+binary frames an agent sends (the pages' live plot works unchanged, on any process); the
+complete log is stored like a station's, and the transition's event ends the viewers' stream.
+A cancel from any process reaches it on the bus channel ``twin-cancel``.
 """
 
 from __future__ import annotations
@@ -15,20 +17,19 @@ import asyncio
 import contextlib
 import logging
 from dataclasses import dataclass, field
-from typing import Any, cast
 
-from sqlalchemy import CursorResult, select, update
+from sqlalchemy import select
 from sqlalchemy.orm import Session, sessionmaker
 from starlette.concurrency import run_in_threadpool
 
-from app.core.db import utcnow
 from app.core.settings import Settings
-from app.realtime.hub import Hub
-from app.runs import storage, twin
-from app.runs.lifecycle import outcome_status
-from app.runs.models import Run, RunData, RunStatus
+from app.realtime.bus import EventBus, Unsubscribe
+from app.realtime.live import LiveRuns
+from app.runs import lifecycle, twin
+from app.runs.events import RunChanged
+from app.runs.models import Run, RunStatus
 from app.runs.schemas import TwinRead
-from app.scheduling.dispatcher import end_message
+from app.runs.transitions import Transitions
 from hardware.control.spec import RunSpec, spec_from_dict
 from hardware.station import messages
 from hardware.station.device import RunResult, SampleBatch
@@ -51,8 +52,18 @@ class _Job:
 class TwinRunner:
     """Claims and executes twin runs; :meth:`wake` after a twin run is queued."""
 
-    def __init__(self, *, sessions: sessionmaker[Session], hub: Hub, settings: Settings) -> None:
-        self.sessions, self.hub, self.settings = sessions, hub, settings
+    def __init__(
+        self,
+        *,
+        sessions: sessionmaker[Session],
+        live: LiveRuns,
+        transitions: Transitions,
+        bus: EventBus,
+        settings: Settings,
+    ) -> None:
+        self.sessions, self.live, self.settings = sessions, live, settings
+        self.transitions, self.bus = transitions, bus
+        self._unsubscribe: Unsubscribe | None = None
         self._jobs: dict[int, _Job] = {}
         self._tasks: set[asyncio.Task[None]] = set()
         self._wake = asyncio.Event()
@@ -60,11 +71,21 @@ class TwinRunner:
         self._stopping = False
         self._loop: asyncio.AbstractEventLoop | None = None
 
-    def start(self) -> None:
-        """Start claiming (idempotent)."""
+    async def start(self) -> None:
+        """Start claiming, and hearing cancels (idempotent)."""
         if self._task is None:
+            self._stopping = False
             self._loop = asyncio.get_running_loop()
+            self._unsubscribe = await self.bus.subscribe("twin-cancel", self._on_cancel)
             self._task = asyncio.create_task(self._run(), name="twin-runner")
+
+    def _on_cancel(self, body: bytes) -> None:
+        with contextlib.suppress(ValueError):
+            self.cancel(int(body))
+
+    async def request_cancel(self, run_id: int) -> None:
+        """Stop a twin run executing on whichever process leads (see :meth:`cancel`)."""
+        await self.bus.publish("twin-cancel", str(run_id).encode())
 
     async def stop(self) -> None:
         """Stop claiming; end the runs executing (stored ``interrupted``) and wait for them."""
@@ -74,6 +95,9 @@ class TwinRunner:
         self._wake.set()
         await self._task
         self._task = None
+        if self._unsubscribe is not None:
+            await self._unsubscribe()
+            self._unsubscribe = None
         for job in self._jobs.values():
             job.shutdown = True
             self._cancel_job(job)
@@ -115,7 +139,7 @@ class TwinRunner:
         for run_id, spec, model in claimed:
             job = _Job(run_id)
             self._jobs[run_id] = job
-            self.hub.notify(run_id, messages.encode({"type": "status", "status": "running"}))
+            self.transitions.emit(RunChanged(run_id, RunStatus.RUNNING, None, None, 0))
             task = asyncio.create_task(self._execute(job, spec, model))
             self._tasks.add(task)
             task.add_done_callback(self._tasks.discard)
@@ -132,7 +156,7 @@ class TwinRunner:
             claimed = []
             for run in queued:
                 model = twin.stored_twin(run.request)
-                if model is None or not _take(db, run.id):
+                if model is None or not lifecycle.take_twin(db, run_id=run.id):
                     continue
                 claimed.append((run.id, spec_from_dict(run.spec), model))
                 if len(claimed) == limit:
@@ -149,8 +173,7 @@ class TwinRunner:
             run = await run_in_threadpool(self._store, job, result)
         finally:
             self._jobs.pop(job.run_id, None)  # the slot is free once the result is stored
-        self.hub.end(job.run_id, end_message(run))
-        self.wake()
+        self.transitions.emit_run(run)
 
     def _simulate(self, job: _Job, spec: RunSpec, model: TwinRead) -> RunResult:
         """Worker thread: the run on a SimDevice in this thread's own event loop."""
@@ -175,7 +198,7 @@ class TwinRunner:
         )
         job.seq += 1
         if self._loop is not None:
-            self._loop.call_soon_threadsafe(self.hub.publish, job.run_id, frame)
+            self._loop.call_soon_threadsafe(self.live.publish, job.run_id, frame)
 
     def _cancel_job(self, job: _Job) -> None:
         loop = job.loop
@@ -186,36 +209,17 @@ class TwinRunner:
                 loop.call_soon_threadsafe(job.cancel.set)
 
     def _store(self, job: _Job, result: RunResult) -> Run | None:
+        """The result stored (the run's transition); the run if it moved, else None."""
+        names = list(messages.LOG_COLUMNS)
+        names += [f"x{i}" for i in range(result.columns.shape[0] - len(names))]
         with self.sessions() as db:
-            run = db.get(Run, job.run_id, with_for_update=True)
-            if run is None or run.status != RunStatus.RUNNING:
-                db.rollback()
-                return run
-            status = outcome_status(result.outcome, result.reason)
-            reason: str | None = result.reason
-            if job.shutdown:
-                status, reason = RunStatus.INTERRUPTED, SHUTDOWN_REASON
-            names = list(messages.LOG_COLUMNS)
-            names += [f"x{i}" for i in range(result.columns.shape[0] - len(names))]
-            existing = db.get(RunData, run.id)
-            if existing is not None:
-                db.delete(existing)
-                db.flush()
-            db.add(storage.pack(run_id=run.id, names=names, columns=result.columns, complete=True))
-            run.n_samples = int(result.columns.shape[1])
-            run.status, run.status_reason, run.finished_at = status, reason, utcnow()
-            db.commit()
-            return run
-
-
-def _take(db: Session, run_id: int) -> bool:
-    """QUEUED → RUNNING for a twin run, atomically; False when another process took it."""
-    now = utcnow()
-    statement = (
-        update(Run)
-        .where(Run.id == run_id, Run.status == RunStatus.QUEUED)
-        .values(status=RunStatus.RUNNING, assigned_at=now, started_at=now, simulated=True)
-    )
-    taken = bool(cast("CursorResult[Any]", db.execute(statement)).rowcount)
-    db.commit()
-    return taken
+            moved = lifecycle.finish_twin(
+                db,
+                run_id=job.run_id,
+                outcome=result.outcome,
+                reason=result.reason,
+                names=names,
+                columns=result.columns,
+                interrupted=SHUTDOWN_REASON if job.shutdown else None,
+            )
+            return db.get(Run, job.run_id) if moved else None

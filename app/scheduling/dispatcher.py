@@ -1,8 +1,13 @@
 """Dispatch queued runs to idle stations, and the watchdog that keeps no run stuck.
 
-One ``Dispatcher`` per server process. It wakes on every event that can free a station or add
-a run (submission, agent hello, result, disconnect) and once per ``dispatch_interval_s``.
-Database work runs in worker threads; claims are compare-and-set (see ``runs.lifecycle``).
+The lab's leader process runs the one ``Dispatcher`` (``app.scheduling.leader``): it sees every
+station through the database (which agents are connected to some process and hold no run),
+sends each claim to the process holding the station's agent over the station's control channel
+(``app.realtime.control``), is the only watchdog, and computes the queue forecast once per pass
+for every process's viewers. It wakes on every event that can free a station or add a run
+(submission, agent hello, result, disconnect — from any process, over the bus) and once per
+``dispatch_interval_s``. Database work runs in worker threads; claims are compare-and-set (see
+``runs.lifecycle``).
 """
 
 from __future__ import annotations
@@ -10,6 +15,7 @@ from __future__ import annotations
 import asyncio
 import contextlib
 import logging
+import time
 from dataclasses import dataclass
 from datetime import timedelta
 from typing import Any
@@ -20,18 +26,19 @@ from starlette.concurrency import run_in_threadpool
 
 from app.core.db import utcnow
 from app.core.settings import Settings
-from app.realtime.agents import AgentConnection, AgentRegistry
-from app.realtime.hub import Hub
-from app.realtime.partial import assemble
+from app.realtime import agent_db
+from app.realtime.control import Request, StationControl
+from app.realtime.live import LiveRuns
 from app.runs import lifecycle
+from app.runs.events import RunChanged
 from app.runs.models import Run, RunStatus
+from app.runs.transitions import Transitions
 from app.scheduling import policy, queue_state, system_runs
 from app.scheduling.queue_push import QueueNotifier
-from app.stations import calibration
 from app.stations.models import Station
-from hardware.station import messages
 
 log = logging.getLogger(__name__)
+GONE = "station went away before the start"
 
 
 @dataclass(frozen=True)
@@ -43,20 +50,6 @@ class Assignment:
     spec: dict[str, Any]
 
 
-def end_message(run: Run | None) -> str:
-    """The text message that tells viewers a run is over."""
-    if run is None:
-        return messages.encode({"type": "end", "status": "unknown"})
-    return messages.encode(
-        {
-            "type": "end",
-            "status": run.status,
-            "reason": run.status_reason,
-            "n_samples": run.n_samples,
-        }
-    )
-
-
 class Dispatcher:
     """Assigns runs, reacts to agents coming and going, and times out stuck runs."""
 
@@ -64,20 +57,26 @@ class Dispatcher:
         self,
         *,
         sessions: sessionmaker[Session],
-        registry: AgentRegistry,
-        hub: Hub,
+        control: StationControl,
+        transitions: Transitions,
+        live: LiveRuns,
         settings: Settings,
     ) -> None:
-        self.sessions, self.registry, self.hub, self.settings = sessions, registry, hub, settings
+        self.sessions, self.control, self.settings = sessions, control, settings
+        self.transitions = transitions
         self._wake = asyncio.Event()
         self._task: asyncio.Task[None] | None = None
-        self._sends: set[asyncio.Task[bool]] = set()
         self._stopping = False
-        self.queue = QueueNotifier(sessions=sessions, hub=hub, timeout_s=settings.agent_timeout_s)
+        self._unreachable: dict[int, tuple[str, float]] = {}
+        """Station → (its connection, until when) after a claim no process took: the station's
+        row says online but its process is gone (killed); skipped until it reconnects or times
+        out."""
+        self.queue = QueueNotifier(sessions=sessions, live=live, timeout_s=settings.agent_timeout_s)
 
     def start(self) -> None:
         """Start the background loop (idempotent)."""
         if self._task is None:
+            self._stopping = False
             self._task = asyncio.create_task(self._loop(), name="dispatcher")
 
     async def stop(self) -> None:
@@ -123,30 +122,45 @@ class Dispatcher:
 
     async def dispatch_once(self) -> int:
         """Assign queued runs to idle connected stations; returns how many were sent."""
-        idle = self.registry.idle_station_ids()
+        idle = await run_in_threadpool(self._idle)
         if not idle:
             return 0
         claimed, lost = await run_in_threadpool(self._claim, idle)
         if lost:
             self.wake()  # a run or station was taken meanwhile: look again with fresh rows
-        sent = 0
         for item in claimed:
-            conn = self.registry.get(item.station_id)
-            if conn is not None:
-                conn.run_id = item.run_id
+            self.transitions.emit(
+                RunChanged(item.run_id, RunStatus.ASSIGNED, item.station_id, None, 0)
+            )
+        sent = 0
         for item in claimed:
             sent += await self._send_assignment(item)
         return sent
 
+    def _idle(self) -> set[int]:
+        """Stations whose agent is connected to some process and that hold no run, less those
+        whose process did not answer (until their connection changes or times out)."""
+        idle = agent_db.idle(self.sessions, timeout_s=self.settings.agent_timeout_s)
+        now = time.monotonic()
+        for station_id, (connection, until) in list(self._unreachable.items()):
+            if idle.get(station_id) != connection or now >= until:
+                del self._unreachable[station_id]
+        return set(idle) - set(self._unreachable)
+
     async def _send_assignment(self, item: Assignment) -> int:
-        conn = self.registry.get(item.station_id)
-        message = {"type": "run.assign", "run_id": item.run_id, "spec": item.spec}
-        if conn is not None and await conn.send(message):
-            self.hub.notify(item.run_id, messages.encode({"type": "status", "status": "assigned"}))
+        request = Request("assign", run_id=item.run_id, spec=item.spec)
+        if await self.control.send(item.station_id, request):
             return 1
-        gone = "station went away before the start"
-        await run_in_threadpool(self._requeue, item.run_id, gone, item.station_id)
+        await self.transitions.requeue(run_id=item.run_id, reason=GONE, station_id=item.station_id)
+        connection = await run_in_threadpool(self._connection_of, item.station_id)
+        if connection is not None:
+            until = time.monotonic() + self.settings.agent_timeout_s
+            self._unreachable[item.station_id] = (connection, until)
         return 0
+
+    def _connection_of(self, station_id: int) -> str | None:
+        with self.sessions() as db:
+            return db.scalar(select(Station.connection_id).where(Station.id == station_id))
 
     def _claim(self, idle: set[int]) -> tuple[list[Assignment], bool]:
         """Claim what the queue policy picks for the idle stations: (claims, whether a claim
@@ -190,93 +204,34 @@ class Dispatcher:
         spec = db.scalar(select(Run.spec).where(Run.id == run_id))
         return spec if spec is not None else {}
 
-    def _requeue(self, run_id: int, reason: str, station_id: int | None = None) -> None:
-        with self.sessions() as db:
-            lifecycle.requeue(db, run_id=run_id, station_id=station_id, reason=reason)
-
-    def interrupt_live(self, run_id: int, reason: str, station_id: int | None = None) -> Run | None:
-        """Interrupt a run, storing the live samples received so far (worker thread).
-
-        Only while the run is ``station_id``'s (None: the watchdog, for any station). A
-        calibrated station that lost a run is faulted until a health check passes (when
-        health checks are on).
-        """
-        names, columns = assemble(self.hub.live_frames(run_id))
-        checks = self.settings.health_interval_s > 0
-        then = calibration.on_lost if checks else calibration.on_finished
-        with self.sessions() as db:
-            lifecycle.interrupt(
-                db,
-                run_id=run_id,
-                station_id=station_id,
-                reason=reason,
-                partial=(names, columns),
-                then=then,
-            )
-            return db.get(Run, run_id)
-
-    async def agent_lost(self, conn: AgentConnection) -> None:
-        """The agent's connection ended: requeue a run it never started, interrupt a live one."""
-        run_id, station_id = conn.run_id, conn.station_id
-        conn.run_id = None
-        if run_id is not None:
-            reason = "station disconnected during the run"
-            before = "station disconnected before start"
-            await run_in_threadpool(self._requeue, run_id, before, station_id)
-            run = await run_in_threadpool(self.interrupt_live, run_id, reason, station_id)
-            if run is not None and run.status != RunStatus.QUEUED:
-                self.hub.end(run_id, end_message(run))
-        self.wake()
-
-    async def reconcile(self, conn: AgentConnection, *, pending: set[int]) -> None:
-        """After a hello: a run the station held that its agent neither runs nor has a result
-        for was lost with it (the agent restarted): requeue it if it never started, else
-        interrupt it."""
-        held = await run_in_threadpool(self._held_run, conn.station_id)
-        if held is None or held == conn.run_id or held in pending:
-            return
-        reason = "the station restarted and lost the run"
-        await run_in_threadpool(self._requeue, held, reason, conn.station_id)
-        run = await run_in_threadpool(self.interrupt_live, held, reason, conn.station_id)
-        if run is not None and run.status != RunStatus.QUEUED:
-            self.hub.end(held, end_message(run))
-
-    def _held_run(self, station_id: int) -> int | None:
-        with self.sessions() as db:
-            station = db.get(Station, station_id)
-            return station.current_run_id if station else None
-
     async def watchdog_once(self) -> None:
-        """Requeue runs assigned too long ago; interrupt runs far past their duration."""
+        """Requeue runs assigned too long ago; interrupt runs far past their duration; their
+        stations' agents are told to drop them."""
         stale_assigned, overdue = await run_in_threadpool(self._find_stuck)
-        for run_id in stale_assigned:
-            await run_in_threadpool(self._requeue, run_id, "station did not start the run")
-            self._forget(run_id)
-        for run_id in overdue:
-            run = await run_in_threadpool(
-                self.interrupt_live, run_id, "no result from the station in time"
-            )
-            self._forget(run_id)
-            self.hub.end(run_id, end_message(run))
+        for run_id, station_id in stale_assigned:
+            reason = "station did not start the run"
+            if await self.transitions.requeue(run_id=run_id, reason=reason, station_id=None):
+                await self._forget(station_id, run_id)
+        for run_id, station_id in overdue:
+            reason = "no result from the station in time"
+            await self.transitions.interrupt(run_id=run_id, reason=reason, station_id=None)
+            await self._forget(station_id, run_id)
 
-    def _forget(self, run_id: int) -> None:
-        for station_id in self.registry.station_ids():
-            conn = self.registry.get(station_id)
-            if conn is not None and conn.run_id == run_id:
-                conn.run_id = None
-                task = asyncio.create_task(conn.send({"type": "run.cancel", "run_id": run_id}))
-                self._sends.add(task)
-                task.add_done_callback(self._sends.discard)
+    async def _forget(self, station_id: int | None, run_id: int) -> None:
+        if station_id is not None:
+            await self.control.send(station_id, Request("forget", run_id=run_id))
 
-    def _find_stuck(self) -> tuple[list[int], list[int]]:
+    def _find_stuck(self) -> tuple[list[tuple[int, int | None]], list[tuple[int, int | None]]]:
         now = utcnow()
         with self.sessions() as db:
             assigned = db.scalars(select(Run).where(Run.status == RunStatus.ASSIGNED)).all()
             running = db.scalars(select(Run).where(Run.status == RunStatus.RUNNING)).all()
         limit = timedelta(seconds=self.settings.assign_timeout_s)
-        stale = [r.id for r in assigned if r.assigned_at and now - r.assigned_at > limit]
+        stale = [
+            (r.id, r.station_id) for r in assigned if r.assigned_at and now - r.assigned_at > limit
+        ]
         overdue = [
-            r.id
+            (r.id, r.station_id)
             for r in running
             if r.started_at
             and now - r.started_at > timedelta(seconds=r.duration_s + self.settings.run_grace_s)

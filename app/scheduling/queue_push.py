@@ -2,11 +2,14 @@
 
 from __future__ import annotations
 
+from collections.abc import Callable
+
 from sqlalchemy.orm import Session, sessionmaker
 from starlette.concurrency import run_in_threadpool
 
 from app.core.db import utcnow
 from app.realtime.hub import Hub
+from app.realtime.live import LiveRuns
 from app.scheduling import queue_state
 from app.scheduling.forecast import Estimate
 from hardware.station import messages
@@ -37,29 +40,47 @@ def _moved(old: Estimate | None, new: Estimate) -> bool:
 
 
 class QueueNotifier:
-    """After every dispatcher pass, tells each watched queued run where it now stands.
+    """After every dispatcher pass, tells each queued run's viewers where it now stands.
 
-    Only runs with viewers in this process are computed for, and a viewer hears a new message
-    only when its position changed or its start estimate moved by ``ETA_STEP_S`` or more.
+    The leader computes the forecast once per pass for every queued run and sends what changed
+    (a position, or a start estimate moved by ``ETA_STEP_S`` or more) to every process
+    (``LiveRuns.queue``); each process hands it to its own viewers of those runs
+    (:func:`relay`). In one process, nothing is computed while nobody watches a queued run.
     """
 
-    def __init__(self, *, sessions: sessionmaker[Session], hub: Hub, timeout_s: float) -> None:
-        self.sessions, self.hub, self.timeout_s = sessions, hub, timeout_s
+    def __init__(
+        self, *, sessions: sessionmaker[Session], live: LiveRuns, timeout_s: float
+    ) -> None:
+        self.sessions, self.live, self.timeout_s = sessions, live, timeout_s
         self._sent: dict[int, Estimate] = {}
 
     async def publish(self) -> None:
-        """Recompute the queue forecast if anyone watches a run, and push what changed."""
-        watched = self.hub.watched_run_ids()
-        self._sent = {k: v for k, v in self._sent.items() if k in watched}
-        if not watched:
+        """Recompute the queue forecast and send what changed."""
+        if not self.live.shared and not self.live.hub.watched_run_ids():
+            self._sent = {}
             return
         found = await run_in_threadpool(self._estimates)
-        for run_id in watched & found.keys():
-            estimate = found[run_id]
+        self._sent = {k: v for k, v in self._sent.items() if k in found}
+        changed: dict[int, str] = {}
+        for run_id, estimate in found.items():
             if _moved(self._sent.get(run_id), estimate):
                 self._sent[run_id] = estimate
-                self.hub.notify(run_id, queue_message(estimate))
+                changed[run_id] = queue_message(estimate)
+        if changed:
+            self.live.queue(changed)
 
     def _estimates(self) -> dict[int, Estimate]:
         with self.sessions() as db:
             return queue_state.estimates(db, now=utcnow(), timeout_s=self.timeout_s)
+
+
+def relay(hub: Hub) -> Callable[[dict[int, str]], None]:
+    """The listener that gives a process's viewers of queued runs their forecast messages."""
+
+    def tell(messages_by_run: dict[int, str]) -> None:
+        watched = hub.watched_run_ids()
+        for run_id, message in messages_by_run.items():
+            if run_id in watched:
+                hub.notify(run_id, message)
+
+    return tell

@@ -24,7 +24,7 @@ from sqlalchemy.orm import Session
 from app.core.db import utcnow
 from app.core.errors import Conflict
 from app.labs.plant import PlantModel
-from app.runs import storage
+from app.runs import lifecycle, storage
 from app.runs.models import ACTIVE, Run, RunData, RunPurpose, RunStatus
 from app.stations import health
 from app.stations.models import Station, StationCalibration
@@ -105,9 +105,10 @@ def queue(
     pending = active_system_run(db, station_id=station.id)
     if _superseded(pending, purpose):
         assert pending is not None
-        pending.status, pending.finished_at = RunStatus.CANCELLED, utcnow()
-        pending.status_reason = "superseded by a calibration"
-        pending = None
+        if lifecycle.withdraw(db, run_id=pending.id, reason="superseded by a calibration"):
+            pending = None
+        else:  # it was claimed meanwhile: it holds the station now
+            db.refresh(pending)
     if pending is not None:
         raise Conflict(
             f"station {station.name} already has a {pending.purpose} run ({pending.id}, "

@@ -13,8 +13,8 @@ from __future__ import annotations
 import asyncio
 import contextlib
 import logging
+from collections.abc import Callable
 from datetime import datetime, timedelta
-from typing import Any
 
 from sqlalchemy import select
 from sqlalchemy.orm import Session, sessionmaker
@@ -22,6 +22,7 @@ from starlette.concurrency import run_in_threadpool
 
 from app.core.db import utcnow
 from app.core.settings import Settings
+from app.realtime import agent_db
 from app.runs.models import RunPurpose
 from app.stations import calibration
 from app.stations.models import Station
@@ -83,9 +84,10 @@ def queue_due_checks(
 class HealthMonitor:
     """Queues due health checks every tick and wakes the dispatcher for them."""
 
-    def __init__(self, *, state: Any) -> None:
-        self.state = state
-        self.settings: Settings = state.settings
+    def __init__(
+        self, *, sessions: sessionmaker[Session], settings: Settings, wake: Callable[[], None]
+    ) -> None:
+        self.sessions, self.settings, self._wake_dispatcher = sessions, settings, wake
         self._wake = asyncio.Event()
         self._task: asyncio.Task[None] | None = None
         self._stopping = False
@@ -99,6 +101,7 @@ class HealthMonitor:
     def start(self) -> None:
         """Start the task, unless health checks are disabled (idempotent)."""
         if self._task is None and self.settings.health_interval_s > 0:
+            self._stopping = False
             self._task = asyncio.create_task(self._loop(), name="health-monitor")
 
     async def stop(self) -> None:
@@ -111,15 +114,17 @@ class HealthMonitor:
 
     async def check_once(self) -> list[int]:
         """Queue the due checks now; returns the new health runs' ids."""
-        connected = self.state.agents.idle_station_ids()
-        if not connected:
+        idle = await run_in_threadpool(
+            agent_db.idle, self.sessions, timeout_s=self.settings.agent_timeout_s
+        )
+        if not idle:
             return []
         run_ids: list[int] = await run_in_threadpool(
-            queue_due_checks, self.state.sessions, connected=connected, settings=self.settings
+            queue_due_checks, self.sessions, connected=set(idle), settings=self.settings
         )
         if run_ids:
             log.info("health checks queued: runs %s", run_ids)
-            self.state.dispatcher.wake()
+            self._wake_dispatcher()
         return run_ids
 
     async def _loop(self) -> None:

@@ -13,9 +13,10 @@ from app.core.db import Base, UtcDateTime, utcnow
 class Station(Base):
     """A station; its agent authenticates with a token whose SHA-256 is stored here.
 
-    Connection state (``online``, ``last_seen_at``) is kept in the database so that every server
-    process derives the same status. ``in_maintenance`` (with the instructor's
-    ``maintenance_reason``) and ``fault_reason`` take a station out of dispatch.
+    Connection state (``online``, ``connection_id``, ``server_id``, ``last_seen_at``) is kept
+    in the database so that every server process derives the same status. ``in_maintenance``
+    (with the instructor's ``maintenance_reason``) and ``fault_reason`` take a station out of
+    dispatch.
     """
 
     __tablename__ = "stations"
@@ -30,6 +31,10 @@ class Station(Base):
     fault_reason: Mapped[str | None] = mapped_column(String(500), nullable=True)
     online: Mapped[bool] = mapped_column(Boolean, default=False)
     connection_id: Mapped[str | None] = mapped_column(String(64), nullable=True)
+    server_id: Mapped[str | None] = mapped_column(String(100), nullable=True)
+    """The server process holding the agent's connection (``NXTLAB_SERVER_ID``)."""
+    max_log_samples: Mapped[int | None] = mapped_column(Integer, nullable=True)
+    """The log length the connected agent declared it can keep (its hello's capabilities)."""
     last_seen_at: Mapped[datetime | None] = mapped_column(UtcDateTime, nullable=True)
     battery_mv: Mapped[int | None] = mapped_column(Integer, nullable=True)
     firmware: Mapped[str | None] = mapped_column(String(64), nullable=True)

@@ -13,8 +13,11 @@ from app.core.deps import CurrentUser, SessionDep, SettingsDep, StaffUser
 from app.core.errors import Conflict
 from app.core.inputs import Id
 from app.core.openapi_errors import errors
+from app.realtime.control import OFFLINE
+from app.realtime.control import Request as ControlRequest
 from app.runs import cancel
 from app.runs.models import Run, RunPurpose
+from app.services import services_of
 from app.stations import calibration, service
 from app.stations.models import Station
 from app.stations.schemas import (
@@ -27,7 +30,6 @@ from app.stations.schemas import (
     StationMaintenance,
     StationRead,
 )
-from hardware.station import messages
 
 router = APIRouter(prefix="/api/v1/stations", tags=["stations"])
 NO_REPLY: dict[int | str, dict[str, Any]] = {
@@ -99,7 +101,8 @@ def check_station_health(
 
 def _queued(request: Request, db: Session, run_id: int, station: Station) -> CalibrationQueued:
     db.commit()
-    request.app.state.loop.call_soon_threadsafe(request.app.state.dispatcher.wake)
+    services = services_of(request.app)
+    services.call_soon(services.wake)
     run = db.get(Run, run_id)
     assert run is not None
     return CalibrationQueued(
@@ -165,16 +168,16 @@ async def identify_station(
     """Make the station noticeable (instructors): a brick beeps. Waits ≤ identify_timeout_s for
     the agent's reply; 409 when no agent is connected, 504 when it does not answer in time."""
     name = await run_in_threadpool(_station_name, db, station_id)
-    conn = request.app.state.agents.get(station_id)
-    if conn is None or not conn.ready:
+    control = services_of(request.app).control
+    reply = await control.ask(station_id, ControlRequest("identify"), settings.identify_timeout_s)
+    if reply is OFFLINE:
         raise Conflict(f"station {name} is offline: no agent is connected to identify it")
-    reply = await conn.identify(settings.identify_timeout_s)
-    if reply is None:
-        detail = f"no reply from the agent within {settings.identify_timeout_s:g} s"
-        return JSONResponse({"ok": False, "detail": detail}, status_code=504)
-    detail = reply.get("detail")
+    if reply is None or not reply:
+        late = f"no reply from the agent within {settings.identify_timeout_s:g} s"
+        return JSONResponse({"ok": False, "detail": late}, status_code=504)
+    said = reply.get("detail")
     return StationIdentified(
-        ok=reply.get("ok") is True, detail=None if detail is None else str(detail)[:500]
+        ok=reply.get("ok") is True, detail=None if said is None else str(said)[:500]
     )
 
 
@@ -186,7 +189,7 @@ def abort_station_run(
     stops the motor and the samples so far are kept. 409 when the station holds no run."""
     station = service.get(db, station_id=station_id)
     run = service.current_run(db, station=station)
-    cancel.request_cancel(db, run=run, state=request.app.state)
+    cancel.request_cancel(db, run=run, services=services_of(request.app))
     return StationAborted(run_id=run.id, status=run.status)
 
 
@@ -198,8 +201,6 @@ def _station_name(db: Session, station_id: int) -> str:
 
 def _stations_changed(request: Request) -> None:
     """Tell the lab wall, and let the dispatcher look again (a returned station is free)."""
-    state = request.app.state
-    state.loop.call_soon_threadsafe(
-        state.hub.stations_changed, messages.encode({"type": "stations.changed"})
-    )
-    state.loop.call_soon_threadsafe(state.dispatcher.wake)
+    services = services_of(request.app)
+    services.call_soon(services.live.stations_changed)
+    services.call_soon(services.wake)

@@ -10,6 +10,7 @@ from fastapi.responses import HTMLResponse, RedirectResponse, Response
 
 from app.core.deps import SessionDep, SettingsDep
 from app.core.security import csrf_matches, new_csrf_token
+from app.services import services_of
 from app.users import browser_sessions
 from app.users import service as users
 from app.users.login import TooManyFailedLogins, log_in
@@ -27,7 +28,7 @@ def _csrf(request: Request) -> str:
 
 
 def _page(request: Request, name: str, user: User | None, **context: Any) -> HTMLResponse:
-    templates = request.app.state.templates
+    templates = services_of(request.app).templates
     values = {"user": user, "csrf_token": _csrf(request), **context}
     response: HTMLResponse = templates.TemplateResponse(request, name, values)
     return response

@@ -11,6 +11,7 @@ from sqlalchemy.orm import Session
 
 from app.core.errors import Forbidden, NotFound
 from app.courses import access
+from app.services import services_of
 from app.users import service as users
 from app.users.models import Role, User
 from tests.support.factories import Lab
@@ -21,9 +22,9 @@ from tests.support.people import People, make_people
 def db(app: FastAPI, lab: Lab) -> Iterator[Session]:
     """A session on the app's database; the engine is disposed after (no server runs here to
     dispose of it, and PostgreSQL connections must not be left to the garbage collector)."""
-    with app.state.sessions() as session:
+    with services_of(app).sessions() as session:
         yield session
-    app.state.engine.dispose()
+    services_of(app).engine.dispose()
 
 
 @pytest.fixture

@@ -6,6 +6,7 @@ from __future__ import annotations
 import asyncio
 import contextlib
 import json
+import time
 from typing import Any
 
 import httpx
@@ -13,11 +14,14 @@ import numpy as np
 from websockets.asyncio.client import ClientConnection, connect
 from websockets.exceptions import ConnectionClosed
 
+from app.runs import capacity
+from app.services import services_of
 from hardware.station.agent import StationConfig
 from hardware.station.frames import encode_frame
 from tests.support.api import bearer, read_run, wait_for_run
 from tests.support.factories import PULSE_RUN, Lab
 from tests.support.live import Agents, LiveServer, serve, settings_for, wait_online
+from tests.support.patience import patient
 
 HELLO: dict[str, Any] = {"type": "hello", "protocol": 1, "pending_results": []}
 FAKE = [[0.0], [1.0], [12345.0], [1.0]]  # a sample no simulated run produces
@@ -309,25 +313,33 @@ def test_the_server_knows_what_each_connected_station_can_execute(
     lab_db: tuple[str, Lab],
 ) -> None:
     """The capabilities an agent declares in its hello are what the server reads for its
-    station while it is connected, and nothing once it has gone."""
+    station while it is connected (its log length recorded for every process), and nothing
+    once it has gone."""
     db_url, lab = lab_db
-    declared = {"max_order": 2, "min_ts_ms": 5, "references": ["step"], "max_log_samples": 20000}
+    declared = {"max_order": 2, "min_ts_ms": 5, "references": ["step"], "max_log_samples": 12345}
     with serve(settings_for(db_url)) as server:
-        registry = server.app.state.agents
+        services = services_of(server.app)
         sid = lab.station_ids["S01"]
 
-        async def scenario() -> Any:
+        def recorded() -> dict[int, int]:
+            with services.sessions() as db:
+                return capacity.declared_max_samples(db)
+
+        async def scenario() -> tuple[Any, dict[int, int]]:
             async with _agent(server, lab.station_tokens["S01"]) as ws:
                 await ws.send(json.dumps({**HELLO, "capabilities": declared}))
                 await _recv(ws, "welcome")
-                return registry.capabilities(sid)
+                conn = services.agents.get(sid)
+                assert conn is not None
+                return conn.capabilities, recorded()
 
-        seen = asyncio.run(scenario())
-        wait_until_gone = 50
-        while registry.capabilities(sid) is not None and wait_until_gone:
-            asyncio.run(asyncio.sleep(0.05))
-            wait_until_gone -= 1
-        after = registry.capabilities(sid)
+        seen, while_connected = asyncio.run(scenario())
+        deadline = time.monotonic() + patient(5)
+        while (services.agents.get(sid) is not None or sid in recorded()) and (
+            time.monotonic() < deadline
+        ):
+            time.sleep(0.05)
+        after = services.agents.get(sid), recorded()
     assert (seen.max_order, seen.min_ts_ms, seen.references) == (2, 5, ("step",))
-    assert seen.max_log_samples == 20000
-    assert after is None
+    assert seen.max_log_samples == 12345 and while_connected == {sid: 12345}
+    assert after == (None, {})

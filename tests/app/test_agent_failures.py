@@ -64,6 +64,7 @@ def test_a_run_the_station_never_starts_goes_back_to_the_queue(lab_db: tuple[str
     assert run["status_reason"] in {
         "station did not start the run",
         "station disconnected before start",
+        "station went away before the start",  # given again as its agent was leaving
     }
 
 

@@ -20,6 +20,7 @@ import numpy as np
 import pytest
 from websockets.asyncio.client import connect
 
+from app.services import services_of
 from hardware.sim.loop import simulate
 from hardware.sim.plant import NxtPlant
 from hardware.station.agent import StationConfig
@@ -81,7 +82,7 @@ def wait_live_samples(
 ) -> None:
     """Until the server has relayed ``n_frames`` live frames of the run."""
     deadline = time.monotonic() + patient(timeout_s)
-    while len(server.app.state.hub.live_frames(run_id)) < n_frames:
+    while len(services_of(server.app).hub.live_frames(run_id)) < n_frames:
         assert time.monotonic() < deadline, f"fewer than {n_frames} live frames of run {run_id}"
         time.sleep(0.02)
 

@@ -23,6 +23,7 @@ from app.core import security
 from app.core.security import LOGIN_COST, HashCost, configure_password_hashing
 from app.core.settings import Settings
 from app.main import create_app
+from app.services import services_of
 from app.users import service as users
 from app.users.models import Role, User
 from tests.support.factories import make_lab
@@ -52,7 +53,7 @@ def make_client(db_url: str) -> Iterator[MakeClient]:
             stack.callback(client.close)
             return client
         apps.append(create_app(settings_for(db_url, **overrides)))
-        with apps[0].state.sessions() as db:
+        with services_of(apps[0]).sessions() as db:
             make_lab(db)
             make_people(db)
         return stack.enter_context(TestClient(apps[0], client=(address, 50000)))
@@ -109,7 +110,7 @@ def test_a_cookie_signed_with_the_published_secret_is_refused(
     )
     app = create_app(settings)
     try:
-        with app.state.sessions() as db:
+        with services_of(app).sessions() as db:
             victim = User(username="victim", password_hash="unused", role=Role.INSTRUCTOR)
             db.add(victim)
             db.commit()
@@ -207,7 +208,9 @@ def test_a_burst_of_parallel_guesses_gets_no_more_than_the_limit(db_url: str) ->
         password_hash_memory_kib=LOGIN_COST.memory_kib,
     )
     with serve(settings) as server:
-        with server.app.state.sessions() as db:  # hashed at the login cost: checks take a while
+        with services_of(
+            server.app
+        ).sessions() as db:  # hashed at the login cost: checks take a while
             users.create(db, username="victim", password="correct horse battery")
             db.commit()
         url = f"{server.base_url}/api/v1/auth/token"
@@ -262,7 +265,7 @@ def test_a_failed_login_costs_the_same_hashing_for_every_kind_of_account(
     login-cost hash and one generated-cost hash, so timing cannot tell them apart."""
     client = make_client(password_hash_time_cost=3, login_max_failures_per_ip=1000)
     app: Any = client.app
-    with app.state.sessions() as db:
+    with services_of(app).sessions() as db:
         erin = users.get_by_username(db, username="erin")
         assert erin is not None
         users.reset_password(db, user=erin)

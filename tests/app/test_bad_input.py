@@ -17,6 +17,7 @@ from websockets.asyncio.client import connect
 
 from app.core.db import make_engine, make_sessionmaker
 from app.main import create_app
+from app.services import services_of
 from tests.conftest import api_token
 from tests.support.api import bearer
 from tests.support.factories import PULSE_RUN, Lab, make_lab
@@ -40,7 +41,7 @@ def _operations() -> list[Operation]:
             for param in operation.get("parameters", []):
                 if param["in"] in ("path", "query") and _id_like(param["name"]):
                     found.append((method.upper(), path, param["in"], param["name"]))
-    app.state.engine.dispose()
+    services_of(app).engine.dispose()
     return found
 
 
@@ -194,7 +195,7 @@ def test_the_papers_state_space_design_stays_valid(
 @pytest.fixture
 def people(app: FastAPI, lab: Lab) -> People:
     """Courses T and U with their teams and staff."""
-    with app.state.sessions() as db:
+    with services_of(app).sessions() as db:
         return make_people(db)
 
 

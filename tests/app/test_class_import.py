@@ -10,6 +10,7 @@ from fastapi import FastAPI
 from fastapi.testclient import TestClient
 from sqlalchemy import func, select
 
+from app.services import services_of
 from app.users.models import User
 from tests.conftest import api_token
 from tests.support.factories import Lab
@@ -26,7 +27,7 @@ lou,Lou Lane,,B,
 @pytest.fixture
 def people(app: FastAPI, lab: Lab) -> People:
     """Courses T and U with their teams and staff."""
-    with app.state.sessions() as db:
+    with services_of(app).sessions() as db:
         return make_people(db)
 
 
@@ -55,7 +56,7 @@ def _students(client: TestClient, course_id: int, headers: dict[str, str]) -> li
 
 
 def _user_count(app: FastAPI) -> int:
-    with app.state.sessions() as db:
+    with services_of(app).sessions() as db:
         return int(db.scalar(select(func.count()).select_from(User)) or 0)
 
 

@@ -6,6 +6,7 @@ import pytest
 from fastapi import FastAPI
 from fastapi.testclient import TestClient
 
+from app.services import services_of
 from app.users import service as users
 from tests.conftest import api_token
 from tests.support.factories import PULSE_RUN, Lab
@@ -15,7 +16,7 @@ from tests.support.people import People, make_people
 @pytest.fixture
 def people(app: FastAPI, lab: Lab) -> People:
     """Courses T and U with their teams and staff."""
-    with app.state.sessions() as db:
+    with services_of(app).sessions() as db:
         return make_people(db)
 
 
@@ -127,7 +128,7 @@ def test_teams_crud_and_one_team_per_student(
     """Teams of two in a group; a student in another team is a 409, a third member too."""
     staff, base = _as(client, "instructor"), f"/api/v1/courses/{people.course_t}"
     group = client.post(f"{base}/groups", json={"name": "A"}, headers=staff).json()
-    with app.state.sessions() as db:
+    with services_of(app).sessions() as db:
         for name in ("gina", "hal", "kim"):
             users.create(db, username=name, password="pw-" + name)
         db.commit()

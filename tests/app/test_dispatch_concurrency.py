@@ -1,5 +1,6 @@
-"""Dispatch under load: two server processes' dispatchers on one database, four agents, sixteen
-clients submitting and cancelling at once. No station runs two runs, no run runs twice."""
+"""Dispatch under load: two servers on one PostgreSQL database and one Redis (several processes
+need both), four agents, sixteen clients submitting and cancelling at once on either server.
+No station runs two runs, no run runs twice."""
 
 from __future__ import annotations
 
@@ -24,6 +25,7 @@ from hardware.station.device import BatchCallback, DeviceInfo, RunResult
 from hardware.station.sim_device import SimDevice
 from tests.support.api import bearer, wait_for_run
 from tests.support.factories import PULSE_RUN, make_lab
+from tests.support.redis_keys import redis_url
 from tests.support.live import Agents, LiveServer, serve, settings_for, wait_online
 
 FINAL = {"completed", "failed", "cancelled", "interrupted"}
@@ -72,14 +74,18 @@ class RecordingDevice:
 
 
 @pytest.fixture
-def two_servers(db_url: str) -> Iterator[tuple[list[LiveServer], Recorder]]:
-    """Two servers on one fresh database, two recorded agents connected to each."""
-    engine = make_engine(db_url)
+def two_servers(
+    postgres_url: str, redis_prefix: str
+) -> Iterator[tuple[list[LiveServer], Recorder]]:
+    """Two servers on one fresh database and Redis, two recorded agents connected to each."""
+    engine = make_engine(postgres_url)
     with make_sessionmaker(engine)() as db:
         lab = make_lab(db, n_stations=4)
     engine.dispose()
     recorder = Recorder()
-    settings = settings_for(db_url, team_queue_quota=200)
+    settings = settings_for(
+        postgres_url, team_queue_quota=200, redis_url=redis_url(), redis_prefix=redis_prefix
+    )
     with ExitStack() as stack:
         servers = [stack.enter_context(serve(settings)) for _ in range(2)]
         for i, server in enumerate(servers):

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 from collections.abc import Iterator
+from typing import TypeVar
 
 import numpy as np
 import pytest
@@ -12,12 +13,11 @@ from sqlalchemy.orm import Session
 
 from app.core.errors import Conflict
 from app.labs.plant import PlantModel
-from app.realtime.agents import AgentRegistry
-from app.realtime.hub import Hub
 from app.runs.models import Run, RunPurpose
 from app.runs.schemas import RunCreate
 from app.runs.service import create
 from app.scheduling.dispatcher import Dispatcher
+from app.services import services_of
 from app.stations import calibration, health
 from app.stations.models import Station
 from app.users.models import User
@@ -65,17 +65,21 @@ def test_a_motor_that_does_not_turn_is_no_motion(fault: Fault) -> None:
     assert verdict.detail.startswith("health check: no motion: the encoder moved 0°")
 
 
+_T = TypeVar("_T")
+
+
 @pytest.fixture
 def dispatcher(app: FastAPI, lab: Lab) -> Iterator[Dispatcher]:
     """A dispatcher on the app's database with no agents (claims are called directly); the
     engine is disposed afterwards (no lifespan runs here)."""
-    yield Dispatcher(
-        sessions=app.state.sessions,
-        registry=AgentRegistry(),
-        hub=Hub(),
-        settings=app.state.settings,
-    )
-    app.state.engine.dispose()
+    yield services_of(app).dispatcher
+    services_of(app).engine.dispose()
+
+
+def _row(db: Session, model: type[_T], key: int) -> _T:
+    row = db.get(model, key)
+    assert row is not None
+    return row
 
 
 def _queue(db: Session, app: FastAPI, station_id: int, purpose: RunPurpose | None) -> int:
@@ -86,7 +90,7 @@ def _queue(db: Session, app: FastAPI, station_id: int, purpose: RunPurpose | Non
         return calibration.queue(db, station=station, purpose=purpose, user=None).id
     alice = db.scalars(select(User).where(User.username == "alice")).one()
     body = RunCreate.model_validate({**PULSE_RUN, "station_id": station_id})
-    return create(db, user=alice, body=body, settings=app.state.settings).id
+    return create(db, user=alice, body=body, settings=services_of(app).settings).id
 
 
 def test_system_runs_go_first_even_on_stations_out_of_service(
@@ -95,7 +99,7 @@ def test_system_runs_go_first_even_on_stations_out_of_service(
     """Students' runs queued earlier wait: S01's health run is claimed though S01 is faulted,
     S02's calibration though S02 is in maintenance; a health run waits out maintenance."""
     s01, s02 = lab.station_ids["S01"], lab.station_ids["S02"]
-    with app.state.sessions() as db:
+    with services_of(app).sessions() as db:
         students = [_queue(db, app, s, None) for s in (s01, s02)]
         faulted, repaired = db.get(Station, s01), db.get(Station, s02)
         assert faulted is not None and repaired is not None
@@ -106,18 +110,18 @@ def test_system_runs_go_first_even_on_stations_out_of_service(
         db.commit()
     claimed, _retry = dispatcher._claim({s01, s02})
     assert sorted((a.run_id, a.station_id) for a in claimed) == [(check, s01), (calibrate, s02)]
-    with app.state.sessions() as db:
-        assert [db.get(Run, r).status for r in students] == ["queued", "queued"]
-        assert db.get(Station, s01).current_run_id == check
-        db.get(Station, s01).current_run_id = None
-        db.get(Run, check).status = "completed"
-        db.get(Station, s02).current_run_id = None
-        db.get(Run, calibrate).status = "completed"
+    with services_of(app).sessions() as db:
+        assert [_row(db, Run, r).status for r in students] == ["queued", "queued"]
+        assert _row(db, Station, s01).current_run_id == check
+        _row(db, Station, s01).current_run_id = None
+        _row(db, Run, check).status = "completed"
+        _row(db, Station, s02).current_run_id = None
+        _row(db, Run, calibrate).status = "completed"
         waiting = _queue(db, app, s02, RunPurpose.HEALTH)
         db.commit()
     assert dispatcher._claim({s02})[0] == []
-    with app.state.sessions() as db:
-        assert db.get(Run, waiting).status == "queued"
+    with services_of(app).sessions() as db:
+        assert _row(db, Run, waiting).status == "queued"
 
 
 def test_a_calibration_replaces_a_health_check_not_started(
@@ -126,7 +130,7 @@ def test_a_calibration_replaces_a_health_check_not_started(
     """A health check queued before the station went into maintenance does not block the
     instructor's calibration: it is cancelled, saying why; a second calibration is a conflict."""
     s01 = lab.station_ids["S01"]
-    with app.state.sessions() as db:
+    with services_of(app).sessions() as db:
         check = _queue(db, app, s01, RunPurpose.HEALTH)
         calibrate = _queue(db, app, s01, RunPurpose.CALIBRATION)
         db.commit()

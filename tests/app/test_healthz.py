@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import os
+
 from collections.abc import Iterator
 from typing import Any
 
@@ -10,6 +12,7 @@ from fastapi.testclient import TestClient
 
 from app.core.settings import Settings
 from app.main import create_app
+from app.services import services_of
 from tests.conftest import api_token
 from tests.support import databases
 from tests.support.factories import make_lab
@@ -30,7 +33,7 @@ def postgres_url(postgres_factory: databases.PostgresFactory | None) -> Iterator
 def _health(settings: Settings) -> tuple[int, dict[str, Any], int]:
     """``/healthz``'s status and body, and what ``/api/v1/me`` answers a logged-in script."""
     app = create_app(settings)
-    with app.state.sessions() as db:
+    with services_of(app).sessions() as db:
         make_lab(db)
     with TestClient(app) as client:
         reply = client.get("/healthz")
@@ -47,7 +50,9 @@ def test_one_process_is_healthy_on_its_own_bus(sqlite_url: str) -> None:
         "database": True,
         "bus": {"kind": "in-process", "ok": True},
         "dispatcher": True,
+        "server_id": body["server_id"],
     }
+    assert body["server_id"].endswith(f"-{os.getpid()}")
 
 
 def test_a_process_on_redis_reports_it(postgres_url: str, redis_prefix: str) -> None:

@@ -17,6 +17,7 @@ import pytest
 
 from app.core.db import make_engine, make_sessionmaker
 from app.realtime.agents import AgentRegistry
+from app.services import services_of
 from hardware.control.spec import LtiController, spec_from_dict
 from hardware.nxt.device import NxtDevice
 from hardware.nxt.runner.build import runner_image
@@ -189,7 +190,7 @@ def test_identify_makes_the_brick_beep_also_during_a_run(sqlite_url: str, tmp_pa
         )
         agents = Agents(server.ws_url, [station])
         try:
-            _wait_welcomed(server.app.state.agents, s01)
+            _wait_welcomed(services_of(server.app).agents, s01)
             teacher = bearer(server.base_url, "instructor", "instructor")
             identify = f"{server.base_url}/api/v1/stations/{s01}/identify"
             idle = httpx.post(identify, headers=teacher, timeout=10)

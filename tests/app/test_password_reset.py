@@ -7,6 +7,7 @@ from fastapi import FastAPI
 from fastapi.testclient import TestClient
 from sqlalchemy import select
 
+from app.services import services_of
 from app.users.models import User
 from tests.conftest import api_token
 from tests.support.factories import Lab
@@ -19,7 +20,7 @@ COOKIE = "nxtlab_session"
 @pytest.fixture
 def people(app: FastAPI, lab: Lab) -> People:
     """Courses T and U with their teams and staff."""
-    with app.state.sessions() as db:
+    with services_of(app).sessions() as db:
         return make_people(db)
 
 
@@ -151,8 +152,8 @@ def test_a_generated_password_is_rehashed_with_the_full_cost_on_firstlog_in(
     password = client.post(f"/api/v1/users/{erin}/password-reset", headers=ivan).json()[
         "temporary_password"
     ]
-    with app.state.sessions() as db:
+    with services_of(app).sessions() as db:
         assert "m=19456" in db.scalars(select(User.password_hash).where(User.id == erin)).one()
     api_token(client, "erin", password)
-    with app.state.sessions() as db:
+    with services_of(app).sessions() as db:
         assert "m=65536" in db.scalars(select(User.password_hash).where(User.id == erin)).one()

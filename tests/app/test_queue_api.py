@@ -9,6 +9,7 @@ from fastapi.testclient import TestClient
 from sqlalchemy import update
 
 from app.main import create_app
+from app.services import services_of
 from app.stations.models import Station
 from tests.conftest import api_token
 from tests.support.factories import PULSE_RUN, Lab, make_lab
@@ -19,7 +20,7 @@ from tests.support.live import settings_for
 def small_quota(db_url: str) -> Iterator[tuple[TestClient, Lab]]:
     """A server whose teams may each have 3 active runs, with a small lab and no agents."""
     app = create_app(settings_for(db_url, team_queue_quota=3))
-    with app.state.sessions() as db:
+    with services_of(app).sessions() as db:
         lab = make_lab(db)
     with TestClient(app) as client:
         yield client, lab
@@ -55,7 +56,7 @@ def test_a_run_for_a_station_out_of_service_is_refused_with_the_reason(
     client.post(
         f"/api/v1/stations/{s1}/maintenance", json={"reason": "belt slipping"}, headers=staff
     )
-    with client.app.state.sessions() as db:  # type: ignore[attr-defined]
+    with services_of(client.app).sessions() as db:
         db.execute(update(Station).where(Station.id == s2).values(fault_reason="encoder lost"))
         db.commit()
     maintenance = client.post("/api/v1/runs", json={**PULSE_RUN, "station_id": s1}, headers=alice)

@@ -20,6 +20,7 @@ from websockets.asyncio.client import connect
 from websockets.exceptions import ConnectionClosed
 
 from app.core.db import make_engine, make_sessionmaker
+from app.services import services_of
 from hardware.sim.loop import simulate
 from hardware.sim.plant import NxtPlant
 from hardware.station.agent import StationConfig
@@ -157,4 +158,4 @@ def test_agent_with_a_wrong_token_is_refused(lab_server: tuple[LiveServer, Lab])
         return closed.value.rcvd.code if closed.value.rcvd else None
 
     assert asyncio.run(attempt()) == 4401
-    assert server.app.state.agents.station_ids() == set()
+    assert services_of(server.app).agents.station_ids() == set()

@@ -15,6 +15,7 @@ from app.courses.models import Course, CourseStaff, StaffRole, Team
 from app.scheduling.plan_import import PlannedSessionIn
 from app.scheduling.planner import plan_term
 from app.scheduling.planner_model import Group, PlanRequest, Window
+from app.services import services_of
 from app.users import service as users
 from tests.conftest import api_token
 from tests.support.factories import Lab
@@ -26,7 +27,7 @@ MORNING = {"starts_at": "2027-02-01T09:00:00Z", "ends_at": "2027-02-01T11:00:00Z
 @pytest.fixture
 def course(app: FastAPI, lab: Lab) -> dict[str, int]:
     """The test course with group G1 (teams A and B), group G2 (team C) and an assistant."""
-    with app.state.sessions() as db:
+    with services_of(app).sessions() as db:
         course = db.scalars(select(Course).where(Course.code == "T")).one()
         g1 = courses.create_group(db, course=course, name="G1")
         g2 = courses.create_group(db, course=course, name="G2")

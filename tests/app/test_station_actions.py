@@ -8,6 +8,7 @@ from fastapi.testclient import TestClient
 
 from app.realtime import agent_db
 from app.realtime.agent_messages import DeviceHello
+from app.services import services_of
 from app.stations.models import Station
 from tests.conftest import api_token
 from tests.support.factories import PULSE_RUN, Lab
@@ -19,12 +20,17 @@ BODIES = {"maintenance": {"reason": "motor cable loose"}}
 def _online(app: FastAPI, station_id: int) -> None:
     """Record an agent's hello for the station, as the agent endpoint does."""
     agent_db.mark_online(
-        app.state.sessions, station_id=station_id, connection_id="c1", device=DeviceHello()
+        services_of(app).sessions,
+        station_id=station_id,
+        connection_id="c1",
+        server_id="elsewhere",
+        device=DeviceHello(),
+        max_log_samples=None,
     )
 
 
 def _set_fault(app: FastAPI, station_id: int, reason: str) -> None:
-    with app.state.sessions() as db:
+    with services_of(app).sessions() as db:
         station = db.get(Station, station_id)
         assert station is not None
         station.fault_reason = reason

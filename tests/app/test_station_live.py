@@ -14,6 +14,7 @@ import pytest
 from websockets.asyncio.client import connect
 
 from app.core.db import make_engine, make_sessionmaker
+from app.services import services_of
 from hardware.station.agent import StationConfig
 from hardware.station.sim_device import SimDevice
 from tests.support.api import bearer, read_run, wait_for_run
@@ -66,7 +67,7 @@ class _Api:
 def _wait_welcomed(server: LiveServer, station_id: int, timeout_s: float = 20.0) -> None:
     """Block until the station's agent has been welcomed (it may be sent messages now)."""
     deadline = time.monotonic() + patient(timeout_s)
-    while (conn := server.app.state.agents.get(station_id)) is None or not conn.ready:
+    while (conn := services_of(server.app).agents.get(station_id)) is None or not conn.ready:
         assert time.monotonic() < deadline, f"station {station_id} was never welcomed"
         time.sleep(0.02)
 
@@ -103,7 +104,7 @@ def test_maintenance_lets_the_run_finish_and_holds_the_queue_until_return(
     agents = Agents(server.ws_url, [_station(lab, "S01")])
     try:
         wait_online(server, 1)
-        first = api.submit(SHORT_RUN)
+        first = api.submit({**SHORT_RUN, "duration_s": 4.0})  # still running when it is taken
         api.wait(first, {"running"}, 10)
         waiting = [api.submit(by_name)]
         taken = api.act(s01, "maintenance", reason="checking the gearbox").json()

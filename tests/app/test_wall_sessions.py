@@ -19,6 +19,7 @@ from websockets.asyncio.client import connect
 
 from app.core.db import make_engine, make_sessionmaker, utcnow
 from app.runs.models import Run
+from app.services import services_of
 from hardware.station.agent import StationConfig
 from tests.app.labs.api import complete_run
 from tests.conftest import api_token
@@ -43,7 +44,7 @@ def test_the_snapshot_reports_the_session_on_now(
 ) -> None:
     """Team A queues a run (queued 1), runs it and hands in: ran 1/2, handed in 1/2. Team B's
     run started before the session does not count; tomorrow's session is not shown."""
-    with app.state.sessions() as db:
+    with services_of(app).sessions() as db:
         session_id = plan(db, lab, starts_h=-0.5)
     staff = api_token(client, "instructor", "instructor")
     alice, carol = api_token(client, "alice", "pw-alice"), api_token(client, "carol", "pw-carol")
@@ -51,7 +52,7 @@ def test_the_snapshot_reports_the_session_on_now(
 
     early = client.post("/api/v1/runs", json=PULSE_RUN, headers=carol).json()["id"]
     complete_run(app, run_id=early, station_id=lab.station_ids["S02"], columns=columns)
-    with app.state.sessions() as db:
+    with services_of(app).sessions() as db:
         run = db.get(Run, early)
         assert run is not None and run.started_at is not None
         run.started_at = utcnow() - timedelta(hours=1)
@@ -79,7 +80,7 @@ def test_the_snapshot_reports_the_session_on_now(
 
 def test_no_session_on_keeps_todays_totals(app: FastAPI, client: TestClient, lab: Lab) -> None:
     """A session tomorrow: no session in the snapshot, the day's totals as before."""
-    with app.state.sessions() as db:
+    with services_of(app).sessions() as db:
         plan(db, lab, starts_h=20)
     staff = api_token(client, "instructor", "instructor")
     progress = client.get("/api/v1/wall", headers=staff).json()["progress"]

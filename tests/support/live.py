@@ -21,6 +21,7 @@ from fastapi import FastAPI
 from app.core.settings import Settings
 from app.main import create_app
 from app.realtime import wsproto
+from app.services import services_of
 from hardware.station.agent import StationConfig, run_agents
 from tests.support.patience import patient
 
@@ -192,7 +193,7 @@ async def _cancel_leftovers() -> None:
 
 def wait_online(server: LiveServer, n_stations: int, timeout_s: float = 20.0) -> None:
     """Block until ``n_stations`` stations are connected to ``server``."""
-    registry = server.app.state.agents
+    registry = services_of(server.app).agents
     deadline = time.monotonic() + patient(timeout_s)
     while len(registry.station_ids()) < n_stations:
         if time.monotonic() > deadline:

@@ -238,6 +238,12 @@ function watch(run) {
     onGap: () => {
       $("run-note").textContent = "Some live samples were missed; the complete log follows at the end.";
     },
+    onLive: (message) => {
+      $("run-note").textContent =
+        message.state === "interrupted"
+          ? "Live data interrupted: the server lost its link to the other lab servers. The run goes on and its complete log is stored."
+          : "Live data is back; samples missed meanwhile are in the complete log at the end.";
+    },
     onStatus: (message) => {
       watched.status = message.status;
       watched.run.status = message.status;

@@ -1,5 +1,6 @@
 // Client of /ws/runs/{id}: a "run" hello, binary sample frames, "status" messages, "queue"
-// messages ({position, eta}) while queued, then "end".
+// messages ({position, eta}) while queued, "live" messages ({state: "interrupted" | "resumed"})
+// when the server loses and regains the live data of other server processes, then "end".
 // Reconnects (a late joiner receives what the run produced so far) until the end arrives.
 
 import { wsUrl } from "./api.js";
@@ -11,7 +12,8 @@ export class RunStream {
   /**
    * @param {number} runId
    * @param {{onHello?: Function, onFrame?: Function, onStatus?: Function, onQueue?: Function,
-   *          onEnd?: Function, onGap?: Function, onDenied?: Function, onConnection?: Function}} handlers
+   *          onEnd?: Function, onGap?: Function, onDenied?: Function, onConnection?: Function,
+   *          onLive?: Function}} handlers
    */
   constructor(runId, handlers) {
     this.runId = runId;
@@ -65,6 +67,7 @@ export class RunStream {
     if (message.type === "run") this.call("onHello", message);
     else if (message.type === "status") this.call("onStatus", message);
     else if (message.type === "queue") this.call("onQueue", message);
+    else if (message.type === "live") this.call("onLive", message);
     else if (message.type === "end") {
       this.ended = true;
       this.call("onEnd", message);

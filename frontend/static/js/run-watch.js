@@ -105,6 +105,13 @@ export class RunWatch {
         this.call("onSamples", frame.firstIndex, byName);
       },
       onGap: () => this.call("onNote", "Some live samples were missed; the complete log follows."),
+      onLive: (message) =>
+        this.call(
+          "onNote",
+          message.state === "interrupted"
+            ? "Live data interrupted (the server lost its link to the other lab servers); the run goes on and its log is stored."
+            : "Live data is back; the complete log follows at the end.",
+        ),
       onStatus: (message) => {
         this.update(w, { status: message.status });
         if (message.status !== "queued") this.refresh(w);

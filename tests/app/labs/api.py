@@ -10,6 +10,7 @@ from fastapi import FastAPI
 
 from app.runs import lifecycle
 from app.runs.models import Run
+from app.services import services_of
 
 
 class Reply(Protocol):
@@ -44,7 +45,7 @@ def error_fields(reply: Reply) -> list[str]:
 
 def complete_run(app: FastAPI, *, run_id: int, station_id: int, columns: np.ndarray) -> None:
     """Finish a queued run as its station would, storing ``columns`` (t_s, r, y_deg, u)."""
-    with app.state.sessions() as db:
+    with services_of(app).sessions() as db:
         assert lifecycle.claim(db, run_id=run_id, station_id=station_id, simulated=True)
         assert lifecycle.mark_started(db, run_id=run_id, station_id=station_id)
         names = ["t_s", "r", "y_deg", "u"]

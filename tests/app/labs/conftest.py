@@ -9,6 +9,7 @@ import pytest
 from fastapi.testclient import TestClient
 
 from app.main import create_app
+from app.services import services_of
 from tests.conftest import api_token
 from tests.support import databases
 from tests.support.factories import make_lab
@@ -27,7 +28,7 @@ class LabsApi:
 def labs_api(sqlite_factory: databases.SqliteFactory) -> Iterator[LabsApi]:
     """One app per module: pure computations need no fresh database per test."""
     app = create_app(settings_for(sqlite_factory.new()))
-    with app.state.sessions() as db:
+    with services_of(app).sessions() as db:
         make_lab(db)
     with TestClient(app) as client:
         yield LabsApi(client, api_token(client, "alice", "pw-alice"))

@@ -10,6 +10,7 @@ from fastapi.testclient import TestClient
 from numpy.testing import assert_allclose
 
 from app.runs.models import Run
+from app.services import services_of
 from tests.app.labs.api import error_fields, strict_json
 from tests.conftest import api_token
 
@@ -35,7 +36,7 @@ def _submit(
 
 
 def _stored_spec(app: FastAPI, run_id: int) -> dict[str, Any]:
-    with app.state.sessions() as db:
+    with services_of(app).sessions() as db:
         run = db.get(Run, run_id)
         assert run is not None
         return dict(run.spec["controller"])

@@ -17,6 +17,7 @@ from app.courses.models import Course, CourseStaff, StaffRole, Team
 from app.labs import team_models
 from app.labs.models import ModelSource
 from app.labs.plant import PlantModel
+from app.services import services_of
 from app.users import service as users
 from app.users.models import Role, User
 from tests.app.labs.api import complete_run
@@ -48,7 +49,7 @@ def _staff(db: Session, *, username: str, course: Course, role: StaffRole) -> No
 
 def make_cast(app: FastAPI, client: TestClient) -> Cast:
     """ta (assistant of T), prof (instructor of T), ta2 (assistant of another course U)."""
-    with app.state.sessions() as db:
+    with services_of(app).sessions() as db:
         course = db.scalars(select(Course).where(Course.code == "T")).one()
         other = courses.create_course(db, code="U", title="Another course")
         _staff(db, username="ta", course=course, role=StaffRole.ASSISTANT)
@@ -61,7 +62,7 @@ def make_cast(app: FastAPI, client: TestClient) -> Cast:
 
 def team_id(app: FastAPI, name: str) -> int:
     """The id of team ``name`` of course T."""
-    with app.state.sessions() as db:
+    with services_of(app).sessions() as db:
         return int(db.scalars(select(Team.id).where(Team.name == name)).one())
 
 
@@ -79,7 +80,7 @@ def stored_run(client: TestClient, app: FastAPI, lab: Lab, headers: dict[str, st
 
 def saved_model(app: FastAPI, *, team: str, username: str) -> int:
     """A manual team model saved for ``team``; its id."""
-    with app.state.sessions() as db:
+    with services_of(app).sessions() as db:
         user = db.scalars(select(User).where(User.username == username)).one()
         row = team_models.save(
             db,

@@ -11,6 +11,7 @@ from sqlalchemy import select
 from app.core.db import utcnow
 from app.courses import service as courses
 from app.courses.models import Course, Team
+from app.services import services_of
 from app.users import service as users
 from app.worksheets.models import Worksheet
 from tests.app.worksheets.support import WORKSHEETS, Cast, open_lab, save
@@ -33,7 +34,7 @@ TEXT = ("why_integrator", "why_refine", "model_issues")
 
 def _groups(app: FastAPI) -> None:
     """Team A and a new team C (erin) in group X, team B in group Y."""
-    with app.state.sessions() as db:
+    with services_of(app).sessions() as db:
         course = db.scalars(select(Course).where(Course.code == "T")).one()
         x = courses.create_group(db, course=course, name="X")
         y = courses.create_group(db, course=course, name="Y")
@@ -46,7 +47,7 @@ def _groups(app: FastAPI) -> None:
 
 def _times(app: FastAPI, ws_id: int, *, minutes: float, late: bool = False) -> None:
     start = datetime(2027, 2, 1, 10, 0, tzinfo=utcnow().tzinfo)
-    with app.state.sessions() as db:
+    with services_of(app).sessions() as db:
         row = db.get(Worksheet, ws_id)
         assert row is not None
         row.first_saved_at, row.last_saved_at = start, start + timedelta(minutes=minutes)

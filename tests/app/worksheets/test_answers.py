@@ -10,6 +10,7 @@ from fastapi import FastAPI
 from fastapi.testclient import TestClient
 
 from app.core.db import utcnow
+from app.services import services_of
 from app.stations.models import StationCalibration
 from app.worksheets.models import Worksheet
 from tests.app.worksheets.support import (
@@ -167,7 +168,7 @@ def test_submission_after_the_deadline_is_422_on_due_at(
 ) -> None:
     """Past ``due_at`` the worksheet still saves (nothing typed is lost) but cannot be handed in."""
     ws = open_lab(client, cast["alice"])
-    with app.state.sessions() as db:
+    with services_of(app).sessions() as db:
         row = db.get(Worksheet, ws["id"])
         assert row is not None
         row.due_at = utcnow() - timedelta(minutes=1)
@@ -244,7 +245,7 @@ def test_numbers_are_checked_against_the_stations_calibration(
     first = save(client, cast["alice"], ws["id"], {"k": 8.1}, base=0).json()
     assert first["answers"]["k"]["correct"] is True  # no run yet: the paper's 8.34 ± 15 %
     stored_run(client, app, lab, cast["alice"])  # on S01
-    with app.state.sessions() as db:
+    with services_of(app).sessions() as db:
         db.add(
             StationCalibration(
                 station_id=lab.station_ids["S01"],

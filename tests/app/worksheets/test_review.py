@@ -11,6 +11,7 @@ from fastapi import FastAPI
 from fastapi.testclient import TestClient
 
 from app.core.db import utcnow
+from app.services import services_of
 from app.worksheets.models import Worksheet
 from tests.app.worksheets.support import WORKSHEETS, Cast, error_field, open_lab, save, stored_run
 from tests.support.factories import Lab
@@ -78,7 +79,7 @@ def test_an_open_worksheet_is_not_graded(client: TestClient, cast: Cast) -> None
 def test_reopen_for_an_extra_session(client: TestClient, app: FastAPI, cast: Cast) -> None:
     """After the deadline, reopening needs a new one; the team can then edit and submit."""
     ws_id = _submitted(client, cast, {"k": 8.3})
-    with app.state.sessions() as db:
+    with services_of(app).sessions() as db:
         row = db.get(Worksheet, ws_id)
         assert row is not None
         row.due_at = utcnow() - timedelta(hours=1)

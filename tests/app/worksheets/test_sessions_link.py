@@ -14,13 +14,14 @@ from app.core.db import utcnow
 from app.courses import service as courses
 from app.courses.models import Course, Team
 from app.scheduling.models import LabSession
+from app.services import services_of
 from tests.app.worksheets.support import WORKSHEETS, Cast, error_field, open_lab
 
 
 @pytest.fixture
 def groups(app: FastAPI, cast: Cast) -> dict[str, int]:
     """Team A in group X, team B in group Y; their ids."""
-    with app.state.sessions() as db:
+    with services_of(app).sessions() as db:
         course = db.scalars(select(Course).where(Course.code == "T")).one()
         ids: dict[str, int] = {}
         for name, group_name in (("A", "X"), ("B", "Y")):
@@ -35,7 +36,7 @@ def groups(app: FastAPI, cast: Cast) -> dict[str, int]:
 def _session(app: FastAPI, *, group_id: int, lab: int, starts: float, hours: float = 2) -> int:
     """A session of ``group_id`` for ``lab`` starting ``starts`` hours from now."""
     start = utcnow() + timedelta(hours=starts)
-    with app.state.sessions() as db:
+    with services_of(app).sessions() as db:
         course_id = db.scalars(select(Course.id).where(Course.code == "T")).one()
         row = LabSession(
             course_id=course_id,
@@ -50,7 +51,7 @@ def _session(app: FastAPI, *, group_id: int, lab: int, starts: float, hours: flo
 
 
 def _ends_at(app: FastAPI, session_id: int) -> datetime:
-    with app.state.sessions() as db:
+    with services_of(app).sessions() as db:
         row = db.get(LabSession, session_id)
         assert row is not None
         ends: datetime = row.ends_at
@@ -95,7 +96,7 @@ def test_no_session_to_come_keeps_the_templates_deadline(
     template's 90 minutes after opening."""
     _session(app, group_id=groups["X"], lab=3, starts=-3)
     late = open_lab(client, cast["alice"], 3)
-    with app.state.sessions() as db:
+    with services_of(app).sessions() as db:
         team = db.get(Team, groups["B"])
         assert team is not None
         team.group_id = None
