@@ -13,29 +13,64 @@ import sys
 from pathlib import Path
 from typing import Any, Literal
 
-from app.core.settings import get_settings
+from pydantic import ValidationError
+from pydantic_core import ErrorDetails
+
+from app.core.log_setup import configure_logging
+from app.core.settings import Settings, get_settings
 
 log = logging.getLogger("nxtlab")
+APP_FACTORY = "app.asgi:app_from_environment"
+
+
+def _settings() -> Settings:
+    """The process's settings, or exit with what is wrong with them (one line, no traceback)."""
+    try:
+        return get_settings()
+    except ValidationError as err:
+        raise SystemExit(f"nxtlab: {'; '.join(map(_reason, err.errors()))}") from None
+
+
+def _reason(error: ErrorDetails) -> str:
+    message = error["msg"].removeprefix("Value error, ")
+    if not error["loc"]:
+        return message
+    return f"NXTLAB_{'_'.join(map(str, error['loc'])).upper()}: {message}"
 
 
 def _serve(args: argparse.Namespace) -> int:
     import uvicorn
 
-    from app.main import create_app
     from app.realtime import wsproto
 
-    settings = get_settings()
-    app = create_app(settings)
+    settings = _settings()
+    refusal = settings.workers_refusal(args.workers)
+    if refusal is not None:
+        raise SystemExit(f"nxtlab serve --workers {args.workers}: {refusal}")
     # Per-message deflate costs 2.6–3.7× the CPU for float32 frames that barely compress.
-    uvicorn.run(
-        app,
-        host=args.host or settings.host,
-        port=args.port or settings.port,
-        log_level=args.log_level,
-        ws=wsproto.PROTOCOL,
-        ws_per_message_deflate=False,
-    )
+    options: dict[str, Any] = {
+        "host": args.host or settings.host,
+        "port": args.port or settings.port,
+        "log_level": args.log_level,
+        "ws": wsproto.PROTOCOL,
+        "ws_per_message_deflate": False,
+    }
+    if args.workers == 1:
+        from app.main import create_app
+
+        uvicorn.run(create_app(settings), **options)
+    else:
+        # Each worker is a new interpreter (spawned): it imports the factory and builds its
+        # own app from the same environment; they share the one listening socket.
+        uvicorn.run(APP_FACTORY, factory=True, workers=args.workers, **options)
     return 0
+
+
+def _positive(text: str) -> int:
+    value = int(text)
+    if value < 1:
+        raise argparse.ArgumentTypeError(f"must be 1 or more, not {value}")
+    return value
 
 
 def _stations_from(args: argparse.Namespace) -> list[tuple[Any, str | None]]:
@@ -121,7 +156,7 @@ def _vbrick(args: argparse.Namespace) -> int:
 def _db_upgrade(_args: argparse.Namespace) -> int:
     from app.core.migrate import upgrade
 
-    upgrade(get_settings().database_url)
+    upgrade(_settings().database_url)
     return 0
 
 
@@ -130,8 +165,8 @@ def _seed(args: argparse.Namespace) -> int:
     from app.core.security import configure_password_hashing
     from app.demo import rotate_station_tokens, seed, write_stations_file
 
-    configure_password_hashing(get_settings().password_hash_cost)
-    engine = make_engine(get_settings().database_url)
+    configure_password_hashing(_settings().password_hash_cost)
+    engine = make_engine(_settings().database_url)
     with transaction(make_sessionmaker(engine)) as db:
         created = seed(db)
         tokens = rotate_station_tokens(db) if args.stations_file else {}
@@ -146,7 +181,7 @@ def _seed(args: argparse.Namespace) -> int:
 def _demo(args: argparse.Namespace) -> int:
     from app.demo_run import run_demo
 
-    return run_demo(get_settings(), host=args.host, port=args.port)
+    return run_demo(_settings(), host=args.host, port=args.port)
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -157,6 +192,13 @@ def build_parser() -> argparse.ArgumentParser:
     serve.add_argument("--host")
     serve.add_argument("--port", type=int)
     serve.add_argument("--log-level", default="info")
+    serve.add_argument(
+        "--workers",
+        type=_positive,
+        default=1,
+        metavar="N",
+        help="server processes on the port (more than 1 needs PostgreSQL and NXTLAB_REDIS_URL)",
+    )
     serve.set_defaults(func=_serve)
     agent = sub.add_parser("agent", help="run station agent(s)")
     agent.add_argument("--server", default="ws://127.0.0.1:8000", help="ws://host:port")
@@ -207,7 +249,7 @@ def main(argv: list[str] | None = None) -> int:
     # (2-3x slower designs measured with OpenBLAS's default threading). Set before numpy loads.
     for name in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
         os.environ.setdefault(name, "1")
-    logging.basicConfig(level=logging.INFO, format="%(asctime)s %(levelname)s %(name)s %(message)s")
+    configure_logging()
     args = build_parser().parse_args(argv)
     code: int = args.func(args)
     return code

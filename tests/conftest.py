@@ -53,6 +53,16 @@ def db_url(
 
 
 @pytest.fixture
+def postgres_url(postgres_factory: databases.PostgresFactory | None) -> Iterator[str]:
+    """A fresh migrated PostgreSQL database (several processes need one)."""
+    if postgres_factory is None:
+        pytest.skip(f"PostgreSQL not configured ({databases.POSTGRES_ENV})")
+    url = postgres_factory.new()
+    yield url
+    postgres_factory.release(url)
+
+
+@pytest.fixture
 def lab_db(db_url: str) -> tuple[str, Lab]:
     """A fresh database with a small lab, for tests that serve it themselves (``serve``)."""
     engine = make_engine(db_url)

@@ -15,6 +15,14 @@ from hardware.nxt.runner.protocol import MAX_SAMPLES as RUNNER_MAX_SAMPLES
 
 PUBLISHED_SECRET = "change-me-development-only"  # noqa: S105 - once the default, now refused
 OWASP_MIN_MEMORY_KIB = 19 * 1024
+NEED_POSTGRESQL = (
+    "several processes need PostgreSQL (NXTLAB_DATABASE_URL=postgresql+psycopg://…): an SQLite "
+    "file is one process's database"
+)
+NEED_REDIS = (
+    "several processes share their live data over Redis: set NXTLAB_REDIS_URL "
+    "(e.g. redis://host:6379/0)"
+)
 
 
 class Settings(BaseSettings):
@@ -91,9 +99,8 @@ class Settings(BaseSettings):
     def _refuse_redis_on_sqlite(self) -> Self:
         if self.redis_url and self.is_sqlite:
             raise ValueError(
-                "NXTLAB_REDIS_URL is for several server processes, and several processes need "
-                "PostgreSQL (NXTLAB_DATABASE_URL=postgresql+psycopg://…): an SQLite file is one "
-                "process's database. Unset NXTLAB_REDIS_URL, or move the database to PostgreSQL."
+                f"NXTLAB_REDIS_URL is for several server processes, and {NEED_POSTGRESQL}. "
+                "Unset NXTLAB_REDIS_URL, or move the database to PostgreSQL."
             )
         return self
 
@@ -126,6 +133,17 @@ class Settings(BaseSettings):
         """The key that signs session cookies: ``secret_key``, or (development only, when unset)
         the random one in ``var_dir/secret_key``, made on first start and reused after."""
         return self.secret_key or load_or_create_secret(self.var_dir / "secret_key")
+
+    def workers_refusal(self, workers: int) -> str | None:
+        """Why ``workers`` server processes cannot run together on these settings (one line), or
+        None when they can: more than one needs PostgreSQL and Redis."""
+        if workers == 1:
+            return None
+        if self.is_sqlite:
+            return f"{NEED_POSTGRESQL}. Serve one process, or move the database to PostgreSQL."
+        if not self.redis_url:
+            return f"{NEED_REDIS}, or serve one process."
+        return None
 
     @property
     def password_hash_cost(self) -> HashCost:

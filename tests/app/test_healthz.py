@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-from collections.abc import Iterator
 from typing import Any
 
 import pytest
@@ -15,16 +14,6 @@ from tests.support import databases
 from tests.support.factories import make_lab
 from tests.support.live import settings_for
 from tests.support.redis_keys import redis_url
-
-
-@pytest.fixture
-def postgres_url(postgres_factory: databases.PostgresFactory | None) -> Iterator[str]:
-    """A fresh migrated PostgreSQL database (several processes need one)."""
-    if postgres_factory is None:
-        pytest.skip(f"PostgreSQL not configured ({databases.POSTGRES_ENV})")
-    url = postgres_factory.new()
-    yield url
-    postgres_factory.release(url)
 
 
 def _health(settings: Settings) -> tuple[int, dict[str, Any], int]:

@@ -8,7 +8,7 @@ import os
 import subprocess
 import sys
 import time
-from collections.abc import Iterator
+from collections.abc import Iterator, Sequence
 from contextlib import contextmanager
 from dataclasses import dataclass
 from pathlib import Path
@@ -42,13 +42,17 @@ def server_env(database_url: str, var_dir: Path, **extra: str) -> dict[str, str]
 
 
 @contextmanager
-def serve_process(env: dict[str, str], log: Path) -> Iterator[ServerProcess]:
-    """Start ``nxtlab serve`` with ``env`` on a free port, its output in ``log``; wait until it
-    answers; stop it (SIGTERM, then SIGKILL) when the block ends."""
+def serve_process(
+    env: dict[str, str], log: Path, args: Sequence[str] = ()
+) -> Iterator[ServerProcess]:
+    """Start ``nxtlab serve`` with ``env`` (and the further command-line ``args``, such as
+    ``--workers 2``) on a free port, its output in ``log``; wait until it answers; stop it
+    (SIGTERM, then SIGKILL) when the block ends."""
     port = free_port()
+    command = [sys.executable, "-m", "app.cli", "serve", "--port", str(port), "--log-level=warning"]
     with log.open("wb") as out:
         process = subprocess.Popen(
-            [sys.executable, "-m", "app.cli", "serve", "--port", str(port), "--log-level=warning"],
+            [*command, *args],
             env={**os.environ, **env},
             stdout=out,
             stderr=subprocess.STDOUT,
