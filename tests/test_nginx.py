@@ -4,14 +4,7 @@ from __future__ import annotations
 
 import asyncio
 import json
-import os
-import re
-import signal
-import socket
-import subprocess
-import time
 from collections.abc import Callable, Iterator
-from contextlib import contextmanager
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -28,36 +21,13 @@ from hardware.station.frames import decode_frame
 from tests.support.api import bearer, read_run
 from tests.support.factories import PULSE_RUN, Lab, make_lab
 from tests.support.forms import session_cookie
-from tests.support.live import Agents, LiveServer, OnLocalhost, free_port, serve, settings_for
+from tests.support.live import Agents, LiveServer, OnLocalhost, serve, settings_for
+from tests.support.nginx import SITES, require_nginx, run_nginx
 from tests.support.patience import patient
 
-ROOT = Path(__file__).resolve().parents[1]
-SITE = ROOT / "deploy" / "nginx" / "nxtlab.conf"
-NGINX = Path("/usr/sbin/nginx")
+SITE = SITES / "nxtlab.conf"
 SHORT_RUN = {**PULSE_RUN, "duration_s": 2.0}
 CLASS_ROW = b"student,Student Name,student@uni.example,A,Team 1\n"
-
-# The top level around the site: everything nginx writes stays in the test's directory, so it
-# runs without root. Started as root, its worker must be root too to reach that directory.
-MAIN_CONF = """\
-{user}
-worker_processes 1;
-worker_shutdown_timeout 5s;
-pid {dir}/nginx.pid;
-error_log {dir}/error.log warn;
-events {{
-    worker_connections 256;
-}}
-http {{
-    access_log {dir}/access.log;
-    client_body_temp_path {dir}/client_body;
-    proxy_temp_path {dir}/proxy;
-    fastcgi_temp_path {dir}/fastcgi;
-    uwsgi_temp_path {dir}/uwsgi;
-    scgi_temp_path {dir}/scgi;
-    include {site};
-}}
-"""
 
 
 @dataclass(frozen=True)
@@ -69,79 +39,18 @@ class Proxied(OnLocalhost):
     port: int
 
 
-def _require_nginx() -> None:
-    """Without Debian's nginx fail in CI (never skip silently there), else skip."""
-    if not NGINX.exists():
-        message = f"{NGINX} is missing: apt-get install -y --no-install-recommends nginx"
-        if os.environ.get("CI"):
-            pytest.fail(message)
-        pytest.skip(message)
-
-
-def _site(upstream_port: int, listen_port: int) -> str:
-    """The deployed site with only its upstream and its listening port moved to the test's."""
-    text = SITE.read_text()
-    for active, replacement in (
-        ("server 127.0.0.1:8000;", f"server 127.0.0.1:{upstream_port};"),
-        ("listen 80;", f"listen 127.0.0.1:{listen_port};"),
-    ):
-        pattern = rf"(?m)^([ \t]*){re.escape(active)}"
-        text, n = re.subn(pattern, rf"\g<1>{replacement}", text)
-        assert n == 1, f"{SITE.name} should have one active `{active}`, has {n}"
-    return text
-
-
-def _wait_until_listening(process: subprocess.Popen[bytes], port: int, log: Path) -> None:
-    deadline = time.monotonic() + patient(20)
-    while time.monotonic() < deadline:
-        if process.poll() is not None:
-            raise RuntimeError(f"nginx exited: {log.read_text(errors='replace')}")
-        try:
-            with socket.create_connection(("127.0.0.1", port), timeout=1):
-                return
-        except OSError:
-            time.sleep(0.05)
-    raise TimeoutError(f"nginx did not listen on {port}: {log.read_text(errors='replace')}")
-
-
-@contextmanager
-def _nginx(directory: Path, upstream_port: int) -> Iterator[int]:
-    """Run nginx with the site in front of ``upstream_port``; yields the port nginx listens on.
-    Stops it gracefully (SIGQUIT) when the block ends."""
-    port = free_port()
-    site = directory / "nxtlab.conf"
-    site.write_text(_site(upstream_port, port))
-    conf = directory / "nginx.conf"
-    user = "user root;" if os.geteuid() == 0 else ""
-    conf.write_text(MAIN_CONF.format(user=user, dir=directory, site=site))
-    log = directory / "error.log"
-    with (directory / "nginx.out").open("wb") as out:
-        process = subprocess.Popen(
-            [NGINX, "-p", f"{directory}/", "-e", log, "-c", conf, "-g", "daemon off;"],
-            stdout=out,
-            stderr=subprocess.STDOUT,
-        )
-    try:
-        _wait_until_listening(process, port, log)
-        yield port
-    finally:
-        process.send_signal(signal.SIGQUIT)
-        try:
-            process.wait(timeout=patient(15))
-        except subprocess.TimeoutExpired:
-            process.kill()
-            process.wait()
-
-
 @pytest.fixture
 def proxied(sqlite_url: str, tmp_path: Path) -> Iterator[Proxied]:
     """nginx with deploy/nginx/nxtlab.conf in front of a live server with the small lab."""
-    _require_nginx()
+    require_nginx()
     engine = make_engine(sqlite_url)
     with make_sessionmaker(engine)() as db:
         lab = make_lab(db)
     engine.dispose()
-    with serve(settings_for(sqlite_url)) as server, _nginx(tmp_path, server.port) as port:
+    with (
+        serve(settings_for(sqlite_url)) as server,
+        run_nginx(tmp_path, SITE, {"127.0.0.1:8000": server.port}) as port,
+    ):
         yield Proxied(server, lab, port)
 
 
