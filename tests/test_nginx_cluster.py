@@ -8,7 +8,7 @@ import asyncio
 import json
 import time
 from collections.abc import Iterator
-from contextlib import ExitStack
+from contextlib import ExitStack, contextmanager
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -79,22 +79,19 @@ def cluster(
     if postgres_factory is None:
         pytest.skip(f"PostgreSQL not configured ({databases.POSTGRES_ENV})")
     folder = tmp_path_factory.mktemp("cluster")
-    url = postgres_factory.new()
-    prefixes = redis_keys.key_prefix()
-    try:
+    with ExitStack() as stack:
+        url = postgres_factory.new()
+        stack.callback(postgres_factory.release, url)
         _small_lab(url)
-        redis = {"NXTLAB_REDIS_URL": redis_keys.redis_url(), "NXTLAB_REDIS_PREFIX": next(prefixes)}
+        prefix = stack.enter_context(contextmanager(redis_keys.key_prefix)())
+        redis = {"NXTLAB_REDIS_URL": redis_keys.redis_url(), "NXTLAB_REDIS_PREFIX": prefix}
         env = server_env(url, folder, **redis)
-        with ExitStack() as stack:
-            names = upstream_servers(CLUSTER.read_text())
-            servers = [stack.enter_context(serve_process(env, folder / f"{n}.log")) for n in names]
-            upstreams = dict(zip(names, (s.port for s in servers), strict=True))
-            (folder / "nginx").mkdir()
-            port = stack.enter_context(run_nginx(folder / "nginx", CLUSTER, upstreams))
-            yield Cluster(port, folder / "nginx", servers)
-    finally:
-        prefixes.close()
-        postgres_factory.release(url)
+        names = upstream_servers(CLUSTER.read_text())
+        servers = [stack.enter_context(serve_process(env, folder / f"{n}.log")) for n in names]
+        upstreams = dict(zip(names, (s.port for s in servers), strict=True))
+        (folder / "nginx").mkdir()
+        port = stack.enter_context(run_nginx(folder / "nginx", CLUSTER, upstreams))
+        yield Cluster(port, folder / "nginx", servers)
 
 
 def test_the_cluster_site_is_the_single_site_but_for_its_upstream() -> None:
