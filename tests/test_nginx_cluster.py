@@ -33,7 +33,7 @@ from tests.support.nginx import (
     upstream_servers,
 )
 from tests.support.patience import patient
-from tests.support.server_process import ServerProcess, serve_process, server_env
+from tests.support.server_process import ServerProcess, serve_processes, server_env
 
 CLUSTER = SITES / "nxtlab-cluster.conf"
 
@@ -87,7 +87,8 @@ def cluster(
         redis = {"NXTLAB_REDIS_URL": redis_keys.redis_url(), "NXTLAB_REDIS_PREFIX": prefix}
         env = server_env(url, folder, **redis)
         names = upstream_servers(CLUSTER.read_text())
-        servers = [stack.enter_context(serve_process(env, folder / f"{n}.log")) for n in names]
+        logs = [folder / f"{name}.log" for name in names]
+        servers = stack.enter_context(serve_processes(env, logs))
         upstreams = dict(zip(names, (s.port for s in servers), strict=True))
         (folder / "nginx").mkdir()
         port = stack.enter_context(run_nginx(folder / "nginx", CLUSTER, upstreams))

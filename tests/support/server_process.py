@@ -48,6 +48,31 @@ def serve_process(
     """Start ``nxtlab serve`` with ``env`` (and the further command-line ``args``, such as
     ``--workers 2``) on a free port, its output in ``log``; wait until it answers; stop it
     (SIGTERM, then SIGKILL) when the block ends."""
+    with serve_processes(env, [log], args) as (server,):
+        yield server
+
+
+@contextmanager
+def serve_processes(
+    env: dict[str, str], logs: Sequence[Path], args: Sequence[str] = ()
+) -> Iterator[list[ServerProcess]]:
+    """:func:`serve_process` once per log in ``logs``, all started at once (they start in
+    parallel) and stopped together."""
+    servers: list[ServerProcess] = []
+    try:
+        for log in logs:
+            servers.append(_start(env, log, args))
+        for server, log in zip(servers, logs, strict=True):
+            _wait_until_answering(server, log)
+        yield servers
+    finally:
+        for server in servers:
+            server.process.terminate()
+        for server in servers:
+            _wait_or_kill(server.process)
+
+
+def _start(env: dict[str, str], log: Path, args: Sequence[str]) -> ServerProcess:
     port = free_port()
     command = [sys.executable, "-m", "app.cli", "serve", "--port", str(port), "--log-level=warning"]
     with log.open("wb") as out:
@@ -57,17 +82,15 @@ def serve_process(
             stdout=out,
             stderr=subprocess.STDOUT,
         )
+    return ServerProcess(port, process)
+
+
+def _wait_or_kill(process: subprocess.Popen[bytes]) -> None:
     try:
-        server = ServerProcess(port, process)
-        _wait_until_answering(server, log)
-        yield server
-    finally:
-        process.terminate()
-        try:
-            process.wait(timeout=patient(15))
-        except subprocess.TimeoutExpired:
-            process.kill()
-            process.wait()
+        process.wait(timeout=patient(15))
+    except subprocess.TimeoutExpired:
+        process.kill()
+        process.wait()
 
 
 def _wait_until_answering(server: ServerProcess, log: Path) -> None:
