@@ -82,9 +82,10 @@ def test_the_published_old_default_is_refused_everywhere(environment: str) -> No
 
 
 def test_importing_the_app_builds_no_settings_or_engine() -> None:
-    """``app.main`` can be imported without reading settings or opening a database."""
+    """``app.main`` (and the workers' ``app.asgi``) can be imported without reading settings or
+    opening a database."""
     code = (
-        "import app.main, app.cli\n"
+        "import app.main, app.cli, app.asgi\n"
         "from app.core.settings import get_settings\n"
         "assert get_settings.cache_info().currsize == 0\n"
         "import sqlalchemy.pool\n"
