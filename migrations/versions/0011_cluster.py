@@ -25,9 +25,7 @@ def upgrade() -> None:
         batch.add_column(sa.Column("max_log_samples", sa.Integer(), nullable=True))
     with op.batch_alter_table("runs") as batch:
         batch.add_column(
-            sa.Column(
-                "cancel_requested_at", app.core.db.UtcDateTime(timezone=True), nullable=True
-            )
+            sa.Column("cancel_requested_at", app.core.db.UtcDateTime(timezone=True), nullable=True)
         )
 
 

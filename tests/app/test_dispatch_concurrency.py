@@ -25,8 +25,8 @@ from hardware.station.device import BatchCallback, DeviceInfo, RunResult
 from hardware.station.sim_device import SimDevice
 from tests.support.api import bearer, wait_for_run
 from tests.support.factories import PULSE_RUN, make_lab
-from tests.support.redis_keys import redis_url
 from tests.support.live import Agents, LiveServer, serve, settings_for, wait_online
+from tests.support.redis_keys import redis_url
 
 FINAL = {"completed", "failed", "cancelled", "interrupted"}
 STUDENTS = ("alice", "bob", "carol", "dave")
