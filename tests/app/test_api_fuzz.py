@@ -112,13 +112,23 @@ def _fuzz(case: Case[Any], lab: FuzzedLab, username: str) -> None:
     case.validate_response(response, checks=CHECKS)
 
 
+# Hypothesis notes any change of the global ``random`` state while it draws a case; another
+# thread of this test process may make one (uvicorn and websockets draw their keepalive ping
+# payloads from it, e.g. a session-scoped live server's): not this module's strategies.
+OTHER_THREADS_RANDOM = pytest.mark.filterwarnings(
+    "ignore:Do not use the `random` module inside strategies"
+)
+
+
 @SCHEMA.parametrize()
+@OTHER_THREADS_RANDOM
 @FUZZ
 def test_as_an_instructor(case: Case[Any], fuzzed_lab: FuzzedLab) -> None:
     _fuzz(case, fuzzed_lab, "instructor")
 
 
 @SCHEMA.parametrize()
+@OTHER_THREADS_RANDOM
 @FUZZ
 def test_as_a_student_of_another_course(case: Case[Any], fuzzed_lab: FuzzedLab) -> None:
     _fuzz(case, fuzzed_lab, "erin")

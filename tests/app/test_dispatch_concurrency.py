@@ -26,6 +26,7 @@ from hardware.station.sim_device import SimDevice
 from tests.support.api import bearer, wait_for_run
 from tests.support.factories import PULSE_RUN, make_lab
 from tests.support.live import Agents, LiveServer, serve, settings_for, wait_online
+from tests.support.patience import patient
 from tests.support.redis_keys import redis_url
 
 FINAL = {"completed", "failed", "cancelled", "interrupted"}
@@ -113,13 +114,16 @@ def _client(
     for k in range(3):
         server = servers[(n + k) % 2]
         body = {**PULSE_RUN, "duration_s": 0.3, "station_id": rng.choice(station_ids)}
-        reply = httpx.post(f"{server.base_url}/api/v1/runs", json=body, headers=headers)
+        reply = httpx.post(
+            f"{server.base_url}/api/v1/runs", json=body, headers=headers, timeout=patient(30)
+        )
         assert reply.status_code == 201, reply.text
         ids.append(reply.json()["id"])
         if rng.random() < 0.35:
             time.sleep(rng.uniform(0, 0.5))
             other = servers[(n + k + 1) % 2]
-            httpx.post(f"{other.base_url}/api/v1/runs/{ids[-1]}/cancel", headers=headers)
+            cancel = f"{other.base_url}/api/v1/runs/{ids[-1]}/cancel"
+            httpx.post(cancel, headers=headers, timeout=patient(30))
     return ids
 
 

@@ -151,7 +151,10 @@ def test_twin_runs_stream_live_wait_their_turn_and_leave_the_station_free(
     server, lab = paced
     alice = bearer(server.base_url, "alice", "pw-alice")
     s02 = lab.station_ids["S02"]
-    first = _submit(server, alice, {**SHORT_RUN, "simulate": True, "station_id": s02})
+    # The first lasts long enough to be seen running whatever the machine's load.
+    first = _submit(
+        server, alice, {**SHORT_RUN, "simulate": True, "station_id": s02, "duration_s": 6.0}
+    )
     second = _submit(server, alice, {**SHORT_RUN, "simulate": True, "station_id": s02})
     wait_for_run(server.base_url, alice, first["id"], {"running"}, 10)
     waiting = read_run(server.base_url, alice, second["id"])
