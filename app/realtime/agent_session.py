@@ -82,6 +82,8 @@ class AgentSession:
         old = self.registry.add(self.conn)
         if old is not None:
             await old.close(code=messages.CLOSE_REPLACED)
+        # Listening before the station is online: a claim made for it must find us.
+        self._detach = await control.attach(self.station, self.on_request)
         caps = hello.capabilities
         await run_in_threadpool(
             agent_db.mark_online,
@@ -92,7 +94,6 @@ class AgentSession:
             device=hello.device,
             max_log_samples=caps.max_log_samples if caps is not None else None,
         )
-        self._detach = await control.attach(self.station, self.on_request)
         refused = hello.current_run_id is not None and not await self._adopt(hello.current_run_id)
         await self._reconcile(pending=set(hello.pending_results))
         await self.conn.send(
@@ -146,11 +147,15 @@ class AgentSession:
                 self.registry.remove(self.conn)
                 await self.conn.close(code=messages.CLOSE_REPLACED)
             return None
+        if self._replaced:  # the newer connection, wherever it is, serves the station
+            return None
         with contextlib.suppress(TimeoutError):
             await asyncio.wait_for(self.conn.welcomed.wait(), self.settings.agent_timeout_s)
         if request.op == "assign" and request.run_id is not None:
             await self._assign(request.run_id, request.spec or {})
-        elif request.op in ("cancel", "forget") and request.run_id == self.conn.run_id:
+        elif request.op in ("cancel", "forget") and request.run_id is not None:
+            if request.run_id != self.conn.run_id:
+                return None  # not (or no longer) what the agent executes
             if request.op == "forget":
                 self.conn.run_id = None
             await self.conn.send({"type": "run.cancel", "run_id": request.run_id})
@@ -164,10 +169,9 @@ class AgentSession:
             await self.transitions.requeue(run_id=run_id, reason=why, station_id=self.station)
             return
         self.conn.run_id = run_id
-        if not await self.conn.send({"type": "run.assign", "run_id": run_id, "spec": spec}):
-            self.conn.run_id = None
-            reason = "station went away before the start"
-            await self.transitions.requeue(run_id=run_id, reason=reason, station_id=self.station)
+        # A failed send closes the connection, and closing requeues the run it held (only
+        # while the connection is still the station's: a newer one may execute it).
+        await self.conn.send({"type": "run.assign", "run_id": run_id, "spec": spec})
 
     @property
     def station(self) -> int:
