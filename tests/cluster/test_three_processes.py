@@ -33,7 +33,7 @@ from tests.support.forwarder import Forwarder
 from tests.support.live import Agents
 from tests.support.recording_device import recording_station
 from tests.support.redis_keys import redis_url
-from tests.support.watchers import RunWatcher, WallWatcher, until
+from tests.support.watchers import RunWatcher, WallWatcher, describe, expect_whole_run, until
 
 # Starting three servers is mostly imports: on a busy 2-core machine it alone may take a minute.
 pytestmark = pytest.mark.timeout(300)
@@ -83,42 +83,6 @@ def _online(api: LabApi, station_id: int, on: str = "a") -> None:
     assert connected, f"station {station_id} never came online: {api.station(on, station_id)}"
 
 
-def _stored(data: dict[str, Any]) -> np.ndarray:
-    """The stored samples (rows t_s, r, y_deg, u) as live frames carry them (float32)."""
-    columns = [data["data"][name] for name in ("t_s", "r", "y_deg", "u")]
-    return np.asarray(columns, dtype=np.float32).astype(np.float64)
-
-
-def _seen(viewer: RunWatcher, where: str) -> str:
-    types = [t.get("type") for t in viewer.texts]
-    return (
-        f"viewer on {where}: {len(viewer.frames)} frames, {viewer.n_samples} samples, "
-        f"messages {types}, end {viewer.end}, closed by the server {viewer.closed_by_server}"
-    )
-
-
-def _misses(indices: list[int], n: int) -> str:
-    """What is wrong with the sample indices a viewer got, for a run of ``n`` samples."""
-    repeated = len(indices) - len(set(indices))
-    missing = sorted(set(range(n)) - set(indices))
-    shown = f"{missing[:3]}…{missing[-3:]}" if len(missing) > 6 else str(missing)
-    return f"{len(missing)} of {n} samples missing ({shown}), {repeated} received twice"
-
-
-def _expect_whole_run(viewer: RunWatcher, data: dict[str, Any], where: str) -> None:
-    """The viewer got the run's every sample exactly once, in order and as stored, then the
-    end message of a completed run."""
-    n = data["n_samples"]
-    seen = _seen(viewer, where)
-    assert viewer.texts and viewer.texts[0]["type"] == "run", seen
-    indices = viewer.indices()
-    whole = indices == list(range(n))
-    assert whole, f"{_misses(indices, n)}: {seen}"
-    np.testing.assert_array_equal(viewer.columns(), _stored(data), err_msg=seen)
-    end = {"type": "end", "status": "completed", "reason": None, "n_samples": n}
-    assert viewer.end == end, seen
-
-
 def test_a_viewer_on_another_process_gets_every_frame_and_the_end(
     lab_cluster: Cluster, api: LabApi
 ) -> None:
@@ -149,11 +113,11 @@ def test_a_viewer_on_another_process_gets_every_frame_and_the_end(
     run = api.run("b", run_id)
     data = api.data("b", run_id)
     assert (run["status"], run["station_id"], data["n_samples"]) == ("completed", s01, 200)
-    _expect_whole_run(on_a, data, "a (the agent's process)")
+    expect_whole_run(on_a, data, "a (the agent's process)")
     seqs = [f.seq for f in on_b.frames]
     in_order = seqs == list(range(len(seqs)))
     assert in_order, f"gaps in the frame sequence on b: {seqs[:50]}"
-    _expect_whole_run(on_b, data, "b")
+    expect_whole_run(on_b, data, "b")
 
 
 def test_a_late_joiner_on_another_process_gets_the_run_from_its_start(
@@ -167,7 +131,7 @@ def test_a_late_joiner_on_another_process_gets_the_run_from_its_start(
     async def watch() -> tuple[RunWatcher, RunWatcher, bool]:
         run_id = (await asyncio.to_thread(api.submit, "b", {**RUN_3S, "station_id": s02}))["id"]
         async with RunWatcher(lab_cluster.ws_url("a"), run_id, api.alice) as first:
-            assert await until(lambda: first.n_samples >= 100, timeout_s=30), _seen(first, "a")
+            assert await until(lambda: first.n_samples >= 100, timeout_s=30), describe(first, "a")
             async with (
                 RunWatcher(lab_cluster.ws_url("c"), run_id, api.alice) as late_c,
                 RunWatcher(lab_cluster.ws_url("a"), run_id, api.alice) as late_a,
@@ -188,8 +152,8 @@ def test_a_late_joiner_on_another_process_gets_the_run_from_its_start(
     data = api.data("c", late_c.run_id)
     assert data["n_samples"] == 300
     for viewer, where in ((late_a, "a (the agent's process)"), (late_c, "c")):
-        assert viewer.texts and viewer.texts[0].get("status") == "running", _seen(viewer, where)
-        _expect_whole_run(viewer, data, where)
+        assert viewer.texts and viewer.texts[0].get("status") == "running", describe(viewer, where)
+        expect_whole_run(viewer, data, where)
 
 
 @dataclass(frozen=True)

@@ -165,6 +165,43 @@ class WallWatcher(Watcher):
         )
 
 
+def _stored(data: dict[str, Any]) -> np.ndarray:
+    """The stored samples (rows t_s, r, y_deg, u) as live frames carry them (float32)."""
+    columns = [data["data"][name] for name in ("t_s", "r", "y_deg", "u")]
+    return np.asarray(columns, dtype=np.float32).astype(np.float64)
+
+
+def describe(viewer: RunWatcher, where: str) -> str:
+    """One line on what ``viewer`` (on process ``where``) received, for assertion messages."""
+    types = [t.get("type") for t in viewer.texts]
+    return (
+        f"viewer on {where}: {len(viewer.frames)} frames, {viewer.n_samples} samples, "
+        f"messages {types}, end {viewer.end}, closed by the server {viewer.closed_by_server}"
+    )
+
+
+def _misses(indices: list[int], n: int) -> str:
+    """What is wrong with the sample indices a viewer got, for a run of ``n`` samples."""
+    repeated = len(indices) - len(set(indices))
+    missing = sorted(set(range(n)) - set(indices))
+    shown = f"{missing[:3]}…{missing[-3:]}" if len(missing) > 6 else str(missing)
+    return f"{len(missing)} of {n} samples missing ({shown}), {repeated} received twice"
+
+
+def expect_whole_run(viewer: RunWatcher, data: dict[str, Any], where: str) -> None:
+    """The viewer got the run's every sample exactly once, in order and as stored, then the
+    end message of a completed run."""
+    n = data["n_samples"]
+    seen = describe(viewer, where)
+    assert viewer.texts and viewer.texts[0]["type"] == "run", seen
+    indices = viewer.indices()
+    whole = indices == list(range(n))
+    assert whole, f"{_misses(indices, n)}: {seen}"
+    np.testing.assert_array_equal(viewer.columns(), _stored(data), err_msg=seen)
+    end = {"type": "end", "status": "completed", "reason": None, "n_samples": n}
+    assert viewer.end == end, seen
+
+
 async def until(
     condition: Callable[[], bool],
     *,
