@@ -226,7 +226,8 @@ class LabApi:
 
     def station(self, on: str, station_id: int) -> dict[str, Any]:
         """``GET /stations/{station_id}`` on process ``on``."""
-        reply = httpx.get(self._url(on, f"stations/{station_id}"), headers=self.teacher)
+        url = self._url(on, f"stations/{station_id}")
+        reply = httpx.get(url, headers=self.teacher, timeout=30)
         assert reply.status_code == 200, reply.text
         station: dict[str, Any] = reply.json()
         return station
