@@ -2,9 +2,10 @@
 
 Three processes, three stations, each station's agent behind a balancer of its own
 (:class:`~tests.support.forwarder.Forwarder`) pointed at a different process. Twelve runs are
-queued; when some are done and more wait, the leader (``/healthz`` ``dispatcher`` true) gets
-SIGKILL and the balancers send new connections to the survivors. Every run must end completed
-exactly once: stored whole, executed once by the agents, and no station left stuck.
+queued, then the agents connect; when some runs are done and more wait, the leader
+(``/healthz`` ``dispatcher`` true) gets SIGKILL and the balancers send new connections to the
+survivors. Every run must end completed exactly once: stored whole, executed once by the
+agents, and no station left stuck.
 """
 
 from __future__ import annotations
@@ -28,7 +29,7 @@ from tests.support.redis_keys import redis_url
 
 pytestmark = pytest.mark.timeout(300)  # three servers start (imports) in up to a minute
 
-RUN_1S = {**PULSE_RUN, "duration_s": 1.0}  # 100 samples at 10 ms
+RUN = {**PULSE_RUN, "duration_s": 1.5}  # 150 samples at 10 ms
 N_RUNS = 12
 DONE = {"completed", "failed", "cancelled"}
 """Final statuses; "interrupted" may still be followed by a resume, so it is not waited for."""
@@ -72,20 +73,15 @@ def test_the_leader_killed_mid_backlog(failover_cluster: Cluster) -> None:
             )[0]
             for name in HOMES
         ]
+        leader = _the_leader(cluster)
+        survivors = [name for name in cluster.alive if name != leader]
+        # The backlog is queued before any station is online: submissions slower than the
+        # stations (a busy machine) would otherwise never let one build up.
+        submit_on = itertools.islice(itertools.cycle("abc"), N_RUNS)
+        ids = [api.submit(on, RUN)["id"] for on in submit_on]
         agents = [Agents(balancers[s.name].ws_url, [s]) for s in stations]
         for running in agents:
             stack.callback(running.stop)
-
-        def all_idle() -> bool:
-            station_ids = cluster.lab.station_ids.values()
-            return all(api.station("a", sid)["status"] == "idle" for sid in station_ids)
-
-        assert wait_until(all_idle, timeout_s=20), "the stations never all came online"
-
-        leader = _the_leader(cluster)
-        survivors = [name for name in cluster.alive if name != leader]
-        submit_on = itertools.islice(itertools.cycle("abc"), N_RUNS)
-        ids = [api.submit(on, RUN_1S)["id"] for on in submit_on]
 
         statuses: list[str] = []
 
@@ -110,7 +106,7 @@ def test_the_leader_killed_mid_backlog(failover_cluster: Cluster) -> None:
         runs = api.runs(survivors[1], ids)
         states = {n: api.station(survivors[0], sid) for n, sid in cluster.lab.station_ids.items()}
         follow_ups = [
-            api.submit(survivors[i % 2], {**RUN_1S, "station_id": sid})["id"]
+            api.submit(survivors[i % 2], {**RUN, "station_id": sid})["id"]
             for i, sid in enumerate(cluster.lab.station_ids.values())
         ]
 
@@ -129,8 +125,8 @@ def test_the_leader_killed_mid_backlog(failover_cluster: Cluster) -> None:
     assert sorted(set(executed) & set(ids)) == sorted(ids)
     for run_id in ids:
         data = api.data(survivors[0], run_id)
-        assert (data["complete"], data["n_samples"]) == (True, 100), f"run {run_id}"
-        np.testing.assert_allclose(data["data"]["t_s"], np.arange(100) * 0.01, atol=1e-9)
+        assert (data["complete"], data["n_samples"]) == (True, 150), f"run {run_id}"
+        np.testing.assert_allclose(data["data"]["t_s"], np.arange(150) * 0.01, atol=1e-9)
     stuck = {n: (s["status"], s["current_run_id"]) for n, s in states.items()}
     assert stuck == {name: ("idle", None) for name in HOMES}
     assert [run["status"] for run in after] == ["completed"] * len(HOMES), after
