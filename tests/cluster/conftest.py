@@ -18,12 +18,6 @@ def _fresh(factory: databases.PostgresFactory | None) -> Iterator[str]:
     factory.release(url)
 
 
-@pytest.fixture
-def postgres_url(postgres_factory: databases.PostgresFactory | None) -> Iterator[str]:
-    """A fresh migrated PostgreSQL database for this test (several processes need one)."""
-    yield from _fresh(postgres_factory)
-
-
 @pytest.fixture(scope="module")
 def module_postgres_url(postgres_factory: databases.PostgresFactory | None) -> Iterator[str]:
     """A fresh migrated PostgreSQL database for this module's tests."""
