@@ -30,6 +30,8 @@ from app.runs.transitions import Transitions
 from app.runs.twin_runner import TwinRunner
 from app.scheduling import queue_push
 from app.scheduling.dispatcher import Dispatcher
+from app.scheduling.forecast import Estimate
+from app.scheduling.forecast_feed import WAIT_S, ForecastFeed
 from app.scheduling.leader import Leadership
 from app.stations.health_monitor import HealthMonitor
 
@@ -54,6 +56,7 @@ class Services:
     twins: TwinRunner
     health: HealthMonitor
     wall: LabWall
+    forecasts: ForecastFeed
     leadership: Leadership
     server_id: str
     _loop: asyncio.AbstractEventLoop | None = None
@@ -73,7 +76,8 @@ class Services:
         """Wire the parts together (nothing runs until :meth:`start`)."""
         hub = Hub(max_frames=settings.viewer_queue_frames)
         live = LiveRuns(hub=hub, bus=bus)
-        live.queue_listeners.append(queue_push.relay(hub))
+        forecasts = ForecastFeed(max_age_s=3 * settings.dispatch_interval_s + 1)
+        live.queue_listeners += [queue_push.QueueRelay(hub), forecasts.update]
         control = StationControl(bus)
         wake = _Wake(bus)
         transitions = Transitions(sessions=sessions, live=live, settings=settings, wake=wake)
@@ -104,6 +108,7 @@ class Services:
             twins=twins,
             health=health,
             wall=LabWall(hub=hub, live=live, sessions=sessions, settings=settings),
+            forecasts=forecasts,
             leadership=Leadership(
                 engine,
                 poll_s=settings.leader_poll_s,
@@ -161,6 +166,18 @@ class Services:
         """Run ``callback(*args)`` on the event loop, from a worker thread (a sync route)."""
         assert self._loop is not None, "Services.start() was not awaited"
         self._loop.call_soon_threadsafe(callback, *args)
+
+    def queue_estimates(self, run_ids: set[int]) -> dict[int, Estimate] | None:
+        """From a worker thread: the leader's estimates of these queued runs from its first
+        pass that knows them (see ``forecast_feed``); None when there is none to wait for."""
+        if self._loop is None or not run_ids or not self.forecasts.fresh():
+            return None
+        pending = asyncio.run_coroutine_threadsafe(self.forecasts.wait_for(run_ids), self._loop)
+        try:
+            return pending.result(WAIT_S + 1)
+        except TimeoutError:
+            pending.cancel()
+            return None
 
     def background(self, coro: Coroutine[Any, Any, Any]) -> None:
         """Run ``coro`` as a task of the event loop, from a worker thread; kept until done."""

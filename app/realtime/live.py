@@ -15,20 +15,20 @@ Producers (an agent's connection, the twin runner, the dispatcher, a cancel) cal
   "interrupted"}`` (and ``"resumed"`` when it is back) rather than left to wonder.
 
 The stations' changes (``stations`` channel) and the queue's forecast (``queue`` channel, one
-message per dispatcher pass naming every queued run's position) reach every process the same way.
+message per dispatcher pass with every queued run's position) reach every process the same way.
 """
 
 from __future__ import annotations
 
 import asyncio
 import contextlib
-import json
 import logging
 from collections.abc import Awaitable, Callable
 from dataclasses import dataclass, field
 
 from app.realtime.bus import EventBus, LocalBus, Unsubscribe
 from app.realtime.hub import Hub, Payload, PreparedWriter, Sender, Viewer
+from app.scheduling.forecast_feed import Forecast
 from hardware.station import messages
 
 log = logging.getLogger(__name__)
@@ -39,7 +39,7 @@ STATIONS_CHANGED = messages.encode({"type": "stations.changed"})
 INTERRUPTED = messages.encode({"type": "live", "state": "interrupted"})
 RESUMED = messages.encode({"type": "live", "state": "resumed"})
 FRAME, TEXT, END = b"F", b"T", b"E"  # the first byte of a run stream's entry
-QueueListener = Callable[[dict[int, str]], None]
+QueueListener = Callable[[Forecast], None]
 
 
 def _stream(run_id: int) -> str:
@@ -67,7 +67,7 @@ class LiveRuns:
         self._task: asyncio.Task[None] | None = None
         self._unsubscribe: list[Unsubscribe] = []
         self.queue_listeners: list[QueueListener] = []
-        """Called with each queue forecast (run id → its ``queue`` message)."""
+        """Called with each pass's queue forecast (``app.scheduling.forecast_feed``)."""
 
     async def start(self) -> None:
         """Listen to the stations' and the queue's channels; start the outbox (with Redis)."""
@@ -136,13 +136,12 @@ class LiveRuns:
         else:
             self.hub.stations_changed(STATIONS_CHANGED)
 
-    def queue(self, estimates: dict[int, str]) -> None:
-        """The dispatcher's forecast: run id → its ``queue`` message, for every queued run."""
+    def forecast(self, forecast: Forecast) -> None:
+        """The leader's queue forecast of this pass, for every process."""
         if self.shared:
-            body = json.dumps({str(k): v for k, v in estimates.items()}).encode()
-            self._send(self.bus.publish, "queue", body)
+            self._send(self.bus.publish, "queue", forecast.encode())
         else:
-            self._tell_queue(estimates)
+            self._tell_queue(forecast)
 
     async def frames(self, run_id: int) -> list[bytes]:
         """The run's live frames so far, from whichever process received them."""
@@ -233,15 +232,18 @@ class LiveRuns:
 
     def _on_queue(self, body: bytes) -> None:
         try:
-            estimates = {int(k): str(v) for k, v in json.loads(body).items()}
-        except (ValueError, AttributeError):
+            forecast = Forecast.decode(body)
+        except ValueError:
             log.warning("live data: unreadable queue forecast ignored")
             return
-        self._tell_queue(estimates)
+        self._tell_queue(forecast)
 
-    def _tell_queue(self, estimates: dict[int, str]) -> None:
+    def _tell_queue(self, forecast: Forecast) -> None:
         for listener in list(self.queue_listeners):
-            listener(estimates)
+            try:
+                listener(forecast)
+            except Exception:
+                log.exception("live data: queue listener %r failed", listener)
 
     def _connection(self, connected: bool) -> None:
         message = RESUMED if connected else INTERRUPTED

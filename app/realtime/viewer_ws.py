@@ -137,10 +137,16 @@ async def _queue_prologue(services: Services, run: Run) -> list[Payload]:
     """A queued run's viewer first hears where it stands (later changes are pushed)."""
     if run.status != RunStatus.QUEUED:
         return []
-    timeout_s = services.settings.agent_timeout_s
-    estimate = await run_in_threadpool(
-        queue_push.estimate_for, services.sessions, run_id=run.id, timeout_s=timeout_s
-    )
+    known = await services.forecasts.wait_for({run.id})
+    if known is not None:
+        estimate = known.get(run.id)
+    else:
+        estimate = await run_in_threadpool(
+            queue_push.estimate_for,
+            services.sessions,
+            run_id=run.id,
+            timeout_s=services.settings.agent_timeout_s,
+        )
     return [queue_push.queue_message(estimate)] if estimate is not None else []
 
 

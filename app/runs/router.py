@@ -21,7 +21,8 @@ router = APIRouter(prefix="/api/v1/runs", tags=["runs"])
 
 def _reads(services: Services, db: SessionDep, runs: list[Run]) -> list[RunRead]:
     timeout_s = services.settings.agent_timeout_s
-    found = service.estimates_for(db, runs=runs, timeout_s=timeout_s)
+    forecast = services.queue_estimates(service.queued_ids(runs))
+    found = service.estimates_for(db, runs=runs, timeout_s=timeout_s, forecast=forecast)
     return [service.to_read(db, run=run, estimate=found.get(run.id)) for run in runs]
 
 

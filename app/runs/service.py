@@ -247,12 +247,28 @@ def list_visible(
     return list(db.scalars(query))
 
 
-def estimates_for(db: Session, *, runs: list[Run], timeout_s: float) -> dict[int, Estimate]:
-    """Run id → queue estimate for the queued ones among ``runs`` (one forecast for all)."""
+def queued_ids(runs: list[Run]) -> set[int]:
+    """The ids of the queued ones among ``runs``."""
+    return {run.id for run in runs if run.status == RunStatus.QUEUED}
+
+
+def estimates_for(
+    db: Session,
+    *,
+    runs: list[Run],
+    timeout_s: float,
+    forecast: dict[int, Estimate] | None = None,
+) -> dict[int, Estimate]:
+    """Run id → queue estimate for the queued ones among ``runs``: from ``forecast`` (the
+    leader's latest), else from one forecast computed now for all."""
     queued = [run for run in runs if run.status == RunStatus.QUEUED]
     if not queued:
         return {}
-    found = queue_state.estimates(db, now=utcnow(), timeout_s=timeout_s)
+    found = (
+        dict(forecast)
+        if forecast is not None
+        else queue_state.estimates(db, now=utcnow(), timeout_s=timeout_s)
+    )
     for run in queued:
         if run.id not in found:  # a twin run, or beyond the forecast's scan: rank in its lane
             lane = (  # twin runs wait for a simulator slot, the others for a station

@@ -2,16 +2,17 @@
 
 from __future__ import annotations
 
-from collections.abc import Callable
-
+from sqlalchemy import func, select
 from sqlalchemy.orm import Session, sessionmaker
 from starlette.concurrency import run_in_threadpool
 
 from app.core.db import utcnow
 from app.realtime.hub import Hub
 from app.realtime.live import LiveRuns
+from app.runs.models import Run
 from app.scheduling import queue_state
 from app.scheduling.forecast import Estimate
+from app.scheduling.forecast_feed import Forecast
 from hardware.station import messages
 
 ETA_STEP_S = 1.0
@@ -40,47 +41,39 @@ def _moved(old: Estimate | None, new: Estimate) -> bool:
 
 
 class QueueNotifier:
-    """After every dispatcher pass, tells each queued run's viewers where it now stands.
-
-    The leader computes the forecast once per pass for every queued run and sends what changed
-    (a position, or a start estimate moved by ``ETA_STEP_S`` or more) to every process
-    (``LiveRuns.queue``); each process hands it to its own viewers of those runs
-    (:func:`relay`). In one process, nothing is computed while nobody watches a queued run.
-    """
+    """The leader's forecast, once per dispatcher pass, for every process (see
+    ``forecast_feed``): each process answers the API's queue positions from it and tells its
+    own viewers of queued runs what changed (:class:`QueueRelay`)."""
 
     def __init__(
         self, *, sessions: sessionmaker[Session], live: LiveRuns, timeout_s: float
     ) -> None:
         self.sessions, self.live, self.timeout_s = sessions, live, timeout_s
-        self._sent: dict[int, Estimate] = {}
 
     async def publish(self) -> None:
-        """Recompute the queue forecast and send what changed."""
-        if not self.live.shared and not self.live.hub.watched_run_ids():
-            self._sent = {}
-            return
-        found = await run_in_threadpool(self._estimates)
-        self._sent = {k: v for k, v in self._sent.items() if k in found}
-        changed: dict[int, str] = {}
-        for run_id, estimate in found.items():
+        """Compute the forecast and send it."""
+        self.live.forecast(await run_in_threadpool(self._forecast))
+
+    def _forecast(self) -> Forecast:
+        with self.sessions() as db:
+            upto = db.scalar(select(func.max(Run.id))) or 0  # before the queue is read
+            estimates = queue_state.estimates(db, now=utcnow(), timeout_s=self.timeout_s)
+            return Forecast(upto, estimates)
+
+
+class QueueRelay:
+    """Gives this process's viewers of queued runs their ``queue`` messages from each
+    forecast: when a position changed or a start estimate moved by ``ETA_STEP_S`` or more."""
+
+    def __init__(self, hub: Hub) -> None:
+        self.hub = hub
+        self._sent: dict[int, Estimate] = {}
+
+    def __call__(self, forecast: Forecast) -> None:
+        watched = self.hub.watched_run_ids() & forecast.estimates.keys()
+        self._sent = {k: v for k, v in self._sent.items() if k in watched}
+        for run_id in watched:
+            estimate = forecast.estimates[run_id]
             if _moved(self._sent.get(run_id), estimate):
                 self._sent[run_id] = estimate
-                changed[run_id] = queue_message(estimate)
-        if changed:
-            self.live.queue(changed)
-
-    def _estimates(self) -> dict[int, Estimate]:
-        with self.sessions() as db:
-            return queue_state.estimates(db, now=utcnow(), timeout_s=self.timeout_s)
-
-
-def relay(hub: Hub) -> Callable[[dict[int, str]], None]:
-    """The listener that gives a process's viewers of queued runs their forecast messages."""
-
-    def tell(messages_by_run: dict[int, str]) -> None:
-        watched = hub.watched_run_ids()
-        for run_id, message in messages_by_run.items():
-            if run_id in watched:
-                hub.notify(run_id, message)
-
-    return tell
+                self.hub.notify(run_id, queue_message(estimate))
