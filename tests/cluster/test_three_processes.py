@@ -25,6 +25,8 @@ import numpy as np
 import pytest
 from websockets.asyncio.client import connect
 from websockets.exceptions import ConnectionClosed
+from websockets.sync.client import ClientConnection
+from websockets.sync.client import connect as sync_connect
 
 from hardware.station import messages
 from hardware.station.agent import StationConfig
@@ -54,8 +56,8 @@ IDENTIFIED = {
 def lab_cluster(
     module_postgres_url: str, module_redis_prefix: str, tmp_path_factory: pytest.TempPathFactory
 ) -> Iterator[Cluster]:
-    """Processes a, b and c (one twin at a time in the whole lab), stations S01…S10."""
-    lab = seed_lab(module_postgres_url, n_stations=10)
+    """Processes a, b and c (one twin at a time in the whole lab), stations S01…S11."""
+    lab = seed_lab(module_postgres_url, n_stations=11)
     folder: Path = tmp_path_factory.mktemp("cluster")
     with running_cluster(
         module_postgres_url,
@@ -442,3 +444,30 @@ def test_a_station_connected_twice_keeps_only_the_newer_connection(
             agents.stop()
     assert (run["status"], run["n_samples"]) == ("completed", 100), run
     assert identified.status_code == 200 and identified.json() == IDENTIFIED, identified.text
+
+
+def test_the_stations_socket_on_any_process_hears_a_station_on_another(
+    lab_cluster: Cluster, api: LabApi
+) -> None:
+    """A ``/ws/stations`` viewer on c hears ``stations.changed`` when S11's agent connects to a
+    and when it leaves, and the API on c then shows S11 idle, then offline."""
+    s11 = lab_cluster.lab.station_ids["S11"]
+    token = api.alice["Authorization"].split()[1]
+    url = f"{lab_cluster.ws_url('c')}/ws/stations?token={token}"
+
+    def heard_until(ws: ClientConnection, status: str) -> list[str]:
+        """Messages until one arrives with S11 showing ``status`` on c."""
+        heard: list[str] = []
+        deadline = time.monotonic() + 60
+        while not heard or api.station("c", s11)["status"] != status:
+            heard.append(json.loads(ws.recv(timeout=max(0.1, deadline - time.monotonic())))["type"])
+        return heard
+
+    with sync_connect(url) as ws:
+        agents = Agents(lab_cluster.ws_url("a"), [_station(lab_cluster, "S11")])
+        try:
+            online = heard_until(ws, "idle")
+        finally:
+            agents.stop()
+        offline = heard_until(ws, "offline")
+    assert set(online) == set(offline) == {"stations.changed"}
