@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import asyncio
+import random
 from collections.abc import Iterator
 
 import pytest
@@ -154,10 +155,20 @@ def live_server(live_server_fixture_db: str) -> Iterator[LiveServer]:
             agents.stop()
 
 
+def _ping_payloads_off_the_global_random() -> None:
+    """uvicorn and websockets draw keepalive ping payloads from the global ``random``
+    (``random.getrandbits``) in the threads of live servers and agents; such a ping while
+    Hypothesis draws an example in the main thread changes the state Hypothesis watches, and it
+    fails that test ("Do not use the `random` module inside strategies"). They get a generator
+    of their own; nothing of ours draws from the global one (tests/hardware/test_agent.py)."""
+    random.getrandbits = random.Random().getrandbits
+
+
 def pytest_configure(config: pytest.Config) -> None:
     """Hash passwords at argon2's minimum cost from the start, as ``settings_for`` configures
     every test app: factories that write users before an app exists need not pay the login cost
     (tests marked ``real_password_hashing`` get the real one)."""
+    _ping_payloads_off_the_global_random()
     configure_password_hashing(HashCost(time_cost=1, memory_kib=8))
 
 

@@ -7,6 +7,8 @@ import re
 import httpx
 from fastapi.testclient import TestClient
 
+from tests.support.patience import patient
+
 FORM_CSRF = re.compile(r'name="csrf_token" value="([^"]+)"')
 PAGE_CSRF = re.compile(r'<meta name="csrf-token" content="([^"]+)"')
 
@@ -31,6 +33,6 @@ def log_in(client: httpx.Client | TestClient, username: str, password: str) -> s
 
 def session_cookie(base_url: str, username: str, password: str) -> dict[str, str]:
     """The session cookie of a real login through the form, as a request header."""
-    with httpx.Client(base_url=base_url) as client:
+    with httpx.Client(base_url=base_url, timeout=patient(30)) as client:
         log_in(client, username, password)
         return {"Cookie": f"nxtlab_session={client.cookies['nxtlab_session']}"}
