@@ -25,15 +25,20 @@ import sys
 import tempfile
 import time
 import traceback
+from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
+
+if TYPE_CHECKING:
+    from fanout_setup import Window
 
 BENCH = Path(__file__).resolve().parent
 for _path in (str(BENCH.parent), str(BENCH)):
     if _path not in sys.path:
         sys.path.insert(0, _path)
 
-RUN_MARGIN_S = 90.0  # connect, warm-up and drain time on top of the two phases
+RUN_MARGIN_S = 90.0  # connect, warm-up and drain time on top of the phases
+ROLES = ["agents", "viewers", "reference", "stations"]  # stations: bench/scale.py --failover
 
 
 def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
@@ -56,9 +61,21 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     )
     parser.add_argument("--warmup-s", type=float, default=3.0, help="settling before a phase")
     parser.add_argument(
+        "--idle-s", type=float, default=3.0, help="idle window: agents connected, no run"
+    )
+    parser.add_argument(
+        "--in-s", type=float, default=10.0, help="agents-only window: streaming, no viewer"
+    )
+    parser.add_argument(
+        "--ref-s",
+        type=float,
+        default=10.0,
+        help="length of each window of the bare websockets reference (0: no reference)",
+    )
+    parser.add_argument(
         "--save", type=Path, help="folder to keep the raw records in (agents.npz, viewers.npz)"
     )
-    parser.add_argument("--role", choices=["agents", "viewers"], help=argparse.SUPPRESS)
+    parser.add_argument("--role", choices=ROLES, help=argparse.SUPPRESS)
     parser.add_argument("--config", type=Path, help=argparse.SUPPRESS)
     args = parser.parse_args(argv)
     if not 1 <= args.stations <= 200 or not 1 <= args.viewers <= 2000:
@@ -69,13 +86,15 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
         parser.error("use 0..50 lab wall viewers")
     if not 1 <= args.rate_hz <= 1000 or not 1 <= args.batch_ms <= 1000:
         parser.error("use 1..1000 Hz and 1..1000 ms batches")
+    if not 1 <= args.idle_s <= 60 or not 1 <= args.in_s <= 300 or not 0 <= args.ref_s <= 300:
+        parser.error("use 1..60 s idle, 1..300 s agents only and 0..300 s reference windows")
     return args
 
 
 def run_spec(args: argparse.Namespace, station_id: int) -> dict[str, Any]:
     """A run that outlasts the benchmark, sampled at the benchmark's rate."""
     ts_ms = max(1, round(1000 / args.rate_hz))
-    duration_s = 2 * (args.warmup_s + args.seconds) + RUN_MARGIN_S
+    duration_s = 3 * args.warmup_s + args.in_s + 2 * args.seconds + RUN_MARGIN_S
     if duration_s * 1000 / ts_ms > 200_000:
         raise SystemExit("fanout: the runs would exceed 200 000 samples: use fewer --seconds")
     return {
@@ -88,53 +107,80 @@ def run_spec(args: argparse.Namespace, station_id: int) -> dict[str, Any]:
     }
 
 
-def submit_runs(
-    base_url: str, args: argparse.Namespace, password: str, stations: list[int]
-) -> tuple[str, list[int]]:
-    """An API token for the instructor, and one run per station; returns (token, run ids)."""
-    import httpx
-    from fanout_setup import INSTRUCTOR
-
-    with httpx.Client(base_url=base_url, timeout=30) as http:
-        got = http.post(
-            "/api/v1/auth/token",
-            json={"username": INSTRUCTOR, "password": password, "name": "fanout"},
-        )
-        got.raise_for_status()
-        token = got.json()["token"]
-        headers = {"Authorization": f"Bearer {token}"}
-        run_ids = []
-        for station_id in stations:
-            made = http.post("/api/v1/runs", json=run_spec(args, station_id), headers=headers)
-            made.raise_for_status()
-            run_ids.append(int(made.json()["id"]))
-    return token, run_ids
-
-
-def wait_running(base_url: str, token: str, run_ids: list[int], timeout_s: float) -> None:
-    """Until every run reports ``running`` through the API."""
-    import httpx
-
-    deadline = time.monotonic() + timeout_s
-    headers = {"Authorization": f"Bearer {token}"}
-    with httpx.Client(base_url=base_url, timeout=10, headers=headers) as http:
-        while time.monotonic() < deadline:
-            states = [http.get(f"/api/v1/runs/{rid}").json()["status"] for rid in run_ids]
-            if all(state == "running" for state in states):
-                return
-            time.sleep(0.3)
-    raise TimeoutError(f"runs not all running after {timeout_s:g} s: {states}")
-
-
 def benchmark(args: argparse.Namespace, work: Path) -> str:
-    """Set up, run both phases, and return the report."""
+    """Set up, measure nxtlab, then the bare websockets reference; return the report."""
     import numpy as np
-    import psutil
     from fanout_report import Joined, Result, render
+    from fanout_setup import HOST, free_port
+
+    database_url = f"sqlite:///{work / 'bench.db'}"
+    measured = measure_nxtlab(args, work, database_url)
+    reference = None
+    if args.ref_s > 0:
+        from fanout_reference import ReferenceSpec, run_stage
+
+        listen = free_port()
+        spec = ReferenceSpec(
+            tokens=measured.tokens,
+            run_ids=measured.run_ids,
+            viewer_runs=measured.viewer_runs,
+            rate_hz=args.rate_hz,
+            batch_ms=args.batch_ms,
+            listen_port=listen,
+            ws_url=f"ws://{HOST}:{listen}",
+            connect_port=listen,
+            idle_s=args.idle_s,
+            seconds=args.ref_s,
+            warmup_s=args.warmup_s,
+        )
+        print(f"fanout: the bare websockets reference ({args.ref_s:g} s windows)…")
+        with (work / "load.log").open("a") as load_log:
+            reference = run_stage(spec, work, load_log)
+    if args.save is not None:
+        _save(args.save, work, measured)
+    with np.load(work / "agents.npz") as sent, np.load(work / "viewers.npz") as got:
+        joined = Joined(dict(sent), dict(got))
+    ref_joined = None
+    if reference is not None:
+        with np.load(reference.agents_npz) as sent, np.load(reference.viewers_npz) as got:
+            ref_joined = Joined(dict(sent), dict(got))
+    windows = measured.windows
+    return render(Result(measured.cfg, joined, windows, measured.peak, reference, ref_joined))
+
+
+def _save(folder: Path, work: Path, measured: Measured) -> None:
+    folder.mkdir(parents=True, exist_ok=True)
+    for name in ("agents.npz", "viewers.npz"):
+        shutil.copy(work / name, folder / name)
+    names = ("idle", "inbound", "phase1", "phase2")
+    windows = {n: [w.started_at, w.ended_at] for n, w in zip(names, measured.windows, strict=True)}
+    (folder / "windows.json").write_text(json.dumps({**windows, "cfg": measured.cfg}, default=str))
+
+
+@dataclass(frozen=True)
+class Measured:
+    """What the nxtlab stage hands on: config, windows (idle, agents only, phase 1, phase 2),
+    peak RSS while streaming, and the runs, tokens and viewer assignment the reference reuses."""
+
+    cfg: dict[str, Any]
+    windows: tuple[Window, Window, Window, Window]
+    peak: float
+    tokens: list[str]
+    run_ids: list[int]
+    viewer_runs: list[int]
+
+
+def measure_nxtlab(args: argparse.Namespace, work: Path, database_url: str) -> Measured:
+    """The nxtlab stage: server, agents, idle window, runs, agents-only window, viewers,
+    phase 1, stalled viewers, phase 2."""
+    import psutil
+    from fanout_api import log_in, submit_runs, wait_running
     from fanout_setup import (
         HOST,
+        INSTRUCTOR,
         Child,
         Sampler,
+        deadline_s,
         free_port,
         make_lab,
         start_server,
@@ -143,15 +189,17 @@ def benchmark(args: argparse.Namespace, work: Path) -> str:
         wait_for_server,
     )
 
-    database_url = f"sqlite:///{work / 'bench.db'}"
     lab = make_lab(database_url, args.stations)
     port = free_port()
     base_url, ws_url = f"http://{HOST}:{port}", f"ws://{HOST}:{port}"
     env = {
         "NXTLAB_DATABASE_URL": database_url,
         "NXTLAB_ENVIRONMENT": "development",
+        "NXTLAB_VAR_DIR": str(work / "var"),
         "NXTLAB_MAX_DURATION_S": str(run_spec(args, 0)["duration_s"]),
+        "NXTLAB_MAX_RUN_SAMPLES": "200000",
     }
+    n = args.stations
     children: list[Child] = []
     sampler: Sampler | None = None
     with (work / "server.log").open("w") as server_log, (work / "load.log").open("w") as load_log:
@@ -161,37 +209,47 @@ def benchmark(args: argparse.Namespace, work: Path) -> str:
             sampler = Sampler(server.pid)
             sampler.start()
             common = {"ws_url": ws_url, "port": port, "rate_hz": args.rate_hz}
+            tokens = [t for _, t in lab.stations]
             agents = Child(
                 "agents",
                 {
                     **common,
                     "batch_ms": args.batch_ms,
-                    "tokens": [t for _, t in lab.stations],
-                    "n_agents": args.stations,
+                    "tokens": tokens,
+                    "n_agents": n,
+                    "mode": "stream",
+                    "connect_timeout_s": deadline_s(30, 0.2, n),
+                    "ready_timeout_s": deadline_s(30, 0.2, n),
                     "out": str(work / "agents.npz"),
                 },
                 work,
                 load_log,
             )
             children.append(agents)
-            connected = agents.expect("connected", timeout_s=60)
-            if connected["errors"]:
-                raise RuntimeError(f"agents failed: {connected['errors']}")
+            connected = agents.expect("connected", timeout_s=deadline_s(60, 0.2, n))
+            if connected["welcomed"] < n:
+                raise RuntimeError(f"{connected['welcomed']} of {n} agents welcomed: {connected}")
             # Runs submitted once every agent has its welcome, as when students submit to
             # stations that are online (see the report about run.assign before welcome).
-            token, run_ids = submit_runs(base_url, args, lab.password, [s for s, _ in lab.stations])
-            ready = agents.expect("ready", timeout_s=60)
+            idle = sampler.measure(args.idle_s)
+            token = log_in(base_url, INSTRUCTOR, lab.password, "fanout")
+            run_ids = submit_runs(base_url, token, [run_spec(args, s) for s, _ in lab.stations])
+            ready = agents.expect("ready", timeout_s=deadline_s(60, 0.2, n))
             live_since = time.time()
-            if ready["errors"]:
-                raise RuntimeError(f"agents failed: {ready['errors']}")
+            if ready["streaming"] < n:
+                raise RuntimeError(f"{ready['streaming']} of {n} agents streaming: {ready}")
             assign_first = int(ready["assign_first"])
-            wait_running(base_url, token, run_ids, timeout_s=20)
+            wait_running(base_url, token, run_ids, timeout_s=deadline_s(20, 0.1, n))
+            print(f"fanout: {n} agents streaming; agents only ({args.in_s:g} s)…")
+            time.sleep(args.warmup_s)
+            inbound = sampler.measure(args.in_s)
+            viewer_runs = [run_ids[i % len(run_ids)] for i in range(args.viewers)]
             viewers = Child(
                 "viewers",
                 {
                     **common,
                     "token": token,
-                    "assign": [run_ids[i % len(run_ids)] for i in range(args.viewers)],
+                    "assign": viewer_runs,
                     "stalled": args.stalled,
                     "stalled_mss": args.stalled_mss,
                     "stalled_run": run_ids[0],
@@ -202,10 +260,10 @@ def benchmark(args: argparse.Namespace, work: Path) -> str:
                 load_log,
             )
             children.append(viewers)
-            viewers.expect("ready", timeout_s=90)
+            opened = viewers.expect("ready", timeout_s=deadline_s(60, 0.1, args.viewers))
             sampler.watch("agents", agents.pid)
             sampler.watch("viewers", viewers.pid)
-            print(f"fanout: {args.viewers} viewers connected; phase 1 ({args.seconds:g} s)…")
+            print(f"fanout: {opened['viewers']} viewers connected; phase 1 ({args.seconds:g} s)…")
             time.sleep(args.warmup_s)
             healthy = sampler.measure(args.seconds)
             viewers.send("stall")
@@ -237,19 +295,18 @@ def benchmark(args: argparse.Namespace, work: Path) -> str:
         "stalled_queues": queues,
         "rss_mb": rss,
         "wall_received": wall,
+        "viewers_failed": args.viewers - int(opened["viewers"]),
     }
     cfg.pop("config")
     cfg.pop("save")
-    if args.save is not None:
-        args.save.mkdir(parents=True, exist_ok=True)
-        for name in ("agents.npz", "viewers.npz"):
-            shutil.copy(work / name, args.save / name)
-        windows = {"phase1": [healthy.started_at, healthy.ended_at]}
-        windows["phase2"] = [stalled.started_at, stalled.ended_at]
-        (args.save / "windows.json").write_text(json.dumps({**windows, "cfg": cfg}, default=str))
-    with np.load(work / "agents.npz") as sent, np.load(work / "viewers.npz") as got:
-        joined = Joined(dict(sent), dict(got))
-    return render(Result(cfg, joined, (healthy, stalled), peak))
+    return Measured(
+        cfg=cfg,
+        windows=(idle, inbound, healthy, stalled),
+        peak=peak,
+        tokens=tokens,
+        run_ids=run_ids,
+        viewer_runs=viewer_runs,
+    )
 
 
 def _tail(path: Path, lines: int = 30) -> str:

@@ -38,10 +38,13 @@ from websockets.http11 import Response
 from websockets.uri import parse_uri
 
 from hardware.station import frames, messages
+from hardware.station.messages import LOG_COLUMNS
 
 SEQ_AT = struct.Struct("<II")  # run id and seq, at offset 4 of a frame header
 CONNECT_TIMEOUT_S = 30.0
 STALLED_RCVBUF = 4096
+PROBE_SAMPLES = 10  # the log a probe run completes with
+PROBE_ACK_TIMEOUT_S = 10.0
 
 
 def emit(event: str, **fields: Any) -> None:
@@ -49,14 +52,15 @@ def emit(event: str, **fields: Any) -> None:
     print(json.dumps({"event": event, **fields}), flush=True)
 
 
-async def _stdin() -> asyncio.StreamReader:
+async def read_stdin() -> asyncio.StreamReader:
+    """Our stdin as an asyncio stream (the orchestrator's commands)."""
     loop = asyncio.get_running_loop()
     reader = asyncio.StreamReader()
     await loop.connect_read_pipe(lambda: asyncio.StreamReaderProtocol(reader), sys.stdin)
     return reader
 
 
-async def _command(reader: asyncio.StreamReader) -> str:
+async def next_command(reader: asyncio.StreamReader) -> str:
     """The next command; end of input counts as ``stop``."""
     line = await reader.readline()
     return line.decode().strip() or "stop"
@@ -67,92 +71,140 @@ async def _command(reader: asyncio.StreamReader) -> str:
 
 @dataclass
 class AgentLog:
-    """What one fake agent sent: per frame its seq, wall-clock send time, pacing lag."""
+    """What one fake agent did: per live frame its seq, wall-clock send time and pacing lag;
+    per ``run.assign`` received the run and the wall-clock time; per probe run its ack time."""
 
-    run_id: int = -1
+    run_id: int = -1  # the run it streams
     seqs: list[int] = field(default_factory=list)
     sent_at: list[float] = field(default_factory=list)
     lag_s: list[float] = field(default_factory=list)
+    assigns: list[tuple[int, float]] = field(default_factory=list)
+    acked_at: dict[int, float] = field(default_factory=dict)
     heartbeats: int = 0
     assign_before_welcome: bool = False
     error: str | None = None
 
 
-class FakeAgent:
-    """One station's agent: accepts its run, then streams live frames until stopped."""
+@dataclass
+class Mode:
+    """Shared by the agents of a role: whether a ``run.assign`` is streamed or is a probe (the
+    run is finished at once, as a station whose run took no time, so the station is idle again
+    for the next probe)."""
 
-    def __init__(self, cfg: dict[str, Any], index: int, token: str) -> None:
-        self.cfg, self.index, self.token = cfg, index, token
+    stream: bool = True
+
+
+class FakeAgent:
+    """One station's agent: heartbeats from its welcome on; streams its run, or finishes probes.
+
+    Heartbeats start with the welcome, not with a run: a station waiting for its run (200
+    stations submitted at once take a while to dispatch) must not be timed out as silent.
+    """
+
+    def __init__(self, cfg: dict[str, Any], index: int, token: str, mode: Mode) -> None:
+        self.cfg, self.index, self.token, self.mode = cfg, index, token, mode
         self.n = max(1, round(cfg["rate_hz"] * cfg["batch_ms"] / 1000))
         self.period_s = self.n / cfg["rate_hz"]
         self.log = AgentLog()
+        self.upstream = ""  # the server process nginx picked (X-Upstream), when behind nginx
         self.welcomed = asyncio.Event()
         self.streaming = asyncio.Event()
+        self._streamed: int | None = None
+        self._acks: dict[int, asyncio.Event] = {}
+        self._tasks: set[asyncio.Task[None]] = set()
 
     async def run(self, stop: asyncio.Event) -> None:
-        """Connect, accept the run, stream until ``stop``; errors end up in ``log.error``."""
+        """Connect, serve until ``stop``; errors end up in ``log.error``."""
         headers = {"Authorization": f"Bearer {self.token}"}
         url = self.cfg["ws_url"] + "/ws/agent"
         try:
             async with connect(
-                url, additional_headers=headers, compression=None, max_size=None, open_timeout=10
+                url, additional_headers=headers, compression=None, max_size=None, open_timeout=30
             ) as ws:
+                if ws.response is not None:
+                    self.upstream = ws.response.headers.get("X-Upstream", "")
                 await self._session(ws, stop)
         except Exception as err:
             self.log.error = f"{type(err).__name__}: {err}"
+        finally:
             self.welcomed.set()
             self.streaming.set()
 
     async def _session(self, ws: ClientConnection, stop: asyncio.Event) -> None:
         await ws.send(messages.encode(_hello()))
-        welcome, run_id = await asyncio.wait_for(self._handshake(ws), 2 * CONNECT_TIMEOUT_S)
-        self.log.run_id = run_id
-        await ws.send(messages.encode({"type": "run.started", "run_id": run_id}))
-        tasks = [
-            asyncio.create_task(self._reader(ws)),
-            asyncio.create_task(self._heartbeats(ws, float(welcome["heartbeat_s"]), run_id)),
-            asyncio.create_task(self._stream(ws, run_id)),
-        ]
+        reader = asyncio.create_task(self._reader(ws))
+        stopped = asyncio.create_task(stop.wait())
         try:
-            await stop.wait()
+            await asyncio.wait({reader, stopped}, return_when=asyncio.FIRST_COMPLETED)
+            if reader.done() and not stop.is_set():
+                reader.result()  # the server closed: raise what ended it
+                raise ConnectionError(f"the server closed the connection ({ws.close_code})")
         finally:
-            for task in tasks:
+            for task in [reader, stopped, *self._tasks]:
                 task.cancel()
-            await asyncio.gather(*tasks, return_exceptions=True)
+            await asyncio.gather(reader, stopped, *self._tasks, return_exceptions=True)
 
-    async def _handshake(self, ws: ClientConnection) -> tuple[messages.Message, int]:
-        """The welcome and the run.assign, in whatever order they come.
-
-        Protocol v1 says welcome first; an assign that overtakes it is counted, not fatal.
-        """
-        welcome: messages.Message | None = None
-        run_id: int | None = None
-        while welcome is None or run_id is None:
-            message = messages.decode(await ws.recv())
-            if message["type"] == "welcome":
-                welcome = message
-                self.welcomed.set()
-            elif message["type"] == "run.assign" and run_id is None:
-                run_id = int(message["run_id"])
-                self.log.assign_before_welcome = welcome is None
-        return welcome, run_id
+    def _spawn(self, coro: Any) -> None:
+        task = asyncio.create_task(coro)
+        self._tasks.add(task)
+        task.add_done_callback(self._tasks.discard)
 
     async def _reader(self, ws: ClientConnection) -> None:
         async for raw in ws:
+            if isinstance(raw, bytes):
+                continue
             message = messages.decode(raw)
-            if message["type"] in ("run.cancel", "error"):
+            kind = message["type"]
+            if kind == "welcome" and not self.welcomed.is_set():
+                self.welcomed.set()
+                self._spawn(self._heartbeats(ws, float(message["heartbeat_s"])))
+            elif kind == "run.assign":
+                self._on_assign(ws, int(message["run_id"]))
+            elif kind == "run.ack":
+                self._acks.setdefault(int(message["run_id"]), asyncio.Event()).set()
+            elif kind in ("run.cancel", "error"):
                 self.log.error = f"server said {message}"
 
-    async def _heartbeats(self, ws: ClientConnection, every_s: float, run_id: int) -> None:
+    def _on_assign(self, ws: ClientConnection, run_id: int) -> None:
+        self.log.assigns.append((run_id, time.time()))
+        self.log.assign_before_welcome |= not self.welcomed.is_set()
+        if not self.mode.stream:
+            self._spawn(self._probe(ws, run_id))
+        elif self._streamed is None:
+            self._streamed = self.log.run_id = run_id
+            self._spawn(self._stream(ws, run_id))
+        else:
+            self.log.error = f"run.assign {run_id} while streaming run {self._streamed}"
+
+    async def _heartbeats(self, ws: ClientConnection, every_s: float) -> None:
         while True:
             await asyncio.sleep(every_s)
-            await ws.send(
-                messages.encode({"type": "heartbeat", "run_id": run_id, "battery_mv": 8000})
-            )
+            heartbeat = {"type": "heartbeat", "run_id": self._streamed, "battery_mv": 8000}
+            await ws.send(messages.encode(heartbeat))
             self.log.heartbeats += 1
+
+    async def _probe(self, ws: ClientConnection, run_id: int) -> None:
+        """Start the run and complete it at once with a short log; report when it is acked."""
+        assigned_at = self.log.assigns[-1][1]
+        acked = self._acks.setdefault(run_id, asyncio.Event())
+        columns = _samples(0, PROBE_SAMPLES, 100.0)
+        result = {"type": "run.result", "run_id": run_id, "outcome": "completed"}
+        result |= {"reason": None, "n_samples": PROBE_SAMPLES, "columns": list(LOG_COLUMNS)}
+        await ws.send(messages.encode({"type": "run.started", "run_id": run_id}))
+        await ws.send(messages.encode(result))
+        log = frames.encode_frame(run_id=run_id, seq=0, first_index=0, columns=columns, is_log=True)
+        await ws.send(log)
+        with contextlib.suppress(TimeoutError):
+            await asyncio.wait_for(acked.wait(), PROBE_ACK_TIMEOUT_S)
+        if acked.is_set():
+            self.log.acked_at[run_id] = time.time()
+        emit(
+            "probe", index=self.index, run_id=run_id, assigned_at=assigned_at, acked=acked.is_set()
+        )
 
     async def _stream(self, ws: ClientConnection, run_id: int) -> None:
         """Frame k holds samples k·n … k·n+n-1 and is due when its last sample exists."""
+        await ws.send(messages.encode({"type": "run.started", "run_id": run_id}))
         rate = float(self.cfg["rate_hz"])
         offset = self.index / self.cfg["n_agents"] * self.period_s  # stations are not in phase
         start = time.monotonic() + offset
@@ -204,26 +256,52 @@ def _samples(seq: int, n: int, rate_hz: float) -> np.ndarray:
 
 
 async def run_agents(cfg: dict[str, Any]) -> None:
-    """The agents role: ``ready`` once every agent streams, then wait for ``stop``."""
-    commands = await _stdin()
+    """The agents role: ``connected`` once every agent has its welcome; ``ready`` once every
+    agent streams its run (or at ``ready_timeout_s``). Commands: ``stream`` (assigned runs are
+    streamed from now on, when the role started with ``mode: probe``), ``stop``."""
+    commands = await read_stdin()
     stop = asyncio.Event()
-    agents = [FakeAgent(cfg, i, token) for i, token in enumerate(cfg["tokens"])]
+    mode = Mode(stream=cfg.get("mode", "stream") == "stream")
+    agents = [FakeAgent(cfg, i, token, mode) for i, token in enumerate(cfg["tokens"])]
     tasks = [asyncio.create_task(agent.run(stop)) for agent in agents]
-    await asyncio.wait_for(asyncio.gather(*(a.welcomed.wait() for a in agents)), CONNECT_TIMEOUT_S)
-    emit("connected", errors=[a.log.error for a in agents if a.log.error][:3])
-    await asyncio.wait_for(asyncio.gather(*(a.streaming.wait() for a in agents)), CONNECT_TIMEOUT_S)
+    await _within(cfg["connect_timeout_s"], (a.welcomed.wait() for a in agents))
+    welcomed = sum(a.welcomed.is_set() and a.log.error is None for a in agents)
     errors = [a.log.error for a in agents if a.log.error]
-    early = sum(a.log.assign_before_welcome for a in agents)
-    emit("ready", streaming=len(agents) - len(errors), errors=errors[:3], assign_first=early)
-    while await _command(commands) != "stop":
-        pass
+    upstreams = [a.upstream for a in agents]
+    emit("connected", welcomed=welcomed, errors=errors[:3], upstreams=upstreams)
+    watcher: asyncio.Task[None] | None = None
+    if mode.stream:
+        watcher = asyncio.create_task(_report_ready(cfg, agents))
+    while (command := await next_command(commands)) != "stop":
+        if command == "stream" and watcher is None:
+            mode.stream = True
+            watcher = asyncio.create_task(_report_ready(cfg, agents))
     stop.set()
-    await asyncio.wait_for(asyncio.gather(*tasks), 10)
+    if watcher is not None:
+        watcher.cancel()
+    await asyncio.wait(tasks, timeout=10)
     _save_agents(Path(cfg["out"]), [a.log for a in agents])
     emit("done", errors=[a.log.error for a in agents if a.log.error][:3])
 
 
+async def _within(timeout_s: float, waits: Any) -> None:
+    """Wait for all of ``waits`` until ``timeout_s``; those not done by then are given up."""
+    pending = [asyncio.ensure_future(w) for w in waits]
+    _, late = await asyncio.wait(pending, timeout=timeout_s)
+    for task in late:
+        task.cancel()
+
+
+async def _report_ready(cfg: dict[str, Any], agents: list[FakeAgent]) -> None:
+    await _within(cfg["ready_timeout_s"], (a.streaming.wait() for a in agents))
+    streaming = sum(a.log.run_id >= 0 and a.log.error is None for a in agents)
+    errors = [a.log.error for a in agents if a.log.error]
+    early = sum(a.log.assign_before_welcome for a in agents)
+    emit("ready", streaming=streaming, errors=errors[:3], assign_first=early)
+
+
 def _save_agents(path: Path, logs: list[AgentLog]) -> None:
+    assigns = [(i, run, at) for i, lg in enumerate(logs) for run, at in lg.assigns]
     np.savez(
         path,
         run_id=np.concatenate([np.full(len(lg.seqs), lg.run_id, dtype=np.int64) for lg in logs]),
@@ -231,6 +309,9 @@ def _save_agents(path: Path, logs: list[AgentLog]) -> None:
         sent_at=np.concatenate([np.asarray(lg.sent_at, dtype=np.float64) for lg in logs]),
         lag_s=np.concatenate([np.asarray(lg.lag_s, dtype=np.float64) for lg in logs]),
         heartbeats=np.asarray([lg.heartbeats for lg in logs]),
+        assign_agent=np.asarray([a for a, _, _ in assigns], dtype=np.int64),
+        assign_run=np.asarray([r for _, r, _ in assigns], dtype=np.int64),
+        assign_at=np.asarray([t for _, _, t in assigns], dtype=np.float64),
     )
 
 
@@ -261,6 +342,8 @@ class ViewerProtocol(asyncio.Protocol):
         self.wrong_run = 0
         self.last_data = 0.0
         self.close_code: int | None = None
+        self.upstream = ""  # the server process nginx picked (X-Upstream), when behind nginx
+        self.failed: str | None = None  # why it never got subscribed
 
     def connection_made(self, transport: asyncio.BaseTransport) -> None:
         assert isinstance(transport, asyncio.Transport)
@@ -300,6 +383,7 @@ class ViewerProtocol(asyncio.Protocol):
                 if not future.done():
                     future.set_exception(error)
             return
+        self.upstream = response.headers.get("X-Upstream", "")
         if not self.accepted.done():
             self.accepted.set_result(None)
         if self.stall and self.transport is not None:
@@ -353,10 +437,17 @@ async def _open_viewer(
     sock.setsockopt(socket.IPPROTO_TCP, socket.TCP_NODELAY, 1)
     sock.setblocking(False)
     async with gate:
-        await loop.sock_connect(sock, ("127.0.0.1", int(cfg["port"])))
-        await loop.create_connection(lambda: proto, sock=sock)
-        proto.local_port = int(sock.getsockname()[1])
-        await asyncio.wait_for(proto.accepted if stall else proto.opened, CONNECT_TIMEOUT_S)
+        try:
+            await asyncio.wait_for(loop.sock_connect(sock, ("127.0.0.1", int(cfg["port"]))), 10)
+            await loop.create_connection(lambda: proto, sock=sock)
+            proto.local_port = int(sock.getsockname()[1])
+            await asyncio.wait_for(proto.accepted if stall else proto.opened, CONNECT_TIMEOUT_S)
+        except (OSError, TimeoutError, RuntimeError, ConnectionError) as err:
+            # Kept, with no receipts: every frame of its run counts as missing for it.
+            proto.failed = f"{type(err).__name__}: {err}"
+            proto.lost_at = proto.lost_at or time.time()
+            proto.close()
+            sock.close()
     return proto
 
 
@@ -376,14 +467,16 @@ async def _wall_viewer(cfg: dict[str, Any], counts: dict[str, int]) -> None:
 
 async def run_viewers(cfg: dict[str, Any]) -> None:
     """The viewers role: ``ready`` once all are subscribed; ``stall`` adds stalled ones."""
-    commands = await _stdin()
+    commands = await read_stdin()
     gate = asyncio.Semaphore(16)
     healthy = await asyncio.gather(*(_open_viewer(cfg, rid, gate=gate) for rid in cfg["assign"]))
     wall_counts: dict[str, int] = {}
     walls = [asyncio.create_task(_wall_viewer(cfg, wall_counts)) for _ in range(cfg["wall"])]
-    emit("ready", viewers=len(healthy))
+    failed = [v.failed for v in healthy if v.failed]
+    upstreams = [v.upstream for v in healthy]
+    emit("ready", viewers=len(healthy) - len(failed), failed=failed[:3], upstreams=upstreams)
     stalled: list[ViewerProtocol] = []
-    while (command := await _command(commands)) != "stop":
+    while (command := await next_command(commands)) != "stop":
         if command == "stall":
             stalled = [
                 await _open_viewer(cfg, cfg["stalled_run"], stall=True, gate=gate)
@@ -424,7 +517,12 @@ def _save_viewers(
 def run_role(role: str, config_path: Path) -> int:
     """Entry point of ``fanout.py --role``."""
     cfg = json.loads(config_path.read_text())
-    main = run_agents if role == "agents" else run_viewers
+    if role == "reference":
+        from fanout_reference import run_reference as main
+    elif role == "stations":
+        from scale_stations import run_stations as main
+    else:
+        main = run_agents if role == "agents" else run_viewers
     with contextlib.suppress(KeyboardInterrupt):
         asyncio.run(main(cfg))
     return 0

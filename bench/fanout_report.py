@@ -3,12 +3,16 @@
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 import numpy.typing as npt
+from fanout_cost import Cost, Traffic, compare, per_frame_cost
 from fanout_load import STALLED_RCVBUF
 from fanout_setup import Window
+
+if TYPE_CHECKING:
+    from fanout_reference import ReferenceRun
 
 TARGET_P99_MS = 15.0
 TARGET_CPU_PCT = 15.0
@@ -88,6 +92,15 @@ class Joined:
             latencies.append((received[keep] - at[seqs[keep]]) * 1000.0)
         return Delivery(sent, expected, delivered, np.concatenate(latencies or [np.empty(0)]))
 
+    def sent_in(self, window: Window) -> int:
+        """Frames the agents sent in ``window``, all runs."""
+        return sum(int(self.in_window(r, window).sum()) for r in self.sent_at)
+
+    def traffic(self, window: Window) -> Traffic:
+        """The window's frames in (sent by the agents) and out (receipts by every viewer)."""
+        delivered = self.delivery(window, list(range(self.viewer_run.size))).delivered
+        return Traffic(window, self.sent_in(window), delivered)
+
     def lag_p99_ms(self, window: Window) -> float:
         """Agents' send lag behind their schedule in the window, p99 [ms]."""
         lags = [self.lag_s[r][self.in_window(r, window)] for r in self.sent_at]
@@ -101,12 +114,28 @@ class Joined:
 
 @dataclass(frozen=True)
 class Result:
-    """Everything the report prints."""
+    """Everything the report prints: windows idle, agents only, phase 1, phase 2."""
 
     cfg: dict[str, Any]
     joined: Joined
-    windows: tuple[Window, Window]
+    windows: tuple[Window, Window, Window, Window]
     live_peak_rss_mb: float
+    reference: ReferenceRun | None = None
+    ref_joined: Joined | None = None
+
+    def cost(self) -> Cost:
+        """nxtlab's cost per frame, from the idle, agents-only and phase 1 windows."""
+        idle, inbound, healthy, _ = self.windows
+        inn, out = self.joined.traffic(inbound), self.joined.traffic(healthy)
+        return per_frame_cost(idle, inn, out, ["server"])
+
+    def ref_cost(self) -> Cost | None:
+        """The reference's cost per frame, from its own three windows."""
+        ref, joined = self.reference, self.ref_joined
+        if ref is None or joined is None:
+            return None
+        inn, out = joined.traffic(ref.inbound), joined.traffic(ref.outbound)
+        return per_frame_cost(ref.idle, inn, out, ["server"])
 
 
 def _row(label: str, a: str, b: str, target: str = "") -> str:
@@ -124,7 +153,7 @@ def _ms(x: float) -> str:
 def render(result: Result) -> str:
     """The printed report: the table, the stalled viewer, then PASS/MISS per target."""
     cfg, joined = result.cfg, result.joined
-    w1, w2 = result.windows
+    w1, w2 = result.windows[2:]
     all_viewers = list(range(joined.viewer_run.size))
     same = [v for v in all_viewers if joined.viewer_run[v] == cfg["stalled_run"]]
     others = [v for v in all_viewers if joined.viewer_run[v] != cfg["stalled_run"]]
@@ -134,6 +163,7 @@ def render(result: Result) -> str:
     lines = [*_header(cfg), ""]
     lines += _table(cfg, (w1, w2), (d1, d2), (s1, s2), (o1, o2), joined, result.live_peak_rss_mb)
     lines += ["", *_stalled(cfg, joined), *_protocol(cfg), ""]
+    lines += [*against_reference(result, d1), ""]
     lines += _targets(cfg, (w1, w2), (d1, d2), (s1, s2), (o1, o2), result.live_peak_rss_mb)
     if cfg["stalled"] and _stalled_dropped(cfg, joined) == 0:
         lines.append(
@@ -316,4 +346,71 @@ def _targets(
         f" the other runs' viewers {_pct(o[1].ratio)}, p99 {o[1].pct(99):.2f} ms"
         f" (allowed ≤ {allowed:.2f} = max(1.25×, +2 ms) of it)",
         "  (a/b = phase 1 all healthy / phase 2 with the stalled viewer(s))",
+    ]
+
+
+def against_reference(result: Result, d1: Delivery) -> list[str]:
+    """Cost per frame, and nxtlab's figures beside the bare websockets broadcast's."""
+    idle, inbound, healthy, _ = result.windows
+    cost, ref, rj = result.cost(), result.reference, result.ref_joined
+    lines = [
+        "cost per frame (server CPU = idle + c_in × frames in + c_out × frames out; see README):",
+        f"  idle {cost.base_pct:.1f} % of one core ({idle.seconds:.0f} s, agents connected);"
+        f" agents only {inbound.cpu_pct('server'):.1f} % at"
+        f" {result.joined.traffic(inbound).in_per_s:.0f} frames/s in ({inbound.seconds:.0f} s)",
+        f"  c_in {cost.in_us:.1f} µs per frame from an agent, c_out {cost.out_us:.1f} µs per frame"
+        " delivered to a viewer",
+    ]
+    if ref is None or rj is None:
+        return [*lines, "  no reference measured (--ref-s 0): no ratios"]
+    ref_cost = result.ref_cost()
+    assert ref_cost is not None
+    rd = rj.delivery(ref.outbound, list(range(rj.viewer_run.size)))
+    return [
+        *lines,
+        "",
+        "against a bare websockets broadcast of the same frames to the same viewers, measured"
+        " after nxtlab in this run",
+        "(bench/fanout_reference.py; nxtlab phase 1 beside the reference's window with viewers):",
+        *compare(
+            [
+                (
+                    "frames/s delivered",
+                    d1.delivered / healthy.seconds,
+                    rd.delivered / ref.outbound.seconds,
+                    ".1f",
+                ),
+                ("delivery ratio [%]", 100 * d1.ratio, 100 * rd.ratio, ".3f"),
+                ("latency p50 [ms]", d1.pct(50), rd.pct(50), ".2f"),
+                ("latency p99 [ms]", d1.pct(99), rd.pct(99), ".2f"),
+                ("latency max [ms]", d1.max_ms, rd.max_ms, ".2f"),
+                ("server CPU, idle [% of one core]", cost.base_pct, ref_cost.base_pct, ".1f"),
+                (
+                    "server CPU, agents only [% of one core]",
+                    inbound.cpu_pct("server"),
+                    ref.inbound.cpu_pct("server"),
+                    ".1f",
+                ),
+                (
+                    "server CPU, with viewers [% of one core]",
+                    healthy.cpu_pct("server"),
+                    ref.outbound.cpu_pct("server"),
+                    ".1f",
+                ),
+                ("cost per frame in [µs]", cost.in_us, ref_cost.in_us, ".1f"),
+                ("cost per frame out [µs]", cost.out_us, ref_cost.out_us, ".2f"),
+                (
+                    "server peak RSS while streaming [MB]",
+                    result.live_peak_rss_mb,
+                    ref.peak_rss_mb,
+                    ".1f",
+                ),
+                (
+                    "whole machine busy [% of one core]",
+                    healthy.cpu_pct("machine"),
+                    ref.outbound.cpu_pct("machine"),
+                    ".0f",
+                ),
+            ]
+        ),
     ]

@@ -140,6 +140,8 @@ class Child:
             text=True,
         )  # a role stops by itself at the end of its stdin, when we die
         self._events: queue.Queue[dict[str, Any] | None] = queue.Queue()
+        self._unclaimed: list[dict[str, Any]] = []  # events that came while waiting for others
+        self._ended = False
         threading.Thread(target=self._read, daemon=True).start()
 
     @property
@@ -161,17 +163,26 @@ class Child:
         self.proc.stdin.flush()
 
     def expect(self, event: str, timeout_s: float) -> dict[str, Any]:
-        """Wait for ``event``; raises if the child ends first or ``timeout_s`` passes."""
+        """Wait for ``event``; raises if the child ends first or ``timeout_s`` passes.
+
+        Other events that arrive meanwhile are kept, in order, for a later ``expect``."""
+        for i, got in enumerate(self._unclaimed):
+            if got.get("event") == event:
+                return self._unclaimed.pop(i)
         deadline = time.monotonic() + timeout_s
-        while (left := deadline - time.monotonic()) > 0:
+        while not self._ended and (left := deadline - time.monotonic()) > 0:
             try:
                 got = self._events.get(timeout=left)
             except queue.Empty:
                 break
             if got is None:
-                raise RuntimeError(f"{self.role} exited ({self.proc.poll()}) before {event!r}")
-            if got.get("event") == event:
+                self._ended = True
+            elif got.get("event") == event:
                 return got
+            else:
+                self._unclaimed.append(got)
+        if self._ended:
+            raise RuntimeError(f"{self.role} exited ({self.proc.poll()}) before {event!r}")
         raise TimeoutError(f"{self.role}: no {event!r} within {timeout_s:g} s")
 
     def stop(self) -> None:
@@ -184,19 +195,29 @@ class Child:
         stop_process(self.proc, grace_s=5)
 
 
+def deadline_s(base_s: float, per_item_s: float, items: int) -> float:
+    """A wait's deadline that grows with what it waits for: ``base_s + per_item_s × items``."""
+    return base_s + per_item_s * items
+
+
 @dataclass
 class Window:
-    """One measurement window: wall-clock bounds and CPU seconds per watched process."""
+    """One measurement window: wall-clock bounds, CPU seconds and peak RSS per watched process."""
 
     started_at: float
     ended_at: float = 0.0
     cpu_s: dict[str, float] = field(default_factory=dict)  # "machine": all processes
-    peak_rss_mb: float = 0.0
+    peak_rss: dict[str, float] = field(default_factory=dict)  # MB, processes whose RSS is sampled
 
     @property
     def seconds(self) -> float:
         """Length of the window [s]."""
         return self.ended_at - self.started_at
+
+    @property
+    def peak_rss_mb(self) -> float:
+        """The server's peak RSS in the window [MB]."""
+        return self.peak_rss.get("server", 0.0)
 
     def cpu_pct(self, name: str) -> float:
         """CPU of process ``name`` over the window, % of one core."""
@@ -209,23 +230,51 @@ def _busy_s(times: Any) -> float:
     return float(sum(getattr(times, name, 0.0) for name in busy))
 
 
-class Sampler:
-    """Samples the server's RSS every ``every_s`` and measures CPU over windows."""
+def _cpu_times(proc: psutil.Process, children: bool) -> tuple[float, float]:
+    """(user + system, system) CPU seconds of ``proc``, plus its live children's if asked."""
+    procs = [proc, *(proc.children(recursive=True) if children else [])]
+    total = system = 0.0
+    for one in procs:
+        with contextlib.suppress(psutil.Error):
+            times = one.cpu_times()
+            total, system = total + times.user + times.system, system + times.system
+    return total, system
 
-    def __init__(self, server_pid: int, every_s: float = 0.5) -> None:
-        self.procs = {"server": psutil.Process(server_pid)}
+
+class Sampler:
+    """Samples RSS every ``every_s`` and measures CPU over windows, for named processes.
+
+    ``Sampler(pid)`` follows one process named ``server``; ``watch`` adds more."""
+
+    def __init__(self, server_pid: int | None = None, every_s: float = 0.5) -> None:
+        self.procs: dict[str, psutil.Process] = {}
+        self._children: set[str] = set()
         self.every_s = every_s
-        self.rss: list[tuple[float, float]] = []  # (wall time, server RSS in MB)
+        self.rss_of: dict[str, list[tuple[float, float]]] = {}  # name → (wall time, RSS in MB)
         self._stop = threading.Event()
+        self._lock = threading.Lock()
         self._thread = threading.Thread(target=self._loop, daemon=True)
+        if server_pid is not None:
+            self.watch("server", server_pid, rss=True)
+
+    @property
+    def rss(self) -> list[tuple[float, float]]:
+        """The server's RSS samples, (wall time, MB)."""
+        return self.rss_of.get("server", [])
 
     def start(self) -> None:
         """Start sampling RSS."""
         self._thread.start()
 
-    def watch(self, name: str, pid: int) -> None:
-        """Also measure the CPU of process ``pid`` in the windows, as ``name``."""
-        self.procs[name] = psutil.Process(pid)
+    def watch(self, name: str, pid: int, *, rss: bool = False, children: bool = False) -> None:
+        """Also measure the CPU of process ``pid`` (with its children's if ``children``) in the
+        windows, as ``name``; with ``rss`` sample its resident set too."""
+        with self._lock:
+            self.procs[name] = psutil.Process(pid)
+            if children:
+                self._children.add(name)
+            if rss:
+                self.rss_of.setdefault(name, [])
 
     def stop(self) -> None:
         """Stop sampling."""
@@ -239,16 +288,20 @@ class Sampler:
             self._stop.wait(self.every_s)
 
     def _sample(self) -> None:
-        with contextlib.suppress(psutil.Error):
-            self.rss.append((time.time(), self.procs["server"].memory_info().rss / 2**20))
+        now = time.time()
+        with self._lock:
+            for name, samples in self.rss_of.items():
+                with contextlib.suppress(psutil.Error):
+                    samples.append((now, self.procs[name].memory_info().rss / 2**20))
 
     def _cpu(self) -> dict[str, float]:
         found = {}
-        for name, proc in self.procs.items():
-            with contextlib.suppress(psutil.Error):
-                times = proc.cpu_times()
-                found[name] = times.user + times.system
-                found[name + "_sys"] = times.system
+        with self._lock:
+            procs = dict(self.procs)
+        for name, proc in procs.items():
+            if not proc.is_running():
+                continue  # killed (the failover): its CPU is no longer counted
+            found[name], found[name + "_sys"] = _cpu_times(proc, name in self._children)
         return found
 
     def measure(self, seconds: float) -> Window:
@@ -261,13 +314,17 @@ class Sampler:
         self._sample()
         window.cpu_s = {name: after[name] - before[name] for name in after if name in before}
         window.cpu_s["machine"] = _busy_s(machine_after) - _busy_s(machine)
-        inside = [mb for t, mb in self.rss if window.started_at <= t <= window.ended_at]
-        window.peak_rss_mb = max(inside, default=0.0)
+        for name in self.rss_of:
+            window.peak_rss[name] = self.peak_rss_mb(window.started_at, window.ended_at, name)
         return window
 
-    def peak_rss_mb(self, since: float = 0.0, until: float = float("inf")) -> float:
-        """The largest server RSS sampled between two wall-clock times."""
-        return max((mb for t, mb in self.rss if since <= t <= until), default=0.0)
+    def peak_rss_mb(
+        self, since: float = 0.0, until: float = float("inf"), name: str = "server"
+    ) -> float:
+        """The largest RSS of ``name`` sampled between two wall-clock times [MB]."""
+        with self._lock:
+            samples = list(self.rss_of.get(name, []))
+        return max((mb for t, mb in samples if since <= t <= until), default=0.0)
 
     @property
     def first_rss_mb(self) -> float:
