@@ -162,12 +162,20 @@ class Child:
         self.proc.stdin.write(command + "\n")
         self.proc.stdin.flush()
 
-    def expect(self, event: str, timeout_s: float) -> dict[str, Any]:
-        """Wait for ``event``; raises if the child ends first or ``timeout_s`` passes.
+    def expect(
+        self, event: str, timeout_s: float, match: dict[str, Any] | None = None
+    ) -> dict[str, Any]:
+        """Wait for ``event`` (whose fields include ``match``, if given); raises if the child
+        ends first or ``timeout_s`` passes.
 
         Other events that arrive meanwhile are kept, in order, for a later ``expect``."""
+
+        def wanted(got: dict[str, Any]) -> bool:
+            fields = match or {}
+            return got.get("event") == event and all(got.get(k) == v for k, v in fields.items())
+
         for i, got in enumerate(self._unclaimed):
-            if got.get("event") == event:
+            if wanted(got):
                 return self._unclaimed.pop(i)
         deadline = time.monotonic() + timeout_s
         while not self._ended and (left := deadline - time.monotonic()) > 0:
@@ -177,7 +185,7 @@ class Child:
                 break
             if got is None:
                 self._ended = True
-            elif got.get("event") == event:
+            elif wanted(got):
                 return got
             else:
                 self._unclaimed.append(got)

@@ -1,0 +1,282 @@
+"""The streaming scenario of ``bench/scale.py``: probes, then live fan-out through nginx.
+
+1. The fake agents (``fanout_load.py``) connect through nginx; the idle window.
+2. Probes: one run at a time for an idle station (``station_id``), timed from the POST to the
+   agent's receipt of ``run.assign``; the agent completes it at once so the station is idle for
+   the next probe. Each probe knows which process took the POST and which holds the agent.
+3. One streaming run per station, submitted concurrently; the agents-only window.
+4. The viewers connect through nginx; the window with viewers.
+5. The servers are stopped, and the bare websockets reference measures the same agents, probes
+   and viewers behind the same nginx.
+"""
+
+from __future__ import annotations
+
+import argparse
+import random
+import time
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any, TextIO
+
+import httpx
+import numpy as np
+from fanout_api import log_in, submit_runs, wait_states
+from fanout_reference import ReferenceRun, ReferenceSpec, run_stage
+from fanout_report import Joined
+from fanout_setup import INSTRUCTOR, Child, Sampler, Window, deadline_s
+from scale_setup import find_roots, health, stop_servers
+
+PROBE_WAIT_S = 15.0  # the probe's run.assign, then its ack (≤ 10 s more)
+
+
+@dataclass(frozen=True)
+class Probe:
+    """One timed submission: the run, the latency POST → run.assign [s] (None: no assign within
+    ``PROBE_WAIT_S``), the process that took the POST and the one holding the agent."""
+
+    run_id: int
+    latency_s: float | None
+    post_upstream: str
+    agent_upstream: str
+
+
+@dataclass
+class StreamResult:
+    """What the report needs from the streaming scenario."""
+
+    args: argparse.Namespace
+    servers: list[Any]
+    windows: tuple[Window, Window, Window]  # idle, agents only, with viewers
+    joined: Joined
+    run_ids: list[int]
+    agent_upstreams: list[str]
+    viewer_upstreams: list[str]
+    viewers_failed: int
+    streaming: int
+    probes: list[Probe]
+    health: dict[str, list[dict[str, Any] | None]]  # "before" / "after": one per process
+    peak_rss: dict[str, float]  # per process, from the agents-only window to the end
+    reference: ReferenceRun | None
+    ref_joined: Joined | None
+    cpus: int
+
+
+def stream_spec(args: argparse.Namespace, station_id: int) -> dict[str, Any]:
+    """A run that outlasts the windows (at most the 200 000 samples a run may have)."""
+    ts_ms = max(1, round(1000 / args.rate_hz))
+    needed_s = 3 * args.warmup_s + args.in_s + args.seconds + 60
+    needed_s += deadline_s(0, 0.05, args.viewers) + deadline_s(0, 0.1, args.stations)
+    return {
+        "station_id": station_id,
+        "label": "bench/scale.py",
+        "ts_ms": ts_ms,
+        "duration_s": min(needed_s, 200_000 * ts_ms / 1000),
+        "reference": {"kind": "sine", "amplitude": 20.0, "freq_hz": 0.5},
+        "controller": {"kind": "open_loop"},
+    }
+
+
+def probe_spec(station_id: int) -> dict[str, Any]:
+    """A 1 s run at 10 ms for one station (the fake agent completes it at once)."""
+    return {
+        "station_id": station_id,
+        "label": "bench/scale.py probe",
+        "ts_ms": 10,
+        "duration_s": 1.0,
+        "reference": {"kind": "sine", "amplitude": 20.0, "freq_hz": 0.5},
+        "controller": {"kind": "open_loop"},
+    }
+
+
+def probe_order(count: int, stations: int, rng: random.Random) -> list[int]:
+    """Station indices for ``count`` probes: every station once per round, in a random order.
+
+    Not in turn: nginx's round robin would then put each POST at a fixed offset from its
+    agent's process (all on the agent's process, or all elsewhere), whatever the lab does."""
+    order: list[int] = []
+    while len(order) < count:
+        round_ = list(range(stations))
+        rng.shuffle(round_)
+        order += round_
+    return order[:count]
+
+
+def run_probes(
+    lab: Any, token: str, order: list[int], agents: Child, ups: list[str]
+) -> list[Probe]:
+    """A submission per index of ``order``, one at a time, to that station (idle by then)."""
+    found = []
+    headers = {"Authorization": f"Bearer {token}"}
+    with httpx.Client(base_url=lab.base_url, headers=headers, timeout=30) as http:
+        for index in order:
+            sent_at = time.time()
+            made = http.post("/api/v1/runs", json=probe_spec(lab.stations[index][0]))
+            if made.status_code != 201:
+                raise RuntimeError(f"probe refused: {made.status_code} {made.text[:300]}")
+            run_id = int(made.json()["id"])
+            try:
+                got = agents.expect("probe", PROBE_WAIT_S, match={"run_id": run_id})
+                latency: float | None = float(got["assigned_at"]) - sent_at
+            except TimeoutError:
+                latency = None
+                http.post(f"/api/v1/runs/{run_id}/cancel")  # so it cannot meet the next probe
+            found.append(Probe(run_id, latency, made.headers.get("X-Upstream", ""), ups[index]))
+            time.sleep(0.1)
+    return found
+
+
+def _sampler(lab: Any) -> Sampler:
+    sampler = Sampler()
+    for server in lab.servers:
+        sampler.watch(server.name, server.process.pid, rss=True)
+    sampler.watch("nginx", lab.nginx.process.pid, children=True)
+    for name, pids in (("redis", find_roots("redis-server")), ("postgres", find_roots("postgres"))):
+        if pids:
+            sampler.watch(name, pids[0], children=True)
+    sampler.start()
+    return sampler
+
+
+def _agents_cfg(args: argparse.Namespace, lab: Any) -> dict[str, Any]:
+    n = args.stations
+    return {
+        "ws_url": lab.ws_url,
+        "rate_hz": args.rate_hz,
+        "batch_ms": 1000 / args.frames_per_s,
+        "tokens": [t for _, t in lab.stations],
+        "n_agents": n,
+        "mode": "probe",
+        "connect_timeout_s": deadline_s(30, 0.2, n),
+        "ready_timeout_s": deadline_s(30, 0.3, n),
+        "out": str(lab.work / "agents.npz"),
+    }
+
+
+def _viewers_cfg(lab: Any, token: str, viewer_runs: list[int]) -> dict[str, Any]:
+    return {
+        "ws_url": lab.ws_url,
+        "port": lab.nginx.port,
+        "token": token,
+        "assign": viewer_runs,
+        "stalled": 0,
+        "stalled_mss": 0,
+        "stalled_run": viewer_runs[0],
+        "wall": 0,
+        "out": str(lab.work / "viewers.npz"),
+    }
+
+
+def run_stream(args: argparse.Namespace, lab: Any) -> str:
+    """The whole scenario; returns the report."""
+    from scale_report import render
+
+    with (lab.work / "load.log").open("w") as load_log:
+        result = _measure(args, lab, load_log)
+    return render(result)
+
+
+def _measure(args: argparse.Namespace, lab: Any, load_log: TextIO) -> StreamResult:
+    n, work = args.stations, lab.work
+    sampler = _sampler(lab)
+    children: list[Child] = []
+    try:
+        agents = Child("agents", _agents_cfg(args, lab), work, load_log)
+        children.append(agents)
+        connected = agents.expect("connected", timeout_s=deadline_s(60, 0.2, n))
+        if connected["welcomed"] < n:
+            raise RuntimeError(f"{connected['welcomed']} of {n} agents welcomed: {connected}")
+        ups = list(connected["upstreams"])
+        idle = sampler.measure(args.idle_s)
+        before = [health(s) for s in lab.servers]
+        token = log_in(lab.base_url, INSTRUCTOR, lab.password, "scale")
+        print(f"scale: {n} agents connected; {args.probes} probes one at a time…", flush=True)
+        rng = random.Random(args.seed)
+        probes = run_probes(lab, token, probe_order(args.probes, n, rng), agents, ups)
+        agents.send("stream")
+        run_ids = submit_runs(lab.base_url, token, [stream_spec(args, s) for s, _ in lab.stations])
+        ready = agents.expect("ready", timeout_s=deadline_s(60, 0.3, n))
+        if ready["streaming"] == 0:
+            raise RuntimeError(f"no agent is streaming: {ready}")
+        wait_states(lab.base_url, token, run_ids, {"running"}, deadline_s(20, 0.1, n))
+        print(f"scale: {ready['streaming']} of {n} streaming; agents only…", flush=True)
+        time.sleep(args.warmup_s)
+        inbound = sampler.measure(args.in_s)
+        # Connected in a random order, for the same reason as the probes' (probe_order).
+        viewer_runs = [run_ids[i % n] for i in range(args.viewers)]
+        rng.shuffle(viewer_runs)
+        viewers = Child("viewers", _viewers_cfg(lab, token, viewer_runs), work, load_log)
+        children.append(viewers)
+        opened = viewers.expect("ready", timeout_s=deadline_s(60, 0.1, args.viewers))
+        sampler.watch("agents", agents.pid)
+        sampler.watch("viewers", viewers.pid)
+        print(f"scale: {opened['viewers']} viewers subscribed; measuring…", flush=True)
+        time.sleep(args.warmup_s)
+        outbound = sampler.measure(args.seconds)
+        after = [health(s) for s in lab.servers]
+        agents.send("stop")
+        agents.expect("done", timeout_s=deadline_s(30, 0.05, n))
+        time.sleep(1.5)  # the servers end the runs and flush the viewers
+        viewers.send("stop")
+        viewers.expect("done", timeout_s=deadline_s(30, 0.01, args.viewers))
+        peaks = {s.name: sampler.peak_rss_mb(inbound.started_at, name=s.name) for s in lab.servers}
+    finally:
+        sampler.stop()
+        for child in reversed(children):
+            child.stop()
+    stop_servers(lab.servers)  # the machine to the reference alone
+    reference = _reference(args, lab, run_ids, viewer_runs, load_log)
+    return StreamResult(
+        args=args,
+        servers=lab.servers,
+        windows=(idle, inbound, outbound),
+        joined=_joined(work / "agents.npz", work / "viewers.npz"),
+        run_ids=run_ids,
+        agent_upstreams=ups,
+        viewer_upstreams=list(opened["upstreams"]),
+        viewers_failed=args.viewers - int(opened["viewers"]),
+        streaming=int(ready["streaming"]),
+        probes=probes,
+        health={"before": before, "after": after},
+        peak_rss=peaks,
+        reference=reference,
+        ref_joined=None
+        if reference is None
+        else _joined(reference.agents_npz, reference.viewers_npz),
+        cpus=_cpus(),
+    )
+
+
+def _reference(
+    args: argparse.Namespace, lab: Any, run_ids: list[int], viewer_runs: list[int], log: TextIO
+) -> ReferenceRun | None:
+    if args.ref_s <= 0:
+        return None
+    print(f"scale: the bare websockets reference behind the same nginx ({args.ref_s:g} s)…")
+    spec = ReferenceSpec(
+        tokens=[t for _, t in lab.stations],
+        run_ids=run_ids,
+        viewer_runs=viewer_runs,
+        rate_hz=args.rate_hz,
+        batch_ms=1000 / args.frames_per_s,
+        listen_port=lab.reference_upstream,
+        ws_url=f"ws://127.0.0.1:{lab.nginx.reference_port}",
+        connect_port=lab.nginx.reference_port,
+        idle_s=args.idle_s,
+        seconds=args.ref_s,
+        warmup_s=args.warmup_s,
+        probes=args.probes,
+        extra={"nginx": lab.nginx.process.pid},
+    )
+    return run_stage(spec, lab.work, log)
+
+
+def _joined(agents: Path, viewers: Path) -> Joined:
+    with np.load(agents) as sent, np.load(viewers) as got:
+        return Joined(dict(sent), dict(got))
+
+
+def _cpus() -> int:
+    import os
+
+    return os.cpu_count() or 1
