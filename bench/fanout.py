@@ -135,7 +135,10 @@ def benchmark(args: argparse.Namespace, work: Path) -> str:
         )
         print(f"fanout: the bare websockets reference ({args.ref_s:g} s windows)…")
         with (work / "load.log").open("a") as load_log:
-            reference = run_stage(spec, work, load_log)
+            try:
+                reference = run_stage(spec, work, load_log)
+            except Exception as err:  # nxtlab's figures stand without their ratios
+                measured.cfg["reference_error"] = f"{type(err).__name__}: {err}"
     if args.save is not None:
         _save(args.save, work, measured)
     with np.load(work / "agents.npz") as sent, np.load(work / "viewers.npz") as got:
@@ -254,13 +257,14 @@ def measure_nxtlab(args: argparse.Namespace, work: Path, database_url: str) -> M
                     "stalled_mss": args.stalled_mss,
                     "stalled_run": run_ids[0],
                     "wall": args.wall,
+                    "ready_timeout_s": deadline_s(60, 0.1, args.viewers),
                     "out": str(work / "viewers.npz"),
                 },
                 work,
                 load_log,
             )
             children.append(viewers)
-            opened = viewers.expect("ready", timeout_s=deadline_s(60, 0.1, args.viewers))
+            opened = viewers.expect("ready", timeout_s=deadline_s(90, 0.1, args.viewers))
             sampler.watch("agents", agents.pid)
             sampler.watch("viewers", viewers.pid)
             print(f"fanout: {opened['viewers']} viewers connected; phase 1 ({args.seconds:g} s)…")

@@ -42,6 +42,7 @@ from hardware.station.messages import LOG_COLUMNS
 
 SEQ_AT = struct.Struct("<II")  # run id and seq, at offset 4 of a frame header
 CONNECT_TIMEOUT_S = 30.0
+CONNECT_CONCURRENCY = 16  # handshakes at once, agents (hello → welcome) and viewers alike
 STALLED_RCVBUF = 4096
 PROBE_SAMPLES = 10  # the log a probe run completes with
 PROBE_ACK_TIMEOUT_S = 10.0
@@ -83,6 +84,7 @@ class AgentLog:
     heartbeats: int = 0
     assign_before_welcome: bool = False
     error: str | None = None
+    lost_at: float = 0.0  # when the connection ended before the benchmark stopped it
 
 
 @dataclass
@@ -113,10 +115,15 @@ class FakeAgent:
         self._acks: dict[int, asyncio.Event] = {}
         self._tasks: set[asyncio.Task[None]] = set()
 
-    async def run(self, stop: asyncio.Event) -> None:
-        """Connect, serve until ``stop``; errors end up in ``log.error``."""
+    async def run(self, stop: asyncio.Event, gate: asyncio.Semaphore) -> None:
+        """Connect, serve until ``stop``; errors end up in ``log.error``. ``gate`` is held from
+        the connection until the welcome: a lab's agents do not all say hello in the same
+        millisecond, and each hello costs the server a database write."""
         headers = {"Authorization": f"Bearer {self.token}"}
         url = self.cfg["ws_url"] + "/ws/agent"
+        await gate.acquire()
+        holder = asyncio.create_task(self.welcomed.wait())  # set on welcome, or on failure
+        holder.add_done_callback(lambda _task: gate.release())
         try:
             async with connect(
                 url, additional_headers=headers, compression=None, max_size=None, open_timeout=30
@@ -127,6 +134,8 @@ class FakeAgent:
         except Exception as err:
             self.log.error = f"{type(err).__name__}: {err}"
         finally:
+            if not stop.is_set():
+                self.log.lost_at = time.time()
             self.welcomed.set()
             self.streaming.set()
 
@@ -263,12 +272,13 @@ async def run_agents(cfg: dict[str, Any]) -> None:
     stop = asyncio.Event()
     mode = Mode(stream=cfg.get("mode", "stream") == "stream")
     agents = [FakeAgent(cfg, i, token, mode) for i, token in enumerate(cfg["tokens"])]
-    tasks = [asyncio.create_task(agent.run(stop)) for agent in agents]
+    gate = asyncio.Semaphore(CONNECT_CONCURRENCY)
+    tasks = [asyncio.create_task(agent.run(stop, gate)) for agent in agents]
     await _within(cfg["connect_timeout_s"], (a.welcomed.wait() for a in agents))
-    welcomed = sum(a.welcomed.is_set() and a.log.error is None for a in agents)
+    ok = [a.welcomed.is_set() and a.log.error is None for a in agents]
     errors = [a.log.error for a in agents if a.log.error]
     upstreams = [a.upstream for a in agents]
-    emit("connected", welcomed=welcomed, errors=errors[:3], upstreams=upstreams)
+    emit("connected", welcomed=sum(ok), ok=ok, errors=errors[:3], upstreams=upstreams)
     watcher: asyncio.Task[None] | None = None
     if mode.stream:
         watcher = asyncio.create_task(_report_ready(cfg, agents))
@@ -309,6 +319,8 @@ def _save_agents(path: Path, logs: list[AgentLog]) -> None:
         sent_at=np.concatenate([np.asarray(lg.sent_at, dtype=np.float64) for lg in logs]),
         lag_s=np.concatenate([np.asarray(lg.lag_s, dtype=np.float64) for lg in logs]),
         heartbeats=np.asarray([lg.heartbeats for lg in logs]),
+        agent_lost_at=np.asarray([lg.lost_at for lg in logs], dtype=np.float64),
+        agent_run=np.asarray([lg.run_id for lg in logs], dtype=np.int64),
         assign_agent=np.asarray([a for a, _, _ in assigns], dtype=np.int64),
         assign_run=np.asarray([r for _, r, _ in assigns], dtype=np.int64),
         assign_at=np.asarray([t for _, _, t in assigns], dtype=np.float64),
@@ -423,12 +435,15 @@ class ViewerProtocol(asyncio.Protocol):
             self.transport.abort()
 
 
+def _viewer(cfg: dict[str, Any], run_id: int, *, stall: bool = False) -> ViewerProtocol:
+    return ViewerProtocol(f"{cfg['ws_url']}/ws/runs/{run_id}", cfg["token"], run_id, stall=stall)
+
+
 async def _open_viewer(
-    cfg: dict[str, Any], run_id: int, *, stall: bool = False, gate: asyncio.Semaphore
+    cfg: dict[str, Any], proto: ViewerProtocol, *, gate: asyncio.Semaphore
 ) -> ViewerProtocol:
     loop = asyncio.get_running_loop()
-    url = f"{cfg['ws_url']}/ws/runs/{run_id}"
-    proto = ViewerProtocol(url, cfg["token"], run_id, stall=stall)
+    stall = proto.stall
     sock = socket.socket(socket.AF_INET, socket.SOCK_STREAM)
     if stall:  # a small window, so backpressure reaches the server after a few kB
         sock.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, STALLED_RCVBUF)
@@ -451,6 +466,24 @@ async def _open_viewer(
     return proto
 
 
+async def _open_all(
+    cfg: dict[str, Any], protos: list[ViewerProtocol], gate: asyncio.Semaphore
+) -> list[ViewerProtocol]:
+    """Subscribe every viewer, ``CONNECT_CONCURRENCY`` at a time, until ``ready_timeout_s``:
+    those not subscribed by then are given up (kept, with no receipts)."""
+    tasks = [asyncio.create_task(_open_viewer(cfg, proto, gate=gate)) for proto in protos]
+    _, late = await asyncio.wait(tasks, timeout=cfg.get("ready_timeout_s"))
+    for task in late:
+        task.cancel()
+    await asyncio.gather(*late, return_exceptions=True)
+    for proto, task in zip(protos, tasks, strict=True):
+        if task in late:
+            proto.failed = f"not subscribed within {cfg['ready_timeout_s']:g} s"
+            proto.lost_at = proto.lost_at or time.time()
+            proto.close()
+    return protos
+
+
 async def _wall_viewer(cfg: dict[str, Any], counts: dict[str, int]) -> None:
     """A lab wall viewer (``/ws/lab``): counts its messages and the samples they carry."""
     headers = {"Authorization": f"Bearer {cfg['token']}"}
@@ -468,18 +501,21 @@ async def _wall_viewer(cfg: dict[str, Any], counts: dict[str, int]) -> None:
 async def run_viewers(cfg: dict[str, Any]) -> None:
     """The viewers role: ``ready`` once all are subscribed; ``stall`` adds stalled ones."""
     commands = await read_stdin()
-    gate = asyncio.Semaphore(16)
-    healthy = await asyncio.gather(*(_open_viewer(cfg, rid, gate=gate) for rid in cfg["assign"]))
+    gate = asyncio.Semaphore(CONNECT_CONCURRENCY)
+    started = time.monotonic()
+    healthy = await _open_all(cfg, [_viewer(cfg, rid) for rid in cfg["assign"]], gate)
+    seconds = time.monotonic() - started
     wall_counts: dict[str, int] = {}
     walls = [asyncio.create_task(_wall_viewer(cfg, wall_counts)) for _ in range(cfg["wall"])]
     failed = [v.failed for v in healthy if v.failed]
     upstreams = [v.upstream for v in healthy]
-    emit("ready", viewers=len(healthy) - len(failed), failed=failed[:3], upstreams=upstreams)
+    subscribed = len(healthy) - len(failed)
+    emit("ready", viewers=subscribed, failed=failed[:3], upstreams=upstreams, seconds=seconds)
     stalled: list[ViewerProtocol] = []
     while (command := await next_command(commands)) != "stop":
         if command == "stall":
             stalled = [
-                await _open_viewer(cfg, cfg["stalled_run"], stall=True, gate=gate)
+                await _open_viewer(cfg, _viewer(cfg, cfg["stalled_run"], stall=True), gate=gate)
                 for _ in range(cfg["stalled"])
             ]
             await asyncio.sleep(0.5)

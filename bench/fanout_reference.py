@@ -156,6 +156,7 @@ class ReferenceRun:
     agents_npz: Path
     viewers_npz: Path
     viewers_failed: int = 0
+    subscribe_s: float = float("nan")  # how long the viewers took to subscribe
 
 
 def run_stage(spec: ReferenceSpec, work: Path, log: TextIO) -> ReferenceRun:
@@ -187,7 +188,7 @@ def run_stage(spec: ReferenceSpec, work: Path, log: TextIO) -> ReferenceRun:
         inbound = sampler.measure(spec.seconds)
         viewers = Child("viewers", _viewers_cfg(spec, work), work, log)
         children.append(viewers)
-        ready = viewers.expect("ready", timeout_s=deadline_s(60, 0.1, len(spec.viewer_runs)))
+        ready = viewers.expect("ready", timeout_s=deadline_s(90, 0.1, len(spec.viewer_runs)))
         sampler.watch("viewers", viewers.pid)
         time.sleep(spec.warmup_s)
         outbound = sampler.measure(spec.seconds)
@@ -202,7 +203,15 @@ def run_stage(spec: ReferenceSpec, work: Path, log: TextIO) -> ReferenceRun:
             child.stop()
     failed = len(spec.viewer_runs) - int(ready["viewers"])
     return ReferenceRun(
-        idle, inbound, outbound, probe_s, peak, _out(work, "agents"), _out(work, "viewers"), failed
+        idle,
+        inbound,
+        outbound,
+        probe_s,
+        peak,
+        _out(work, "agents"),
+        _out(work, "viewers"),
+        failed,
+        float(ready["seconds"]),
     )
 
 
@@ -240,6 +249,7 @@ def _viewers_cfg(spec: ReferenceSpec, work: Path) -> dict[str, Any]:
         "stalled_mss": 0,
         "stalled_run": spec.viewer_runs[0],
         "wall": 0,
+        "ready_timeout_s": deadline_s(60, 0.1, len(spec.viewer_runs)),
         "out": str(_out(work, "viewers")),
     }
 

@@ -362,7 +362,8 @@ def against_reference(result: Result, d1: Delivery) -> list[str]:
         " delivered to a viewer",
     ]
     if ref is None or rj is None:
-        return [*lines, "  no reference measured (--ref-s 0): no ratios"]
+        why = result.cfg.get("reference_error") or "--ref-s 0"
+        return [*lines, f"  no reference measured ({why}): no ratios"]
     ref_cost = result.ref_cost()
     assert ref_cost is not None
     rd = rj.delivery(ref.outbound, list(range(rj.viewer_run.size)))

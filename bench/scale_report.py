@@ -46,7 +46,7 @@ def _all(r: StreamResult) -> list[int]:
 
 def places(r: StreamResult) -> dict[str, list[int]]:
     """Viewer indices by where nginx put them: with their run's agent, elsewhere, unknown."""
-    agent_of = {run: r.agent_upstreams[i] for i, run in enumerate(r.run_ids)}
+    agent_of = {run: r.agent_upstreams[a] for run, a in zip(r.run_ids, r.run_agents, strict=True)}
     groups: dict[str, list[int]] = {"same": [], "other": [], "unknown": []}
     for v, run in enumerate(r.joined.viewer_run):
         mine = r.viewer_upstreams[v] if v < len(r.viewer_upstreams) else ""
@@ -98,7 +98,8 @@ def _header(r: StreamResult) -> list[str]:
         f" {a.viewers} viewers (targets of the issue's row: {targets_for(r).name})",
         f"  {a.processes} server process(es) behind nginx (1 worker, round robin), PostgreSQL,"
         f" Redis; {a.stations} stations × {a.rate_hz:g} Hz in frames of {n} samples"
-        f" ({a.frames_per_s:g} frames/s each): {per_s:g} frames/s expected in",
+        f" ({a.frames_per_s:g} frames/s each): {per_s:g} frames/s expected in;"
+        f" PostgreSQL max_connections {r.pg_max_connections} (shared with other work)",
         f"  {a.viewers} viewers (viewer i on run i mod {a.stations}), connected through nginx:"
         " each on whichever process nginx picked",
         f"  windows: idle {a.idle_s:g} s, agents only {a.in_s:g} s, with viewers {a.seconds:g} s"
@@ -147,15 +148,26 @@ def _main(r: StreamResult) -> list[str]:
         ("submission → assignment p99 [ms]", probe[1], ref_probe[1], ".1f"),
         ("whole machine busy, with viewers [% of a core]", out.cpu_pct("machine"),
          ref.outbound.cpu_pct("machine") if ref else nan, ".0f"),
+        ("viewers subscribed in [s]", r.subscribe_s, ref.subscribe_s if ref else nan, ".1f"),
+        ("viewers not subscribed", r.viewers_failed, ref.viewers_failed if ref else nan, ".0f"),
+        ("agents dropped by the server before the end", _dropped(r.agents_lost_at, out),
+         _dropped(r.ref_agents_lost_at, ref.outbound) if ref else nan, ".0f"),
     ]  # fmt: skip
     head = [
         "figures beside the bare websockets reference (bench/fanout_reference.py) behind the same"
         " nginx, same agents, frames, viewers and probes, measured after the servers stopped;"
         " servers' CPU adds up every server process:"
     ]
-    if ref is None:
+    if r.reference_error is not None:
+        head.append(f"  (the reference could not run: {r.reference_error}; no ratios)")
+    elif ref is None:
         head.append("  (--ref-s 0: no reference, no ratios)")
     return [*head, *compare(rows)]
+
+
+def _dropped(lost_at: list[float], window: Any) -> float:
+    """Agents whose connection a server ended before ``window`` was over."""
+    return float(sum(1 for t in lost_at if 0 < t < window.ended_at))
 
 
 def _health(h: dict[str, Any] | None) -> str:
@@ -258,6 +270,29 @@ def _notes(r: StreamResult) -> list[str]:
         notes.append(
             f"  {leaders} of {len(r.servers)} processes say dispatcher: true on /healthz: each"
             " runs its own dispatcher, there is no single leader (yet)"
+        )
+    notes += [f"  {line}" for line in r.log_findings]
+    busy = r.windows[2].cpu_pct("machine")
+    if busy >= 90 * r.cpus:
+        notes.append(
+            f"  the whole machine was {busy:.0f} % busy of {100 * r.cpus} in the window with"
+            " viewers: latencies include waiting for a core and CPU figures are those of starved"
+            " processes (fewer wake-ups, more frames each); read the ratios"
+        )
+    refused = r.args.stations - len(r.run_agents)
+    if refused:
+        notes.append(
+            f"  {refused} of {r.args.stations} agents were refused when they connected (first:"
+            f" {'; '.join(r.refused[:2])}); the others carried the load"
+        )
+    dropped = _dropped(r.agents_lost_at, r.windows[2])
+    if dropped:
+        first = min(t for t in r.agents_lost_at if t > 0)
+        when = first - r.windows[2].ended_at
+        notes.append(
+            f"  the servers dropped {dropped:.0f} of {len(r.agents_lost_at)} streaming agents"
+            f" before the end of the window with viewers (the first {-when:.0f} s before its"
+            " end; their runs end interrupted, and their viewers with them)"
         )
     if r.streaming < r.args.stations:
         notes.append(f"  only {r.streaming} of {r.args.stations} agents got their run to stream")

@@ -258,3 +258,30 @@ def find_roots(name: str) -> list[int]:
             if parent is None or parent.name() != name:
                 found.append(proc.pid)
     return found
+
+
+def postgres_max_connections(url: str) -> int:
+    """PostgreSQL's ``max_connections`` (shared by every database and client of the server)."""
+    engine = create_engine(url, poolclass=NullPool)
+    try:
+        with engine.connect() as conn:
+            return int(conn.execute(text("SHOW max_connections")).scalar_one())
+    finally:
+        engine.dispose()
+
+
+def log_findings(servers: list[Server]) -> list[str]:
+    """What the servers' logs say that the figures need beside them: tracebacks, and
+    PostgreSQL refusing connections."""
+    found = []
+    for server in servers:
+        text_ = server.log_path.read_text(errors="replace") if server.log_path.exists() else ""
+        refused = text_.count("too many clients already")
+        tracebacks = text_.count("Traceback (most recent call last)")
+        if refused:
+            found.append(
+                f"{server.name}: PostgreSQL refused {refused} connection(s) (too many clients)"
+            )
+        if tracebacks:
+            found.append(f"{server.name}: {tracebacks} traceback(s) in its log")
+    return found

@@ -25,7 +25,13 @@ from fanout_api import log_in, submit_runs, wait_states
 from fanout_reference import ReferenceRun, ReferenceSpec, run_stage
 from fanout_report import Joined
 from fanout_setup import INSTRUCTOR, Child, Sampler, Window, deadline_s
-from scale_setup import find_roots, health, stop_servers
+from scale_setup import (
+    find_roots,
+    health,
+    log_findings,
+    postgres_max_connections,
+    stop_servers,
+)
 
 PROBE_WAIT_S = 15.0  # the probe's run.assign, then its ack (≤ 10 s more)
 
@@ -50,7 +56,9 @@ class StreamResult:
     windows: tuple[Window, Window, Window]  # idle, agents only, with viewers
     joined: Joined
     run_ids: list[int]
-    agent_upstreams: list[str]
+    run_agents: list[int]  # per run, the index of the agent that streams it
+    agent_upstreams: list[str]  # per agent ("" when it was never welcomed)
+    refused: list[str]  # the first errors of the agents never welcomed
     viewer_upstreams: list[str]
     viewers_failed: int
     streaming: int
@@ -60,6 +68,12 @@ class StreamResult:
     reference: ReferenceRun | None
     ref_joined: Joined | None
     cpus: int
+    pg_max_connections: int
+    log_findings: list[str]  # from the servers' logs
+    subscribe_s: float  # how long the viewers took to subscribe
+    agents_lost_at: list[float]  # per live agent: when a server dropped it (0: never)
+    ref_agents_lost_at: list[float]
+    reference_error: str | None
 
 
 def stream_spec(args: argparse.Namespace, station_id: int) -> dict[str, Any]:
@@ -163,6 +177,7 @@ def _viewers_cfg(lab: Any, token: str, viewer_runs: list[int]) -> dict[str, Any]
         "stalled_mss": 0,
         "stalled_run": viewer_runs[0],
         "wall": 0,
+        "ready_timeout_s": deadline_s(60, 0.1, len(viewer_runs)),
         "out": str(lab.work / "viewers.npz"),
     }
 
@@ -184,17 +199,21 @@ def _measure(args: argparse.Namespace, lab: Any, load_log: TextIO) -> StreamResu
         agents = Child("agents", _agents_cfg(args, lab), work, load_log)
         children.append(agents)
         connected = agents.expect("connected", timeout_s=deadline_s(60, 0.2, n))
-        if connected["welcomed"] < n:
-            raise RuntimeError(f"{connected['welcomed']} of {n} agents welcomed: {connected}")
+        # Agents refused by a server are reported, not fatal: the others carry the load.
+        live = [i for i, ok in enumerate(connected["ok"]) if ok]
+        if not live:
+            raise RuntimeError(f"no agent was welcomed: {connected['errors']}")
         ups = list(connected["upstreams"])
         idle = sampler.measure(args.idle_s)
         before = [health(s) for s in lab.servers]
         token = log_in(lab.base_url, INSTRUCTOR, lab.password, "scale")
         print(f"scale: {n} agents connected; {args.probes} probes one at a time…", flush=True)
         rng = random.Random(args.seed)
-        probes = run_probes(lab, token, probe_order(args.probes, n, rng), agents, ups)
+        order = [live[j] for j in probe_order(args.probes, len(live), rng)]
+        probes = run_probes(lab, token, order, agents, ups)
         agents.send("stream")
-        run_ids = submit_runs(lab.base_url, token, [stream_spec(args, s) for s, _ in lab.stations])
+        specs = [stream_spec(args, lab.stations[i][0]) for i in live]
+        run_ids = submit_runs(lab.base_url, token, specs)
         ready = agents.expect("ready", timeout_s=deadline_s(60, 0.3, n))
         if ready["streaming"] == 0:
             raise RuntimeError(f"no agent is streaming: {ready}")
@@ -203,11 +222,11 @@ def _measure(args: argparse.Namespace, lab: Any, load_log: TextIO) -> StreamResu
         time.sleep(args.warmup_s)
         inbound = sampler.measure(args.in_s)
         # Connected in a random order, for the same reason as the probes' (probe_order).
-        viewer_runs = [run_ids[i % n] for i in range(args.viewers)]
+        viewer_runs = [run_ids[i % len(run_ids)] for i in range(args.viewers)]
         rng.shuffle(viewer_runs)
         viewers = Child("viewers", _viewers_cfg(lab, token, viewer_runs), work, load_log)
         children.append(viewers)
-        opened = viewers.expect("ready", timeout_s=deadline_s(60, 0.1, args.viewers))
+        opened = viewers.expect("ready", timeout_s=deadline_s(90, 0.1, args.viewers))
         sampler.watch("agents", agents.pid)
         sampler.watch("viewers", viewers.pid)
         print(f"scale: {opened['viewers']} viewers subscribed; measuring…", flush=True)
@@ -225,14 +244,21 @@ def _measure(args: argparse.Namespace, lab: Any, load_log: TextIO) -> StreamResu
         for child in reversed(children):
             child.stop()
     stop_servers(lab.servers)  # the machine to the reference alone
-    reference = _reference(args, lab, run_ids, viewer_runs, load_log)
+    tokens = [lab.stations[i][1] for i in live]
+    reference, reference_error = None, None
+    try:
+        reference = _reference(args, lab, tokens, run_ids, viewer_runs, load_log)
+    except Exception as err:  # the nxtlab figures stand without their ratios
+        reference_error = f"{type(err).__name__}: {err}"
     return StreamResult(
         args=args,
         servers=lab.servers,
         windows=(idle, inbound, outbound),
         joined=_joined(work / "agents.npz", work / "viewers.npz"),
         run_ids=run_ids,
+        run_agents=live,
         agent_upstreams=ups,
+        refused=list(connected["errors"]),
         viewer_upstreams=list(opened["upstreams"]),
         viewers_failed=args.viewers - int(opened["viewers"]),
         streaming=int(ready["streaming"]),
@@ -244,17 +270,29 @@ def _measure(args: argparse.Namespace, lab: Any, load_log: TextIO) -> StreamResu
         if reference is None
         else _joined(reference.agents_npz, reference.viewers_npz),
         cpus=_cpus(),
+        pg_max_connections=postgres_max_connections(lab.database_url),
+        log_findings=log_findings(lab.servers),
+        subscribe_s=float(opened["seconds"]),
+        agents_lost_at=[_lost_at(work / "agents.npz")[i] for i in live],
+        ref_agents_lost_at=_lost_at(reference.agents_npz) if reference else [],
+        reference_error=reference_error,
     )
 
 
 def _reference(
-    args: argparse.Namespace, lab: Any, run_ids: list[int], viewer_runs: list[int], log: TextIO
+    args: argparse.Namespace,
+    lab: Any,
+    tokens: list[str],
+    run_ids: list[int],
+    viewer_runs: list[int],
+    log: TextIO,
 ) -> ReferenceRun | None:
+    """The same agents (those nxtlab welcomed), runs, viewers and probes on the reference."""
     if args.ref_s <= 0:
         return None
     print(f"scale: the bare websockets reference behind the same nginx ({args.ref_s:g} s)…")
     spec = ReferenceSpec(
-        tokens=[t for _, t in lab.stations],
+        tokens=tokens,
         run_ids=run_ids,
         viewer_runs=viewer_runs,
         rate_hz=args.rate_hz,
@@ -269,6 +307,11 @@ def _reference(
         extra={"nginx": lab.nginx.process.pid},
     )
     return run_stage(spec, lab.work, log)
+
+
+def _lost_at(agents: Path) -> list[float]:
+    with np.load(agents) as sent:
+        return [float(t) for t in sent["agent_lost_at"]]
 
 
 def _joined(agents: Path, viewers: Path) -> Joined:
