@@ -91,9 +91,11 @@ class AgentLog:
 class Mode:
     """Shared by the agents of a role: whether a ``run.assign`` is streamed or is a probe (the
     run is finished at once, as a station whose run took no time, so the station is idle again
-    for the next probe)."""
+    for the next probe); and ``go``, which a streamed run waits for after its ``run.started``
+    (set from the start unless the role holds its frames: ``hold``)."""
 
     stream: bool = True
+    go: asyncio.Event = field(default_factory=asyncio.Event)
 
 
 class FakeAgent:
@@ -214,10 +216,11 @@ class FakeAgent:
     async def _stream(self, ws: ClientConnection, run_id: int) -> None:
         """Frame k holds samples k·n … k·n+n-1 and is due when its last sample exists."""
         await ws.send(messages.encode({"type": "run.started", "run_id": run_id}))
+        self.streaming.set()  # started: its frames follow at once, or once the role says go
+        await self.mode.go.wait()
         rate = float(self.cfg["rate_hz"])
         offset = self.index / self.cfg["n_agents"] * self.period_s  # stations are not in phase
         start = time.monotonic() + offset
-        self.streaming.set()
         seq = 0
         while True:
             due = start + (seq + 1) * self.period_s
@@ -266,11 +269,14 @@ def _samples(seq: int, n: int, rate_hz: float) -> np.ndarray:
 
 async def run_agents(cfg: dict[str, Any]) -> None:
     """The agents role: ``connected`` once every agent has its welcome; ``ready`` once every
-    agent streams its run (or at ``ready_timeout_s``). Commands: ``stream`` (assigned runs are
-    streamed from now on, when the role started with ``mode: probe``), ``stop``."""
+    agent has started its run (or at ``ready_timeout_s``). Commands: ``stream`` (assigned runs
+    are streamed from now on, when the role started with ``mode: probe``), ``go`` (the frames
+    start, when the role started with ``hold: true``), ``stop``."""
     commands = await read_stdin()
     stop = asyncio.Event()
     mode = Mode(stream=cfg.get("mode", "stream") == "stream")
+    if not cfg.get("hold"):
+        mode.go.set()
     agents = [FakeAgent(cfg, i, token, mode) for i, token in enumerate(cfg["tokens"])]
     gate = asyncio.Semaphore(CONNECT_CONCURRENCY)
     tasks = [asyncio.create_task(agent.run(stop, gate)) for agent in agents]
@@ -286,6 +292,9 @@ async def run_agents(cfg: dict[str, Any]) -> None:
         if command == "stream" and watcher is None:
             mode.stream = True
             watcher = asyncio.create_task(_report_ready(cfg, agents))
+        elif command == "go":
+            mode.go.set()
+            emit("going", at=time.time())
     stop.set()
     if watcher is not None:
         watcher.cancel()

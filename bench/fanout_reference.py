@@ -141,6 +141,10 @@ class ReferenceSpec:
     warmup_s: float
     probes: int = 0
     extra: dict[str, int] = field(default_factory=dict)  # more processes to measure (nginx)
+    # As bench/scale.py does: the runs start, the viewers subscribe, then the frames flow
+    # (window with viewers), then the viewers leave (agents-only window). Otherwise, as
+    # bench/fanout.py does: agents-only window first, then the viewers join the streaming runs.
+    viewers_first: bool = False
 
 
 @dataclass
@@ -160,8 +164,9 @@ class ReferenceRun:
 
 
 def run_stage(spec: ReferenceSpec, work: Path, log: TextIO) -> ReferenceRun:
-    """Start the reference, connect the agents, measure idle, probe, stream, add the viewers,
-    measure; stop everything. Every wait has a deadline."""
+    """Start the reference, connect the agents, measure idle, probe, assign the runs; then the
+    agents-only window and the window with viewers, in ``spec.viewers_first`` order (see
+    ``ReferenceSpec``); stop everything. Every wait has a deadline."""
     n = len(spec.tokens)
     children: list[Child] = []
     sampler = Sampler()
@@ -184,24 +189,16 @@ def run_stage(spec: ReferenceSpec, work: Path, log: TextIO) -> ReferenceRun:
         ref.send("assign")
         ref.expect("assigned", timeout_s=deadline_s(10, 0.05, n))
         agents.expect("ready", timeout_s=deadline_s(60, 0.2, n))
-        time.sleep(spec.warmup_s)
-        inbound = sampler.measure(spec.seconds)
-        viewers = Child("viewers", _viewers_cfg(spec, work), work, log)
-        children.append(viewers)
-        ready = viewers.expect("ready", timeout_s=deadline_s(90, 0.1, len(spec.viewer_runs)))
-        sampler.watch("viewers", viewers.pid)
-        time.sleep(spec.warmup_s)
-        outbound = sampler.measure(spec.seconds)
+        streamed_at = time.time()
+        windows, ready = _windows(spec, work, log, sampler, agents, children)
         agents.send("stop")
         agents.expect("done", timeout_s=30)
-        viewers.send("stop")
-        viewers.expect("done", timeout_s=30)
-        peak = sampler.peak_rss_mb(since=inbound.started_at)
+        peak = sampler.peak_rss_mb(since=streamed_at)
     finally:
         sampler.stop()
         for child in reversed(children):
             child.stop()
-    failed = len(spec.viewer_runs) - int(ready["viewers"])
+    inbound, outbound = windows
     return ReferenceRun(
         idle,
         inbound,
@@ -210,9 +207,39 @@ def run_stage(spec: ReferenceSpec, work: Path, log: TextIO) -> ReferenceRun:
         peak,
         _out(work, "agents"),
         _out(work, "viewers"),
-        failed,
+        len(spec.viewer_runs) - int(ready["viewers"]),
         float(ready["seconds"]),
     )
+
+
+def _windows(
+    spec: ReferenceSpec,
+    work: Path,
+    log: TextIO,
+    sampler: Sampler,
+    agents: Child,
+    children: list[Child],
+) -> tuple[tuple[Window, Window], dict[str, Any]]:
+    """(agents-only, with viewers) windows, and the viewers' ``ready`` event."""
+    inbound = None
+    if not spec.viewers_first:
+        time.sleep(spec.warmup_s)
+        inbound = sampler.measure(spec.seconds)
+    viewers = Child("viewers", _viewers_cfg(spec, work), work, log)
+    children.append(viewers)
+    ready = viewers.expect("ready", timeout_s=deadline_s(90, 0.1, len(spec.viewer_runs)))
+    sampler.watch("viewers", viewers.pid)
+    if spec.viewers_first:
+        agents.send("go")
+        agents.expect("going", timeout_s=30)
+    time.sleep(spec.warmup_s)
+    outbound = sampler.measure(spec.seconds)
+    viewers.send("stop")
+    viewers.expect("done", timeout_s=deadline_s(30, 0.01, len(spec.viewer_runs)))
+    if inbound is None:
+        time.sleep(spec.warmup_s)
+        inbound = sampler.measure(spec.seconds)
+    return (inbound, outbound), ready
 
 
 def _out(work: Path, role: str) -> Path:
@@ -232,6 +259,7 @@ def _agents_cfg(spec: ReferenceSpec, work: Path) -> dict[str, Any]:
         "tokens": spec.tokens,
         "n_agents": n,
         "mode": "probe" if spec.probes else "stream",
+        "hold": spec.viewers_first,
         "connect_timeout_s": deadline_s(30, 0.2, n),
         "ready_timeout_s": deadline_s(30, 0.2, n),
         "out": str(_out(work, "agents")),

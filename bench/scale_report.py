@@ -132,7 +132,7 @@ def _main(r: StreamResult) -> list[str]:
          rj.sent_in(ref.outbound) / ref.outbound.seconds if ref and rj else nan, ".1f"),
         ("frames/s delivered to viewers", d.delivered / out.seconds,
          rd.delivered / ref.outbound.seconds if rd and ref else nan, ".1f"),
-        ("delivered / expected [%]", 100 * d.ratio, 100 * rd.ratio if rd else nan, ".3f"),
+        ("delivered / expected [%]", _pct(d), _pct(rd) if rd else nan, ".3f"),
         ("latency p50 [ms]", d.pct(50), rd.pct(50) if rd else nan, ".2f"),
         ("latency p99 [ms]", d.pct(99), rd.pct(99) if rd else nan, ".2f"),
         ("latency max [ms]", d.max_ms, rd.max_ms if rd else nan, ".2f"),
@@ -163,6 +163,10 @@ def _main(r: StreamResult) -> list[str]:
     elif ref is None:
         head.append("  (--ref-s 0: no reference, no ratios)")
     return [*head, *compare(rows)]
+
+
+def _pct(d: Delivery) -> float:
+    return 100 * d.ratio if d.expected else math.nan
 
 
 def _dropped(lost_at: list[float], window: Any) -> float:
@@ -294,6 +298,13 @@ def _notes(r: StreamResult) -> list[str]:
             f" before the end of the window with viewers (the first {-when:.0f} s before its"
             " end; their runs end interrupted, and their viewers with them)"
         )
+    last = max(w.ended_at for w in r.windows)
+    if last > r.run_end_at:
+        notes.append(
+            f"  the streaming runs' duration (at most 200 000 samples) ran out"
+            f" {last - r.run_end_at:.0f} s before the last window ended: the servers may have"
+            " ended them (fewer --seconds, or a lower --rate-hz)"
+        )
     if r.streaming < r.args.stations:
         notes.append(f"  only {r.streaming} of {r.args.stations} agents got their run to stream")
     if r.viewers_failed:
@@ -315,10 +326,14 @@ def _targets(r: StreamResult) -> list[str]:
     t = targets_for(r)
     d = _delivery(r, _all(r))
     out = r.windows[2]
+    dropped = _dropped(r.agents_lost_at, out)
+    every = d.expected > 0 and d.ratio == 1.0 and not dropped
+    why = f"; {dropped:.0f} agents dropped by the servers" if dropped else ""
     lines = [
         f"targets ({t.name}); a miss is reported, never an exit code:",
-        f"  {_verdict(d.ratio == 1.0)}  every frame to every viewer: {100 * d.ratio:.3f} %"
-        f" (missing {d.expected - d.delivered} of {d.expected})",
+        f"  {_verdict(every)}  every frame to every viewer: "
+        + (f"{100 * d.ratio:.3f} %" if d.expected else "no frame was sent")
+        + f" (missing {d.expected - d.delivered} of {d.expected}{why})",
         f"  {_verdict(d.pct(99) <= t.p99_ms)}  latency p99 ≤ {t.p99_ms:g} ms: "
         + (f"{d.pct(99):.2f} ms" if d.delivered else "no frame delivered"),
     ]

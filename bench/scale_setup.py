@@ -12,6 +12,7 @@ import socket
 import subprocess
 import time
 import uuid
+from collections import Counter
 from collections.abc import Iterator
 from dataclasses import dataclass
 from pathlib import Path
@@ -52,6 +53,8 @@ http {{
 # Which server process nginx picked, on every response (the 101 of a websocket included): the
 # report groups viewers by whether they share a process with their run's agent.
 TRACE = "add_header X-Upstream $upstream_addr always;"
+ERROR_LINE = re.compile(r" ERROR (.*)$")
+EXCEPTION_HELD = re.compile(r"exception=(\w+)")
 
 
 @contextlib.contextmanager
@@ -271,17 +274,18 @@ def postgres_max_connections(url: str) -> int:
 
 
 def log_findings(servers: list[Server]) -> list[str]:
-    """What the servers' logs say that the figures need beside them: tracebacks, and
-    PostgreSQL refusing connections."""
+    """What the servers' logs say that the figures need beside them: PostgreSQL refusing
+    connections, and their ERROR lines (grouped, with the exception a lost task held)."""
     found = []
     for server in servers:
-        text_ = server.log_path.read_text(errors="replace") if server.log_path.exists() else ""
-        refused = text_.count("too many clients already")
-        tracebacks = text_.count("Traceback (most recent call last)")
+        lines = server.log_path.read_text(errors="replace").splitlines()
+        refused = sum("too many clients already" in line for line in lines)
         if refused:
-            found.append(
-                f"{server.name}: PostgreSQL refused {refused} connection(s) (too many clients)"
-            )
-        if tracebacks:
-            found.append(f"{server.name}: {tracebacks} traceback(s) in its log")
+            found.append(f"{server.name}: PostgreSQL refused {refused} connection(s)")
+        errors: Counter[str] = Counter()
+        for i, line in enumerate(lines):
+            if (match := ERROR_LINE.search(line)) is not None:
+                held = EXCEPTION_HELD.search(lines[i + 1]) if i + 1 < len(lines) else None
+                errors[match.group(1)[:70] + (f" ({held.group(1)})" if held else "")] += 1
+        found += [f"{server.name}: {n} × ERROR {what}" for what, n in errors.most_common(3)]
     return found

@@ -4,10 +4,17 @@
 2. Probes: one run at a time for an idle station (``station_id``), timed from the POST to the
    agent's receipt of ``run.assign``; the agent completes it at once so the station is idle for
    the next probe. Each probe knows which process took the POST and which holds the agent.
-3. One streaming run per station, submitted concurrently; the agents-only window.
-4. The viewers connect through nginx; the window with viewers.
-5. The servers are stopped, and the bare websockets reference measures the same agents, probes
-   and viewers behind the same nginx.
+3. One streaming run per station, submitted concurrently; each agent starts its run
+   (``run.started``) and holds its frames.
+4. The viewers subscribe through nginx, as students open their run's page when they submit;
+   then the frames flow: the window with viewers.
+5. The viewers leave: the agents-only window.
+6. The servers are stopped, and the bare websockets reference measures the same agents, probes
+   and viewers behind the same nginx, in the same order.
+
+Why viewers first: a viewer joining a run late is first sent everything the run produced so far.
+2000 viewers joining 20 s into their runs made the servers send 640 MB at once, which is not
+what a lab does and not what the window with viewers should measure.
 """
 
 from __future__ import annotations
@@ -68,6 +75,7 @@ class StreamResult:
     reference: ReferenceRun | None
     ref_joined: Joined | None
     cpus: int
+    run_end_at: float  # when the streaming runs' duration ran out (submission + duration)
     pg_max_connections: int
     log_findings: list[str]  # from the servers' logs
     subscribe_s: float  # how long the viewers took to subscribe
@@ -79,8 +87,8 @@ class StreamResult:
 def stream_spec(args: argparse.Namespace, station_id: int) -> dict[str, Any]:
     """A run that outlasts the windows (at most the 200 000 samples a run may have)."""
     ts_ms = max(1, round(1000 / args.rate_hz))
-    needed_s = 3 * args.warmup_s + args.in_s + args.seconds + 60
-    needed_s += deadline_s(0, 0.05, args.viewers) + deadline_s(0, 0.1, args.stations)
+    needed_s = 2 * args.warmup_s + args.in_s + args.seconds + 60
+    needed_s += deadline_s(0, 0.1, args.viewers) + deadline_s(0, 0.3, args.stations)
     return {
         "station_id": station_id,
         "label": "bench/scale.py",
@@ -161,6 +169,7 @@ def _agents_cfg(args: argparse.Namespace, lab: Any) -> dict[str, Any]:
         "tokens": [t for _, t in lab.stations],
         "n_agents": n,
         "mode": "probe",
+        "hold": True,
         "connect_timeout_s": deadline_s(30, 0.2, n),
         "ready_timeout_s": deadline_s(30, 0.3, n),
         "out": str(lab.work / "agents.npz"),
@@ -213,32 +222,37 @@ def _measure(args: argparse.Namespace, lab: Any, load_log: TextIO) -> StreamResu
         probes = run_probes(lab, token, order, agents, ups)
         agents.send("stream")
         specs = [stream_spec(args, lab.stations[i][0]) for i in live]
+        submitted_at = time.time()
         run_ids = submit_runs(lab.base_url, token, specs)
         ready = agents.expect("ready", timeout_s=deadline_s(60, 0.3, n))
         if ready["streaming"] == 0:
             raise RuntimeError(f"no agent is streaming: {ready}")
         wait_states(lab.base_url, token, run_ids, {"running"}, deadline_s(20, 0.1, n))
-        print(f"scale: {ready['streaming']} of {n} streaming; agents only…", flush=True)
-        time.sleep(args.warmup_s)
-        inbound = sampler.measure(args.in_s)
         # Connected in a random order, for the same reason as the probes' (probe_order).
         viewer_runs = [run_ids[i % len(run_ids)] for i in range(args.viewers)]
         rng.shuffle(viewer_runs)
         viewers = Child("viewers", _viewers_cfg(lab, token, viewer_runs), work, load_log)
         children.append(viewers)
+        print(
+            f"scale: {ready['streaming']} of {n} runs started; the viewers subscribe…", flush=True
+        )
         opened = viewers.expect("ready", timeout_s=deadline_s(90, 0.1, args.viewers))
         sampler.watch("agents", agents.pid)
         sampler.watch("viewers", viewers.pid)
-        print(f"scale: {opened['viewers']} viewers subscribed; measuring…", flush=True)
+        print(f"scale: {opened['viewers']} viewers subscribed; the frames flow…", flush=True)
+        agents.send("go")
+        going = float(agents.expect("going", timeout_s=30)["at"])
         time.sleep(args.warmup_s)
         outbound = sampler.measure(args.seconds)
         after = [health(s) for s in lab.servers]
-        agents.send("stop")
-        agents.expect("done", timeout_s=deadline_s(30, 0.05, n))
-        time.sleep(1.5)  # the servers end the runs and flush the viewers
+        time.sleep(args.warmup_s)  # the window's last frames reach the viewers
         viewers.send("stop")
         viewers.expect("done", timeout_s=deadline_s(30, 0.01, args.viewers))
-        peaks = {s.name: sampler.peak_rss_mb(inbound.started_at, name=s.name) for s in lab.servers}
+        time.sleep(args.warmup_s)
+        inbound = sampler.measure(args.in_s)
+        agents.send("stop")
+        agents.expect("done", timeout_s=deadline_s(30, 0.05, n))
+        peaks = {s.name: sampler.peak_rss_mb(going, name=s.name) for s in lab.servers}
     finally:
         sampler.stop()
         for child in reversed(children):
@@ -273,6 +287,7 @@ def _measure(args: argparse.Namespace, lab: Any, load_log: TextIO) -> StreamResu
         pg_max_connections=postgres_max_connections(lab.database_url),
         log_findings=log_findings(lab.servers),
         subscribe_s=float(opened["seconds"]),
+        run_end_at=submitted_at + stream_spec(args, 0)["duration_s"],
         agents_lost_at=[_lost_at(work / "agents.npz")[i] for i in live],
         ref_agents_lost_at=_lost_at(reference.agents_npz) if reference else [],
         reference_error=reference_error,
@@ -305,6 +320,7 @@ def _reference(
         warmup_s=args.warmup_s,
         probes=args.probes,
         extra={"nginx": lab.nginx.process.pid},
+        viewers_first=True,
     )
     return run_stage(spec, lab.work, log)
 
