@@ -5,7 +5,7 @@ BIN    := $(VENV)/bin
 RUN_STAMP  := $(VENV)/.run-installed
 TEST_STAMP := $(VENV)/.test-installed
 
-.PHONY: run test lint typecheck pytest bench install clean
+.PHONY: run test lint typecheck pytest bench bench-scale install clean
 
 $(BIN)/python:
 	$(PYTHON) -m venv $(VENV)
@@ -43,6 +43,10 @@ pytest: $(TEST_STAMP)
 
 bench: $(TEST_STAMP)
 	$(BIN)/python bench/fanout.py
+
+## nginx in front of 3 server processes on PostgreSQL and Redis (bench/README.md: what it needs).
+bench-scale: $(TEST_STAMP)
+	$(BIN)/python bench/scale.py --processes 3 --stations 15 --viewers 150
 
 clean:
 	rm -rf $(VENV) .mypy_cache .ruff_cache .pytest_cache

@@ -13,8 +13,12 @@ from __future__ import annotations
 import math
 from collections.abc import Iterable
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 from fanout_setup import Window
+
+if TYPE_CHECKING:
+    from fanout_report import Delivery, Result
 
 
 @dataclass(frozen=True)
@@ -80,3 +84,71 @@ def compare(rows: list[tuple[str, float, float, str]]) -> list[str]:
         shown = [format(x, fmt) if math.isfinite(x) else "–" for x in (ours, ref)]
         lines.append(f"  {label:<44}{shown[0]:>12}{shown[1]:>12}{times(ours, ref):>9}")
     return lines
+
+
+def against_reference(result: Result, d1: Delivery) -> list[str]:
+    """Cost per frame, and nxtlab's figures beside the bare websockets broadcast's."""
+    idle, inbound, healthy, _ = result.windows
+    cost, ref, rj = result.cost(), result.reference, result.ref_joined
+    lines = [
+        "cost per frame (server CPU = idle + c_in × frames in + c_out × frames out; see README):",
+        f"  idle {cost.base_pct:.1f} % of one core ({idle.seconds:.0f} s, agents connected);"
+        f" agents only {inbound.cpu_pct('server'):.1f} % at"
+        f" {result.joined.traffic(inbound).in_per_s:.0f} frames/s in ({inbound.seconds:.0f} s)",
+        f"  c_in {cost.in_us:.1f} µs per frame from an agent, c_out {cost.out_us:.1f} µs per frame"
+        " delivered to a viewer",
+    ]
+    if ref is None or rj is None:
+        why = result.cfg.get("reference_error") or "--ref-s 0"
+        return [*lines, f"  no reference measured ({why}): no ratios"]
+    ref_cost = result.ref_cost()
+    assert ref_cost is not None
+    rd = rj.delivery(ref.outbound, list(range(rj.viewer_run.size)))
+    return [
+        *lines,
+        "",
+        "against a bare websockets broadcast of the same frames to the same viewers, measured"
+        " after nxtlab in this run",
+        "(bench/fanout_reference.py; nxtlab phase 1 beside the reference's window with viewers):",
+        *compare(
+            [
+                (
+                    "frames/s delivered",
+                    d1.delivered / healthy.seconds,
+                    rd.delivered / ref.outbound.seconds,
+                    ".1f",
+                ),
+                ("delivery ratio [%]", 100 * d1.ratio, 100 * rd.ratio, ".3f"),
+                ("latency p50 [ms]", d1.pct(50), rd.pct(50), ".2f"),
+                ("latency p99 [ms]", d1.pct(99), rd.pct(99), ".2f"),
+                ("latency max [ms]", d1.max_ms, rd.max_ms, ".2f"),
+                ("server CPU, idle [% of one core]", cost.base_pct, ref_cost.base_pct, ".1f"),
+                (
+                    "server CPU, agents only [% of one core]",
+                    inbound.cpu_pct("server"),
+                    ref.inbound.cpu_pct("server"),
+                    ".1f",
+                ),
+                (
+                    "server CPU, with viewers [% of one core]",
+                    healthy.cpu_pct("server"),
+                    ref.outbound.cpu_pct("server"),
+                    ".1f",
+                ),
+                ("cost per frame in [µs]", cost.in_us, ref_cost.in_us, ".1f"),
+                ("cost per frame out [µs]", cost.out_us, ref_cost.out_us, ".2f"),
+                (
+                    "server peak RSS while streaming [MB]",
+                    result.live_peak_rss_mb,
+                    ref.peak_rss_mb,
+                    ".1f",
+                ),
+                (
+                    "whole machine busy [% of one core]",
+                    healthy.cpu_pct("machine"),
+                    ref.outbound.cpu_pct("machine"),
+                    ".0f",
+                ),
+            ]
+        ),
+    ]

@@ -31,6 +31,7 @@ from hardware.station import frames
 
 HEARTBEAT_S = 2.0
 PROBE_RUN_BASE = 1_000_000_000  # probe run ids, far from the streamed runs'
+FLUSH_S = 5.0  # after a window: a frame sent in it and received later than this counts missing
 
 
 class Reference:
@@ -234,6 +235,7 @@ def _windows(
         agents.expect("going", timeout_s=30)
     time.sleep(spec.warmup_s)
     outbound = sampler.measure(spec.seconds)
+    time.sleep(FLUSH_S)  # the window's last frames reach the viewers
     viewers.send("stop")
     viewers.expect("done", timeout_s=deadline_s(30, 0.01, len(spec.viewer_runs)))
     if inbound is None:

@@ -150,6 +150,8 @@ def _main(r: StreamResult) -> list[str]:
          ref.outbound.cpu_pct("machine") if ref else nan, ".0f"),
         ("viewers subscribed in [s]", r.subscribe_s, ref.subscribe_s if ref else nan, ".1f"),
         ("viewers not subscribed", r.viewers_failed, ref.viewers_failed if ref else nan, ".0f"),
+        ("viewers disconnected before the end", r.joined.lost_during(out) - r.viewers_failed,
+         rj.lost_during(ref.outbound) - ref.viewers_failed if ref and rj else nan, ".0f"),
         ("agents dropped by the server before the end", _dropped(r.agents_lost_at, out),
          _dropped(r.ref_agents_lost_at, ref.outbound) if ref else nan, ".0f"),
     ]  # fmt: skip

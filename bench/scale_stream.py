@@ -29,7 +29,7 @@ from typing import Any, TextIO
 import httpx
 import numpy as np
 from fanout_api import log_in, submit_runs, wait_states
-from fanout_reference import ReferenceRun, ReferenceSpec, run_stage
+from fanout_reference import FLUSH_S, ReferenceRun, ReferenceSpec, run_stage
 from fanout_report import Joined
 from fanout_setup import INSTRUCTOR, Child, Sampler, Window, deadline_s
 from scale_setup import (
@@ -245,7 +245,7 @@ def _measure(args: argparse.Namespace, lab: Any, load_log: TextIO) -> StreamResu
         time.sleep(args.warmup_s)
         outbound = sampler.measure(args.seconds)
         after = [health(s) for s in lab.servers]
-        time.sleep(args.warmup_s)  # the window's last frames reach the viewers
+        time.sleep(FLUSH_S)  # the window's last frames reach the viewers
         viewers.send("stop")
         viewers.expect("done", timeout_s=deadline_s(30, 0.01, args.viewers))
         time.sleep(args.warmup_s)
