@@ -92,7 +92,11 @@ def create_app(settings: Settings) -> FastAPI:
     """Build the application for ``settings``: database, hub, dispatcher, routes, pages."""
     app = FastAPI(title="nxtlab", version="0.1.0", docs_url=None, redoc_url=None)
     configure_password_hashing(settings.password_hash_cost)
-    engine = make_engine(settings.database_url)
+    engine = make_engine(
+        settings.database_url,
+        pool_size=settings.db_pool_size,
+        max_overflow=settings.db_max_overflow,
+    )
     services = Services.build(
         settings=settings,
         engine=engine,

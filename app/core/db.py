@@ -59,11 +59,17 @@ def _sqlite_pragmas(dbapi_connection: Any, _record: Any) -> None:
     cursor.close()
 
 
-def make_engine(database_url: str) -> Engine:
-    """Create the engine for ``database_url``; a SQLite file's folder is created if missing."""
+def make_engine(database_url: str, *, pool_size: int = 10, max_overflow: int = 20) -> Engine:
+    """Create the engine for ``database_url``; a SQLite file's folder is created if missing.
+
+    A server database keeps up to ``pool_size`` connections, ``max_overflow`` more at a peak:
+    every process of a lab needs its share of PostgreSQL's ``max_connections`` (100 by default).
+    """
     url = make_url(database_url)
     if url.get_backend_name() != "sqlite":
-        return create_engine(url, pool_pre_ping=True, pool_size=10, max_overflow=20)
+        return create_engine(
+            url, pool_pre_ping=True, pool_size=pool_size, max_overflow=max_overflow
+        )
     if url.database and url.database != ":memory:":
         Path(url.database).parent.mkdir(parents=True, exist_ok=True)
     engine = create_engine(url, connect_args={"check_same_thread": False, "timeout": 10})

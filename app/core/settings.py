@@ -99,6 +99,11 @@ class Settings(BaseSettings):
     server_id: str | None = Field(default=None, min_length=1, max_length=100)
     """This process's name in the lab (NXTLAB_SERVER_ID), recorded next to the agents it holds
     and shown by ``/healthz``; by default ``host-pid``."""
+    db_pool_size: int = Field(default=10, ge=1, le=200)
+    db_max_overflow: int = Field(default=20, ge=0, le=200)
+    """PostgreSQL connections one process keeps (NXTLAB_DB_POOL_SIZE) and may add at a peak
+    (NXTLAB_DB_MAX_OVERFLOW), plus one for the leader election: N processes need N × (both + 1)
+    of the server's ``max_connections``."""
     leader_poll_s: float = Field(default=0.5, gt=0, le=10)
     """How often a standby process tries to become the dispatcher leader [s] (a leader that
     dies is replaced within about this long)."""

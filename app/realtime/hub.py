@@ -88,7 +88,11 @@ class Viewer:
             self._wake.clear()
             while self._backlog or self._queue:
                 item = self._backlog.popleft() if self._backlog else self._queue.popleft()
-                await self._send(item)
+                try:
+                    await self._send(item)
+                except Exception as err:  # the viewer went away mid-send: nothing to deliver to
+                    log.debug("viewer gone (%s): its sender stops", err)
+                    return
             if self._closed:
                 return
 
