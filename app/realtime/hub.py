@@ -5,6 +5,10 @@ message once; a viewer with a ``PreparedWriter`` (see ``wsproto``) whose transpo
 gets those bytes written at once. Otherwise the payload goes to the viewer's bounded deque and
 its sender task drains it with ordinary sends, which wait while the socket is backed up. A
 stalled viewer only loses its own oldest frames; nobody else waits for it.
+
+A viewer who joins late gets the run so far first: more than ``MERGE_AFTER`` live frames are sent
+as one frame of the same samples (merged once per channel, shared by the joiners), since
+thousands of small sends per joiner starved a busy process.
 """
 
 from __future__ import annotations
@@ -17,9 +21,13 @@ from collections.abc import Awaitable, Callable
 from dataclasses import dataclass, field
 from typing import Protocol
 
+import numpy as np
+
 from app.realtime.wsproto import prepare
+from hardware.station.frames import Frame, FrameError, decode_frame, encode_frame
 
 log = logging.getLogger(__name__)
+MERGE_AFTER = 64
 
 Payload = bytes | str
 Sender = Callable[[Payload], Awaitable[None]]
@@ -104,12 +112,54 @@ def fan_out(viewers: set[Viewer], payload: Payload) -> None:
         viewer.push(payload, wire)
 
 
+def merge_frames(frames: list[bytes]) -> tuple[int, bytes] | None:
+    """(how many leading frames, one frame of their samples) for the longest run of ``frames``
+    from the first on that follow each other without a gap (same run and columns, each starting
+    where the previous ended), keeping the last one's ``seq`` so that the next live frame follows
+    it; None when fewer than two do."""
+    kept: list[Frame] = []
+    for payload in frames:
+        try:
+            frame = decode_frame(payload)
+        except FrameError:
+            break
+        if kept:
+            last = kept[-1]
+            follows = frame.first_index == last.first_index + last.n_samples
+            if not follows or frame.run_id != last.run_id or frame.is_log:
+                break
+            if frame.columns.shape[0] != last.columns.shape[0]:
+                break
+        kept.append(frame)
+    if len(kept) < 2:
+        return None
+    columns = np.concatenate([frame.columns for frame in kept], axis=1)
+    last = kept[-1]
+    merged = encode_frame(
+        run_id=last.run_id, seq=last.seq, first_index=kept[0].first_index, columns=columns
+    )
+    return len(kept), merged
+
+
 @dataclass
 class RunChannel:
     """A run's live stream: frames so far (for late joiners) and its viewers."""
 
     frames: list[bytes] = field(default_factory=list)
     viewers: set[Viewer] = field(default_factory=set)
+    merged: tuple[int, bytes] | None = None
+    """The first frames merged into one, for late joiners (see ``merge_frames``)."""
+    merged_at: int = 0
+    """How many frames there were when they were last merged."""
+
+    def so_far(self) -> list[bytes]:
+        """What a viewer joining now is sent first: the frames so far, many merged into one."""
+        if len(self.frames) - self.merged_at > MERGE_AFTER:
+            self.merged, self.merged_at = merge_frames(self.frames), len(self.frames)
+        if self.merged is None:
+            return list(self.frames)
+        count, merged = self.merged
+        return [merged, *self.frames[count:]]
 
 
 class Hub:
@@ -154,7 +204,7 @@ class Hub:
     ) -> Viewer:
         """A new viewer that first receives ``prologue`` and every frame so far, then live ones."""
         chan = self.channel(run_id)
-        backlog = [*prologue, *chan.frames]
+        backlog = [*prologue, *chan.so_far()]
         viewer = Viewer(send, max_frames=self.max_frames, backlog=backlog, writer=writer)
         chan.viewers.add(viewer)
         return viewer

@@ -4,7 +4,10 @@ from __future__ import annotations
 
 import asyncio
 
+import numpy as np
+
 from app.realtime.hub import Hub, Payload
+from hardware.station.frames import decode_frame, encode_frame
 
 
 def test_a_stalled_viewer_delays_nobody_else() -> None:
@@ -105,3 +108,43 @@ def test_prepared_writes_fall_back_to_the_queue_while_the_socket_is_backed_up() 
     assert unwrapped == [*(bytes([i]) for i in range(30)), "end"]
     assert wire[0] == ("prepared", prepare(bytes([0])))
     assert {kind for kind, _ in wire[10:20]} == {"asgi"}
+
+
+def test_a_late_joiner_gets_the_run_so_far_as_one_frame_then_the_live_ones() -> None:
+    """After 500 live frames a joiner gets one frame with all their samples (the last one's
+    seq, so the next live frame follows without a gap), then the next live frames; a second
+    joiner shares the same merged frame."""
+
+    def frame(seq: int) -> bytes:
+        columns = np.arange(4 * 20, dtype=np.float64).reshape(4, 20) + 1000 * seq
+        return encode_frame(run_id=7, seq=seq, first_index=20 * seq, columns=columns)
+
+    async def scenario() -> tuple[list[Payload], list[Payload]]:
+        hub = Hub(max_frames=64)
+        got: list[Payload] = []
+        other: list[Payload] = []
+
+        async def take(into: list[Payload], payload: Payload) -> None:
+            into.append(payload)
+
+        for seq in range(500):
+            hub.publish(7, frame(seq))
+        first = hub.subscribe(7, lambda p: take(got, p), prologue=["hello"])
+        second = hub.subscribe(7, lambda p: take(other, p), prologue=[])
+        for seq in range(500, 503):
+            hub.publish(7, frame(seq))
+            await asyncio.sleep(0)
+        hub.end(7, "end")
+        await asyncio.wait_for(first.wait(), 2)
+        await asyncio.wait_for(second.wait(), 2)
+        return got, other
+
+    got, other = asyncio.run(scenario())
+    assert got[0] == "hello" and got[-1] == "end"
+    frames = [decode_frame(p) for p in got[1:-1] if isinstance(p, bytes)]
+    assert [f.seq for f in frames] == [499, 500, 501, 502]
+    assert frames[0].first_index == 0 and frames[0].n_samples == 500 * 20
+    everything = np.concatenate([f.columns for f in frames], axis=1)
+    expected = np.concatenate([decode_frame(frame(s)).columns for s in range(503)], axis=1)
+    assert np.array_equal(everything, expected)
+    assert other[0] == got[1]
