@@ -19,15 +19,19 @@ from app.services import Services, ServicesDep
 router = APIRouter(prefix="/api/v1/runs", tags=["runs"])
 
 
-def _reads(services: Services, db: SessionDep, runs: list[Run]) -> list[RunRead]:
+def _reads(
+    services: Services, db: SessionDep, runs: list[Run], *, submitted: bool = False
+) -> list[RunRead]:
+    """The runs as the API shows them; a queued run's position and start estimate computed now,
+    or (``submitted``: the reply to a submission) from the leader's pass that it woke."""
     timeout_s = services.settings.agent_timeout_s
-    forecast = services.queue_estimates(service.queued_ids(runs))
+    forecast = services.queue_estimates(service.queued_ids(runs)) if submitted else None
     found = service.estimates_for(db, runs=runs, timeout_s=timeout_s, forecast=forecast)
     return [service.to_read(db, run=run, estimate=found.get(run.id)) for run in runs]
 
 
-def _read(services: Services, db: SessionDep, run: Run) -> RunRead:
-    return _reads(services, db, [run])[0]
+def _read(services: Services, db: SessionDep, run: Run, *, submitted: bool = False) -> RunRead:
+    return _reads(services, db, [run], submitted=submitted)[0]
 
 
 def _wake_dispatcher(services: Services) -> None:
@@ -53,7 +57,7 @@ def create_run(
     run = service.create(db, user=user, body=body, settings=settings, declared=declared)
     db.commit()
     _wake_dispatcher(services)
-    return _read(services, db, run)
+    return _read(services, db, run, submitted=True)
 
 
 @router.get("", response_model=list[RunRead])

@@ -4,10 +4,12 @@ process.
 Each pass the leader computes every queued run's position and start estimate once
 (``QueueNotifier``) and sends it to every process (``LiveRuns.forecast``), with ``upto``: the
 newest run id that existed when the pass began. A process answers the API's queue positions from
-it (:meth:`ForecastFeed.wait_for`): a run submitted just now waits (≤ ``WAIT_S``) for the pass its
-submission woke, instead of computing a forecast of its own for each reply (≈ 100 ms at 200
-stations). With no recent forecast (no leader running, e.g. a test without a dispatcher) the
-caller computes one itself.
+it (:meth:`ForecastFeed.wait_for`) where the answers come in bursts: the reply to a submission
+waits (≤ ``WAIT_S``) for the pass the submission woke, and a new viewer's first ``queue`` message
+reads it, instead of each computing a forecast of its own (≈ 100 ms at 200 stations). Reading a
+run (``GET``) still computes one, so that a change the dispatcher was not woken for (a session
+that starts) shows at once. With no recent forecast (no leader running, e.g. a test without a
+dispatcher) the caller computes one itself.
 """
 
 from __future__ import annotations
