@@ -55,6 +55,11 @@ class EventBus(ABC):
     async def append(self, stream: str, message: bytes) -> None:
         """Add ``message`` at the end of ``stream`` (created on first use)."""
 
+    async def append_many(self, entries: list[tuple[str, bytes]]) -> None:
+        """:meth:`append` each ``(stream, message)`` in order (Redis: in one round trip)."""
+        for stream, message in entries:
+            await self.append(stream, message)
+
     @abstractmethod
     async def follow(self, stream: str, handler: Handler) -> Unsubscribe:
         """Call ``handler`` with each entry of ``stream``: those so far, then every later one,

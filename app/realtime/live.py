@@ -42,8 +42,37 @@ FRAME, TEXT, END = b"F", b"T", b"E"  # the first byte of a run stream's entry
 QueueListener = Callable[[Forecast], None]
 
 
+OUTBOX_BATCH = 500
+"""The most messages one round trip to Redis carries."""
+
+
 def _stream(run_id: int) -> str:
     return f"run:{run_id}"
+
+
+@dataclass(frozen=True, slots=True)
+class _Append:
+    """One entry for a run's stream, waiting in the outbox."""
+
+    stream: str
+    message: bytes
+
+
+Job = _Append | Callable[[], Awaitable[object]]
+
+
+def _batches(jobs: list[Job]) -> list[list[_Append] | Callable[[], Awaitable[object]]]:
+    """``jobs`` in order, consecutive appends grouped."""
+    out: list[list[_Append] | Callable[[], Awaitable[object]]] = []
+    for job in jobs:
+        if isinstance(job, _Append):
+            if out and isinstance(out[-1], list):
+                out[-1].append(job)
+            else:
+                out.append([job])
+        else:
+            out.append(job)
+    return out
 
 
 @dataclass
@@ -63,7 +92,7 @@ class LiveRuns:
         self.shared = not isinstance(bus, LocalBus)
         """Whether other processes share the lab (Redis): then everything goes through the bus."""
         self._held: dict[int, _Held] = {}
-        self._outbox: asyncio.Queue[Callable[[], Awaitable[object]]] = asyncio.Queue()
+        self._outbox: asyncio.Queue[Job] = asyncio.Queue()
         self._task: asyncio.Task[None] | None = None
         self._unsubscribe: list[Unsubscribe] = []
         self.queue_listeners: list[QueueListener] = []
@@ -102,21 +131,21 @@ class LiveRuns:
     def publish(self, run_id: int, frame: bytes) -> None:
         """A live frame of the run (binary, as an agent sends it)."""
         if self.shared:
-            self._send(self.bus.append, _stream(run_id), FRAME + frame)
+            self._outbox.put_nowait(_Append(_stream(run_id), FRAME + frame))
         else:
             self.hub.publish(run_id, frame)
 
     def notify(self, run_id: int, text: str) -> None:
         """A text message (a status change) for the run's viewers."""
         if self.shared:
-            self._send(self.bus.append, _stream(run_id), TEXT + text.encode())
+            self._outbox.put_nowait(_Append(_stream(run_id), TEXT + text.encode()))
         else:
             self.hub.notify(run_id, text)
 
     def end(self, run_id: int, text: str) -> None:
         """The run is over: its viewers get ``text`` and are closed once flushed."""
         if self.shared:
-            self._send(self.bus.append, _stream(run_id), END + text.encode())
+            self._outbox.put_nowait(_Append(_stream(run_id), END + text.encode()))
             self._send(self.bus.retire, _stream(run_id), RUN_TTL_S)
         else:
             self.hub.end(run_id, text)
@@ -160,14 +189,22 @@ class LiveRuns:
         self._outbox.put_nowait(lambda: call(*args))
 
     async def _send_outbox(self) -> None:
+        """Send in order; the stream entries waiting one after another go in one round trip."""
         while True:
-            job = await self._outbox.get()
+            jobs = [await self._outbox.get()]
+            while not self._outbox.empty() and len(jobs) < OUTBOX_BATCH:
+                jobs.append(self._outbox.get_nowait())
             try:
-                await job()
+                for batch in _batches(jobs):
+                    if isinstance(batch, list):
+                        await self.bus.append_many([(a.stream, a.message) for a in batch])
+                    else:
+                        await batch()
             except Exception:
-                log.exception("live data: a message could not be sent")
+                log.exception("live data: messages could not be sent")
             finally:
-                self._outbox.task_done()
+                for _ in jobs:
+                    self._outbox.task_done()
 
     # -- viewers -----------------------------------------------------------------------------
 

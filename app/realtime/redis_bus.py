@@ -220,6 +220,22 @@ class RedisBus(EventBus):
             return
         self._back()
 
+    async def append_many(self, entries: list[tuple[str, bytes]]) -> None:
+        try:
+            async with self._db.pipeline(transaction=False) as pipe:
+                for stream, message in entries:
+                    pipe.xadd(
+                        self._key(stream),
+                        {FIELD: message},
+                        maxlen=MAX_STREAM_ENTRIES,
+                        approximate=True,
+                    )
+                await pipe.execute()
+        except RedisError as err:
+            self._lost(f"appending {len(entries)} entries", err)
+            return
+        self._back()
+
     async def follow(self, stream: str, handler: Handler) -> Unsubscribe:
         key = self._key(stream)
         follow = self._follows.get(key)

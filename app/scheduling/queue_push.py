@@ -9,7 +9,7 @@ from starlette.concurrency import run_in_threadpool
 from app.core.db import utcnow
 from app.realtime.hub import Hub
 from app.realtime.live import LiveRuns
-from app.runs.models import Run
+from app.runs.models import Run, RunStatus
 from app.scheduling import queue_state
 from app.scheduling.forecast import Estimate
 from app.scheduling.forecast_feed import Forecast
@@ -57,6 +57,9 @@ class QueueNotifier:
     def _forecast(self) -> Forecast:
         with self.sessions() as db:
             upto = db.scalar(select(func.max(Run.id))) or 0  # before the queue is read
+            queued = db.scalar(select(Run.id).where(Run.status == RunStatus.QUEUED).limit(1))
+            if queued is None:  # the usual idle pass: nothing to forecast
+                return Forecast(upto, {})
             estimates = queue_state.estimates(db, now=utcnow(), timeout_s=self.timeout_s)
             return Forecast(upto, estimates)
 
