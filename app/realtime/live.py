@@ -196,7 +196,9 @@ class LiveRuns:
                 jobs.append(self._outbox.get_nowait())
             try:
                 for batch in _batches(jobs):
-                    if isinstance(batch, list):
+                    if isinstance(batch, list) and len(batch) == 1:
+                        await self.bus.append(batch[0].stream, batch[0].message)
+                    elif isinstance(batch, list):
                         await self.bus.append_many([(a.stream, a.message) for a in batch])
                     else:
                         await batch()
