@@ -59,6 +59,8 @@ class Services:
     forecasts: ForecastFeed
     leadership: Leadership
     server_id: str
+    waker: _Wake
+    """The dispatcher's wake-up (see :meth:`wake`)."""
     _loop: asyncio.AbstractEventLoop | None = None
     _tasks: set[asyncio.Task[Any]] = field(default_factory=set)
     _unsubscribe: list[Unsubscribe] = field(default_factory=list)
@@ -116,19 +118,16 @@ class Services:
                 on_step_down=lambda: services._step_down(),
             ),
             server_id=settings.process_name,
+            waker=wake,
         )
-        services._wake = wake
         return services
-
-    _wake: _Wake | None = None
 
     async def start(self) -> None:
         """Connect the bus, listen, and (if this process leads) dispatch."""
         self._loop = asyncio.get_running_loop()
         await self.bus.start()
         await self.live.start()
-        if self._wake is not None:
-            await self._wake.start()
+        await self.waker.start()
         if self.settings.start_dispatcher:
             await self.leadership.start()
 
@@ -137,8 +136,7 @@ class Services:
         await self.wall.stop()
         await self.leadership.stop()
         await self.control.stop()
-        if self._wake is not None:
-            await self._wake.stop()
+        await self.waker.stop()
         await self.live.stop()
         for task in list(self._tasks):
             task.cancel()
@@ -159,8 +157,7 @@ class Services:
     def wake(self) -> None:
         """Ask the lab's dispatcher (and twin runner) for a pass soon, on whichever process
         leads (call on the event loop)."""
-        if self._wake is not None:
-            self._wake()
+        self.waker()
 
     def call_soon(self, callback: Callable[..., object], *args: object) -> None:
         """Run ``callback(*args)`` on the event loop, from a worker thread (a sync route)."""

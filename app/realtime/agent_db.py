@@ -90,23 +90,9 @@ def mark_offline(factory: sessionmaker[Session], *, station_id: int, connection_
         return bool(cast("CursorResult[Any]", result).rowcount)
 
 
-def connected(factory: sessionmaker[Session], *, timeout_s: float) -> dict[int, str]:
-    """Station id → connection id of every station whose agent is connected to some process
-    and was heard from within ``timeout_s`` [s]."""
-    cutoff = utcnow() - timedelta(seconds=timeout_s)
-    with factory() as db:
-        rows = db.execute(
-            select(Station.id, Station.connection_id).where(
-                Station.online.is_(True),
-                Station.connection_id.is_not(None),
-                Station.last_seen_at >= cutoff,
-            )
-        ).all()
-        return {row.id: row.connection_id for row in rows}
-
-
 def idle(factory: sessionmaker[Session], *, timeout_s: float) -> dict[int, str]:
-    """:func:`connected` stations that hold no run."""
+    """Station id → connection id of every station whose agent is connected to some process,
+    was heard from within ``timeout_s`` [s], and holds no run."""
     cutoff = utcnow() - timedelta(seconds=timeout_s)
     with factory() as db:
         rows = db.execute(

@@ -256,10 +256,6 @@ class LiveRuns:
         if held is not None and held.unfollow is not None:
             await held.unfollow()
 
-    def held(self) -> set[int]:
-        """Runs this process follows now."""
-        return set(self._held) if self.shared else set()
-
     def _on_entry(self, run_id: int, entry: bytes) -> None:
         kind, body = entry[:1], entry[1:]
         if kind == FRAME:
