@@ -58,3 +58,20 @@ def last_value(values: list[float | None]) -> float:
 def use_the_papers_plant(page: Page) -> None:
     """Design for the paper's plant, whatever the team has saved."""
     page.get_by_role("radio", name=re.compile("^The paper's")).check()
+
+
+SERIOUS = {"serious", "critical"}
+
+
+def accessibility_problems(page: Page) -> list[str]:
+    """axe-core's serious and critical violations on the page as it is now, one line each
+    (rule, impact, the first offending elements): an empty list is a pass."""
+    from axe_playwright_python.sync_playwright import Axe
+
+    results = Axe().run(page)
+    problems = []
+    for violation in results.response["violations"]:
+        if violation["impact"] in SERIOUS:
+            targets = ", ".join(str(n["target"]) for n in violation["nodes"][:3])
+            problems.append(f"{violation['id']} ({violation['impact']}): {targets}")
+    return problems
