@@ -32,12 +32,14 @@ from app.ops.router import router as ops_router
 from app.realtime import agent_ws, viewer_ws, wall_ws
 from app.realtime.bus import EventBus, LocalBus
 from app.runs.router import router as runs_router
+from app.scheduling.planner_router import router as planner_router
 from app.scheduling.router import router as sessions_router
 from app.services import Services
 from app.stations.router import router as stations_router
 from app.users.router import public_router as auth_public_router
 from app.users.router import router as users_router
 from app.wall.router import router as wall_router
+from app.web.calendar_pages import router as calendar_pages_router
 from app.web.people_pages import router as people_pages_router
 from app.web.router import router as web_router
 from app.worksheets.router import router as worksheets_router
@@ -62,6 +64,7 @@ def _api_router() -> APIRouter:
     for router in (courses_router, teams_router, course_import_router, people_router):
         authenticated.include_router(router)
     authenticated.include_router(sessions_router)
+    authenticated.include_router(planner_router)
     for router in (worksheets_router, worksheets_review_router):
         authenticated.include_router(router)
     return authenticated
@@ -131,6 +134,7 @@ def create_app(settings: Settings) -> FastAPI:
     app.include_router(wall_ws.router)
     app.include_router(web_router)
     app.include_router(people_pages_router)
+    app.include_router(calendar_pages_router)
     app.mount("/static", StaticFiles(directory=FRONTEND / "static"), name="static")
     openapi_errors.install(app)
     return app
