@@ -1,0 +1,110 @@
+// The calendar page's station assignments of one session: each team of its group with a station
+// picker (a change is saved at once with PUT …/assignments), and "Auto-assign stations"
+// (POST …/assignments/auto). A refused change is undone and the API's reason shown beside it.
+
+import { api } from "./api.js";
+
+const $ = (id) => document.getElementById(id);
+
+function say(id, text) {
+  $(id).textContent = text;
+  $(id).hidden = !text;
+}
+
+function stationLabel(station) {
+  const out = station.status === "maintenance" || station.status === "faulted" || station.status === "offline";
+  return out ? `${station.name} (${station.status})` : station.name;
+}
+
+/** The assignments panel; `onChanged(session)` after a change, with the session as it is now. */
+export function createAssignments({ teams, stations, canEdit, onChanged }) {
+  const byName = [...stations].sort((a, b) => a.name.localeCompare(b.name));
+  let session = null;
+  let rows = [];
+
+  function picker(team, stationId) {
+    const select = document.createElement("select");
+    select.id = `assign-team-${team.id}`;
+    select.dataset.team = team.name;
+    select.setAttribute("aria-label", `Station of ${team.name}`);
+    select.setAttribute("aria-describedby", `assign-team-${team.id}-error`);
+    select.disabled = !canEdit;
+    select.append(new Option("— no station —", ""));
+    for (const s of byName) select.append(new Option(stationLabel(s), String(s.id), false, s.id === stationId));
+    select.addEventListener("change", () => change(team, select));
+    return select;
+  }
+
+  function draw() {
+    const mine = teams.filter((t) => t.group_id === session.group_id);
+    const at = new Map(rows.map((r) => [r.team_id, r.station_id]));
+    $("assignments").tBodies[0].replaceChildren(...mine.map((team) => {
+      const tr = document.createElement("tr");
+      tr.dataset.team = team.name;
+      const name = document.createElement("th");
+      name.scope = "row";
+      name.textContent = team.name;
+      const td = document.createElement("td");
+      const error = document.createElement("p");
+      error.className = "field-error";
+      error.id = `assign-team-${team.id}-error`;
+      error.hidden = true;
+      td.append(picker(team, at.get(team.id) ?? null), error);
+      tr.append(name, td);
+      return tr;
+    }));
+    $("assign-count").textContent = `${rows.length} of ${mine.length} teams at a station`;
+  }
+
+  async function change(team, select) {
+    say("assign-error", "");
+    say("assign-status", "");
+    const wanted = [...$("assignments").querySelectorAll("select")]
+      .filter((s) => s.value)
+      .map((s) => ({ team_id: Number(s.id.replace("assign-team-", "")), station_id: Number(s.value) }));
+    try {
+      rows = await api(`/api/v1/sessions/${session.id}/assignments`, { method: "PUT", json: wanted });
+      draw();
+      const now = rows.find((r) => r.team_id === team.id);
+      say("assign-status", now ? `${team.name} is at ${now.station_name}.` : `${team.name} has no station now.`);
+      onChanged({ ...session, assignments: rows });
+    } catch (err) {
+      draw(); // back to what is stored
+      const again = $(`assign-team-${team.id}`);
+      const slot = $(`assign-team-${team.id}-error`);
+      slot.textContent = `Not changed: ${err.message}`;
+      slot.hidden = false;
+      again.setAttribute("aria-invalid", "true");
+      again.focus();
+    }
+  }
+
+  async function auto() {
+    say("assign-error", "");
+    say("assign-status", "");
+    try {
+      rows = await api(`/api/v1/sessions/${session.id}/assignments/auto`, { method: "POST" });
+      draw();
+      say("assign-status", `Assigned ${rows.length} teams to the free stations in service.`);
+      onChanged({ ...session, assignments: rows });
+    } catch (err) {
+      say("assign-error", `Not assigned: ${err.message}`);
+    }
+  }
+
+  $("assign-auto").hidden = !canEdit;
+  $("assign-auto").addEventListener("click", auto);
+
+  return {
+    /** Show the stations of `next` (null: hide the panel). */
+    show(next) {
+      session = next;
+      $("assign-panel").hidden = !next;
+      if (!next) return;
+      rows = next.assignments;
+      say("assign-error", "");
+      say("assign-status", "");
+      draw();
+    },
+  };
+}
