@@ -20,6 +20,7 @@ PAGES = [
     "/courses",
     "/courses/1",
     "/courses/1/worksheets",
+    "/courses/1/calendar",
     "/worksheets/review",
     "/settings",
 ]

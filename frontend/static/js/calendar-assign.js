@@ -25,43 +25,43 @@ export function createAssignments({ teams, stations, canEdit, onChanged }) {
   function picker(team, stationId) {
     const select = document.createElement("select");
     select.id = `assign-team-${team.id}`;
-    select.dataset.team = team.name;
-    select.setAttribute("aria-label", `Station of ${team.name}`);
+    select.dataset.teamId = String(team.id);
     select.setAttribute("aria-describedby", `assign-team-${team.id}-error`);
     select.disabled = !canEdit;
     select.append(new Option("— no station —", ""));
     for (const s of byName) select.append(new Option(stationLabel(s), String(s.id), false, s.id === stationId));
-    select.addEventListener("change", () => change(team, select));
+    select.addEventListener("change", () => change(team));
     return select;
+  }
+
+  function item(team, stationId) {
+    const li = document.createElement("li");
+    li.dataset.team = team.name;
+    const label = document.createElement("label");
+    label.htmlFor = `assign-team-${team.id}`;
+    label.innerHTML = '<span class="visually-hidden">Station of </span>';
+    label.append(team.name);
+    const error = document.createElement("p");
+    error.className = "field-error";
+    error.id = `assign-team-${team.id}-error`;
+    error.hidden = true;
+    li.append(label, picker(team, stationId), error);
+    return li;
   }
 
   function draw() {
     const mine = teams.filter((t) => t.group_id === session.group_id);
     const at = new Map(rows.map((r) => [r.team_id, r.station_id]));
-    $("assignments").tBodies[0].replaceChildren(...mine.map((team) => {
-      const tr = document.createElement("tr");
-      tr.dataset.team = team.name;
-      const name = document.createElement("th");
-      name.scope = "row";
-      name.textContent = team.name;
-      const td = document.createElement("td");
-      const error = document.createElement("p");
-      error.className = "field-error";
-      error.id = `assign-team-${team.id}-error`;
-      error.hidden = true;
-      td.append(picker(team, at.get(team.id) ?? null), error);
-      tr.append(name, td);
-      return tr;
-    }));
+    $("assignments").replaceChildren(...mine.map((team) => item(team, at.get(team.id) ?? null)));
     $("assign-count").textContent = `${rows.length} of ${mine.length} teams at a station`;
   }
 
-  async function change(team, select) {
+  async function change(team) {
     say("assign-error", "");
     say("assign-status", "");
     const wanted = [...$("assignments").querySelectorAll("select")]
       .filter((s) => s.value)
-      .map((s) => ({ team_id: Number(s.id.replace("assign-team-", "")), station_id: Number(s.value) }));
+      .map((s) => ({ team_id: Number(s.dataset.teamId), station_id: Number(s.value) }));
     try {
       rows = await api(`/api/v1/sessions/${session.id}/assignments`, { method: "PUT", json: wanted });
       draw();

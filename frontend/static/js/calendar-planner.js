@@ -71,7 +71,7 @@ function drawGroups(groups) {
     const row = document.createElement("div");
     row.className = "plan-row";
     const name = input("text", `groups.${i}.name`, g.name, { maxLength: 32, autocomplete: "off" });
-    const teams = input("number", `groups.${i}.teams`, g.teams, { min: 1, max: 500, className: "inline-number" });
+    const teams = input("number", `groups.${i}.teams`, g.teams, { min: 1, max: 500 });
     name.dataset.name = "name";
     teams.dataset.name = "teams";
     row.append(
@@ -97,14 +97,14 @@ function drawWindows(windows) {
     const row = document.createElement("div");
     row.className = "plan-row";
     const start = input("time", `windows.${i}.start`, w.start);
-    const length = input("number", `windows.${i}.length_min`, w.length_min, { min: 1, max: 1440, className: "inline-number" });
+    const length = input("number", `windows.${i}.length_min`, w.length_min, { min: 1, max: 1440 });
     start.dataset.name = "start";
     length.dataset.name = "length_min";
     const label = hidden(`Window ${i + 1}`);
     row.append(
       field(`plan-window-${i}-day`, `${label}Day`, daySelect(`windows.${i}.weekday`, w.weekday), `windows.${i}.weekday`),
       field(`plan-window-${i}-start`, `${label}Starts`, start, `windows.${i}.start`),
-      field(`plan-window-${i}-length`, `${label}Length (min)`, length, `windows.${i}.length_min`),
+      field(`plan-window-${i}-length`, `${label}Minutes`, length, `windows.${i}.length_min`),
       removeButton(`Remove window ${i + 1}`, () =>
         drawWindows(readRows($("plan-windows"), ["weekday", "start", "length_min"]).filter((_, k) => k !== i)),
       ),
@@ -124,9 +124,9 @@ function drawLabs() {
     const box = input("checkbox", "", "", { checked: true, id: `plan-lab-${lab.number}` });
     delete box.dataset.field;
     take.append(box, ` Lab ${lab.number} · ${lab.title}`);
-    const length = input("number", "", 90, { min: 1, max: 1440, className: "inline-number" });
+    const length = input("number", "", 90, { min: 1, max: 1440 });
     delete length.dataset.field;
-    row.append(take, field(`plan-lab-${lab.number}-length`, `${hidden(`Lab ${lab.number}`)}Session (min)`, length, `lab${lab.number}`));
+    row.append(take, field(`plan-lab-${lab.number}-length`, `${hidden(`Lab ${lab.number}`)}Minutes`, length, `lab${lab.number}`));
     return row;
   }));
 }
@@ -224,7 +224,8 @@ function showPlan(plan) {
   $("plan-hours").textContent = `${plan.instructor_h} h`;
   $("plan-weeks").textContent = plural(plan.weeks, "week");
   const shortest = plan.weeks === plan.lower_bound_weeks;
-  $("plan-bound").textContent = `${plural(plan.lower_bound_weeks, "week")}${shortest ? " (the plan is as short as possible)" : ""}`;
+  $("plan-bound").textContent = plural(plan.lower_bound_weeks, "week");
+  $("plan-shortest").textContent = shortest ? "as short as possible" : `${plan.weeks - plan.lower_bound_weeks} more than the bound`;
   $("plan-count").textContent = String(plan.sessions.length);
   $("plan-explanation").replaceChildren(...plan.explanation.map((line) => Object.assign(document.createElement("li"), { textContent: line })));
   $("plan-options-wrap").hidden = plan.options.length < 2;
@@ -281,6 +282,7 @@ export function setupPlanner({ courseId, groups, teams, stations, onImported }) 
       $("import-status").textContent = `Imported ${made.length} sessions with their stations, ${dayLabel(first, { year: true })} to ${dayLabel(last, { year: true })}.`;
       $("import-status").hidden = false;
       onImported(first);
+      $("week-card").scrollIntoView({ block: "start" });
     } catch (err) {
       $("import-error").textContent = `Not imported (nothing was stored): ${err.message}`;
       $("import-error").hidden = false;
