@@ -43,7 +43,8 @@ def test_an_instructor_plans_the_papers_term_and_edits_its_sessions(
     page: Page, live_server: LiveServer
 ) -> None:
     """Plan (a bad window is named beside it), 18 h and 6 weeks, import, the week view, a move
-    refused by a clash and one accepted, a delete, auto-assign and a station changed by hand."""
+    refused by a clash and one accepted, a delete, a new session (a bad end time named beside
+    it), auto-assign and a station changed by hand."""
     course_id = _paper_course(live_server)
     log_in(page, "instructor", "instructor", then=f"/courses/{course_id}")
     page.locator("#calendar-link").click()
@@ -104,6 +105,21 @@ def test_an_instructor_plans_the_papers_term_and_edits_its_sessions(
     page.locator("#session-delete").click()
     expect(page.locator("#session-card")).to_be_hidden()
     expect(page.locator(".cal-session")).to_have_count(1)
+
+    page.locator("#session-new").click()
+    page.locator("#session-group").select_option(label="Group A")
+    page.locator("#session-day").fill("2031-09-04")
+    page.locator("#session-start").fill("09:00")
+    page.locator("#session-end").fill("08:30")
+    page.locator("#session-save").click()
+    expect(page.locator('[id="ends_at-error"]')).to_have_text("must be after starts_at")
+    page.locator("#session-end").fill("10:30")
+    page.locator("#session-save").click()
+    expect(page.locator("#session-status")).to_have_text("Session created.")
+    expect(page.locator("#assign-count")).to_have_text("0 of 15 teams at a station")
+    thursday = page.locator('.cal-day[data-day="2031-09-04"] .cal-session')
+    expect(thursday).to_contain_text("09:00–10:30")
+    expect(thursday).to_contain_text("no stations yet")
 
     _session(page, "B").click()
     rows = page.locator("#assignments li")
