@@ -121,7 +121,13 @@ def test_an_instructor_plans_the_papers_term_and_edits_its_sessions(
     expect(thursday).to_contain_text("09:00–10:30")
     expect(thursday).to_contain_text("no stations yet")
 
-    _session(page, "B").click()
+    _session(page, "B").focus()  # by keyboard: Enter opens it, Close returns to it
+    page.keyboard.press("Enter")
+    expect(page.locator("#session-title")).to_be_focused()
+    expect(page.locator("#session-title")).to_contain_text("Group B")
+    page.locator("#session-close").press("Enter")
+    expect(_session(page, "B")).to_be_focused()
+    page.keyboard.press("Enter")
     rows = page.locator("#assignments li")
     expect(rows).to_have_count(15)
     expect(page.locator("#assign-count")).to_have_text("15 of 15 teams at a station")

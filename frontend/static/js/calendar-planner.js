@@ -161,10 +161,14 @@ function body() {
   };
 }
 
+/** "overlaps windows.0 (…)" as the form numbers them: "overlaps window 1 (…)". */
+const words = (msg) => msg.replace(/\b(window|group|lab)s\.(\d+)\b/g, (_, what, i) => `${what} ${Number(i) + 1}`);
+
 /** Field errors that name a row or a list (windows.1, groups) go to its slot; the rest as usual. */
 function showPlanError(form, box, err) {
   if (!(err instanceof ApiError) || !err.fields.length) return showError(form, box, err);
-  const rest = err.fields.filter(({ field, msg }) => {
+  const fields = err.fields.map((f) => ({ ...f, msg: words(f.msg) }));
+  const rest = fields.filter(({ field, msg }) => {
     const slot = field && !form.querySelector(`[data-field="${field}"]`) ? document.getElementById(`${field}-error`) : null;
     if (!slot) return true;
     slot.textContent = msg;

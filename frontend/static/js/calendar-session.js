@@ -105,9 +105,12 @@ export function createEditor({ courseId, groups, canEdit, onSaved, onDeleted, on
   }
 
   function close() {
+    const id = current?.id;
     current = null;
     $("session-card").hidden = true;
     onShown(null);
+    // Back to where the user was: the session's button in the week, or the week's controls.
+    (document.querySelector(`.cal-session[data-session-id="${id}"]`) || $("week-today")).focus();
   }
 
   form.addEventListener("submit", save);
