@@ -6,8 +6,13 @@ eq. 1 behind an input dead zone, simulated exactly for the zero-order hold with 
 two-stage analytic estimate when the run has rest periods after its pulses. A constant angle
 offset is estimated too, by projection (the residual's mean is removed), so that a start
 reading off by a count does not bias everything else. Truncated encoder counts get +0.5° first
-(:meth:`LabRun.corrected_angle`). The 1-σ uncertainties are the usual ones from the Jacobian
-at the optimum, σ²·(JᵀJ)⁻¹ with σ² = SSR/(N − p − 1); they assume white residuals.
+(:meth:`LabRun.corrected_angle`). The 1-σ uncertainties are residual-based
+(:mod:`app.labs.fit_uncertainty`: a moving-block bootstrap of the linearized fit), so residuals
+left by model error count, not only white noise. ``friction=True`` fits the grey box with
+Coulomb friction instead (:mod:`app.labs.fit_friction`), the model for motor data.
+
+The three ways to ωn are compared (the fit, the fit with ζ = 1, and 2/lag of the ramp
+asymptote) and a warning says by how much they disagree; another says when ζ and ωn trade off.
 
 Quantization caveat: a noise-free encoder's error is deterministic, not white. ζ and ωn are
 then well determined only through the lag 2ζ/ωn; separately they can be off by several percent
@@ -25,7 +30,10 @@ from scipy.optimize import least_squares
 
 from app.labs import validate
 from app.labs.errors import LabInputError, LabWarning
-from app.labs.identify import analytic_estimate, single_height_warning
+from app.labs.fit_advice import WnMethods, friction_advice, identifiability
+from app.labs.fit_friction import fit_friction
+from app.labs.fit_uncertainty import block_covariance, block_samples
+from app.labs.identify import AnalyticEstimate, analytic_estimate, single_height_warning
 from app.labs.model_sim import held_integral, response
 from app.labs.plant import PlantModel
 from app.labs.response_metrics import formula_advice
@@ -47,11 +55,16 @@ class FitUncertainty:
     wn_rad_s: float
     deadzone: float | None
     lag_s: float
+    breakaway: float | None = None
+    zeta_wn_correlation: float | None = None
 
 
 @dataclass(frozen=True)
 class FitResult:
-    """The fitted model, its uncertainties, the angle offset and RMS residual [deg], advice."""
+    """The fitted model, its uncertainties, the angle offset and RMS residual [deg], advice.
+
+    With ``friction`` the model's dead zone is the Coulomb level and ``breakaway`` [power
+    units] the level a stuck motor must exceed; ``wn_methods`` compares the ways to ωn."""
 
     model: PlantModel
     sigma: FitUncertainty
@@ -60,6 +73,9 @@ class FitResult:
     deadzone_fitted: bool
     n_samples: int
     warnings: tuple[LabWarning, ...]
+    friction: bool = False
+    breakaway: float | None = None
+    wn_methods: WnMethods | None = None
 
 
 @dataclass(frozen=True)
@@ -88,10 +104,17 @@ def fit_model(
     fit_deadzone: bool = True,
     zeta: float | None = None,
     truncated_encoder: bool = True,
+    friction: bool = False,
 ) -> FitResult:
     """Check the arrays (:func:`app.labs.run_data.lab_run`) and :func:`fit_run` them."""
     run = lab_run(u=u, y_deg=y_deg, ts_ms=ts_ms, t_s=t_s)
-    return fit_run(run, fit_deadzone=fit_deadzone, zeta=zeta, truncated_encoder=truncated_encoder)
+    return fit_run(
+        run,
+        fit_deadzone=fit_deadzone,
+        zeta=zeta,
+        truncated_encoder=truncated_encoder,
+        friction=friction,
+    )
 
 
 def fit_run(
@@ -100,13 +123,18 @@ def fit_run(
     fit_deadzone: bool = True,
     zeta: float | None = None,
     truncated_encoder: bool = True,
+    friction: bool = False,
 ) -> FitResult:
     """Fit (k, ζ, ωn, d) to ``run``; ``zeta`` given fixes ζ [-] > 0.
 
     The dead zone is fixed at 0, with a warning, when the input has a single non-zero
-    magnitude (it cannot be told from k). Raises ``LabInputError`` when the fit fails.
+    magnitude (it cannot be told from k). ``friction``: the grey box with Coulomb friction,
+    ζ = 1 unless ``zeta`` (≥ 1) is given; ``fit_deadzone`` is then moot (the Coulomb level is
+    the dead zone). Raises ``LabInputError`` when the fit fails.
     """
     fixed_zeta = None if zeta is None else validate.positive("zeta", zeta)
+    if friction:
+        return _fit_friction(run, fixed_zeta, truncated_encoder)
     warnings: list[LabWarning] = []
     single_height = len(np.unique(np.abs(run.u[run.u != 0.0]))) < 2
     with_dz = fit_deadzone and not single_height
@@ -123,14 +151,73 @@ def fit_run(
     residuals = raw - float(np.mean(raw))
     model = PlantModel(*(float(v) for v in params))
     warnings.extend(_advice(model, free, residuals))
+    sigma = _uncertainty(problem, params, jac, residuals)
+    methods = _wn_methods(run, y, truncated_encoder, model, fixed_zeta, with_dz)
+    warnings.extend(identifiability(methods, sigma.zeta_wn_correlation, model))
     return FitResult(
         model,
-        _uncertainty(problem, params, jac, residuals),
+        sigma,
         -float(np.mean(raw)),
         float(np.sqrt(np.mean(residuals**2))),
         with_dz,
         len(y),
         tuple(warnings),
+        wn_methods=methods,
+    )
+
+
+def _lag_estimate(run: LabRun, truncated_encoder: bool) -> AnalyticEstimate | None:
+    try:
+        return analytic_estimate(run, truncated_encoder=truncated_encoder)
+    except LabInputError:
+        return None
+
+
+def _wn_methods(
+    run: LabRun,
+    y: FloatArray,
+    truncated_encoder: bool,
+    model: PlantModel,
+    fixed_zeta: float | None,
+    with_dz: bool,
+) -> WnMethods:
+    """ωn of this fit, of the fit with ζ = 1 (this one if ζ was fixed at 1), and 2/lag."""
+    est = _lag_estimate(run, truncated_encoder)
+    lag_wn = None if est is None else est.wn_rad_s
+    if fixed_zeta == 1.0:
+        return WnMethods(None, model.wn_rad_s, lag_wn)
+    free = (True, False, True, with_dz)
+    start = np.array([model.k, 1.0, 2.0 / (2.0 * model.zeta / model.wn_rad_s), model.deadzone])
+    _, params, _ = _solve(_Problem(run, y, free, start))
+    zeta_one = float(params[2])
+    return WnMethods(model.wn_rad_s if fixed_zeta is None else None, zeta_one, lag_wn)
+
+
+def _fit_friction(run: LabRun, zeta: float | None, truncated_encoder: bool) -> FitResult:
+    """The grey box with Coulomb friction, ζ fixed (1 by default)."""
+    y = run.corrected_angle(truncated_encoder)
+    est = _lag_estimate(run, truncated_encoder)
+    fit = fit_friction(run, y, zeta=1.0 if zeta is None else zeta, wn0=est and est.wn_rad_s)
+    model = PlantModel(fit.k, fit.zeta, fit.wn_rad_s, fit.coulomb)
+    sd = [math.sqrt(max(float(v), 0.0)) for v in np.diag(fit.cov)]
+    lag_sd = 2.0 * fit.zeta / fit.wn_rad_s**2 * sd[1]
+    at_bound = fit.breakaway - fit.coulomb < 1e-6 * max(fit.breakaway, 1.0)
+    sigma = FitUncertainty(sd[0], None, sd[1], sd[2], lag_sd, None if at_bound else sd[3])
+    methods = WnMethods(None, fit.wn_rad_s, None if est is None else est.wn_rad_s)
+    warnings = [*friction_advice(fit.k, fit.coulomb, fit.breakaway, run, at_bound)]
+    warnings.extend(identifiability(methods, None, model))
+    rms = float(np.sqrt(np.mean(fit.residuals**2)))
+    return FitResult(
+        model,
+        sigma,
+        fit.offset_deg,
+        rms,
+        True,
+        len(y),
+        tuple(warnings),
+        friction=True,
+        breakaway=fit.breakaway,
+        wn_methods=methods,
     )
 
 
@@ -176,9 +263,7 @@ def _cost(problem: _Problem, params: FloatArray) -> float:
 def _uncertainty(
     problem: _Problem, params: FloatArray, jac: FloatArray, residuals: FloatArray
 ) -> FitUncertainty:
-    n, p = jac.shape
-    s2 = float(residuals @ residuals) / max(n - p - 1, 1)
-    cov = s2 * np.linalg.pinv(jac.T @ jac)
+    cov = block_covariance(jac, residuals, block_samples(problem.run.ts_s, len(residuals)))
     full = np.zeros((4, 4))
     index = np.flatnonzero(problem.free)
     full[np.ix_(index, index)] = cov
@@ -187,8 +272,14 @@ def _uncertainty(
     grad = np.array([0.0, 2.0 / wn, -2.0 * zeta / wn**2, 0.0])  # ∂(2ζ/ωn)
     lag_sd = math.sqrt(max(float(grad @ full @ grad), 0.0))
     free = problem.free
+    rho = full[1, 2] / math.sqrt(full[1, 1] * full[2, 2]) if free[1] and sd[1] * sd[2] else None
     return FitUncertainty(
-        sd[0], sd[1] if free[1] else None, sd[2], sd[3] if free[3] else None, lag_sd
+        sd[0],
+        sd[1] if free[1] else None,
+        sd[2],
+        sd[3] if free[3] else None,
+        lag_sd,
+        zeta_wn_correlation=None if rho is None else float(rho),
     )
 
 
