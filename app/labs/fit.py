@@ -197,14 +197,15 @@ def _fit_friction(run: LabRun, zeta: float | None, truncated_encoder: bool) -> F
     """The grey box with Coulomb friction, ζ fixed (1 by default)."""
     y = run.corrected_angle(truncated_encoder)
     est = _lag_estimate(run, truncated_encoder)
-    fit = fit_friction(run, y, zeta=1.0 if zeta is None else zeta, wn0=est and est.wn_rad_s)
+    wn0 = None if est is None else est.wn_rad_s
+    fit = fit_friction(run, y, zeta=1.0 if zeta is None else zeta, wn0=wn0)
     model = PlantModel(fit.k, fit.zeta, fit.wn_rad_s, fit.coulomb)
     sd = [math.sqrt(max(float(v), 0.0)) for v in np.diag(fit.cov)]
     lag_sd = 2.0 * fit.zeta / fit.wn_rad_s**2 * sd[1]
     at_bound = fit.breakaway - fit.coulomb < 1e-6 * max(fit.breakaway, 1.0)
     sigma = FitUncertainty(sd[0], None, sd[1], sd[2], lag_sd, None if at_bound else sd[3])
     methods = WnMethods(None, fit.wn_rad_s, None if est is None else est.wn_rad_s)
-    warnings = [*friction_advice(fit.k, fit.coulomb, fit.breakaway, run, at_bound)]
+    warnings = friction_advice(fit, run, at_bound)
     warnings.extend(identifiability(methods, None, model))
     rms = float(np.sqrt(np.mean(fit.residuals**2)))
     return FitResult(

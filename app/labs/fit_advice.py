@@ -11,6 +11,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 from app.labs.errors import LabWarning
+from app.labs.fit_friction import FrictionFit
 from app.labs.plant import PlantModel
 from app.labs.run_data import LabRun
 
@@ -72,18 +73,17 @@ def identifiability(
     return warnings
 
 
-def friction_advice(
-    k: float, coulomb: float, breakaway: float, run: LabRun, breakaway_at_bound: bool
-) -> list[LabWarning]:
+def friction_advice(fit: FrictionFit, run: LabRun, breakaway_at_bound: bool) -> list[LabWarning]:
     """What the friction model's k and levels mean next to the area method's k."""
+    k, coulomb, breakaway = fit.k, fit.coulomb, fit.breakaway
     height = float(max(abs(run.u.max()), abs(run.u.min())))
     seen = k * (height - coulomb) / height
     warnings = [
         LabWarning(
             "friction_model",
             f"Fitted with Coulomb friction of {coulomb:.2f} units (the dead zone it implies) "
-            f"and ζ = 1: k = {k:.2f} is the motor's linear gain; at {height:g} units friction "
-            f"leaves k·(A − c)/A = {seen:.2f}, what the area method measures.",
+            f"and ζ = {fit.zeta:.3g}: k = {k:.2f} is the motor's linear gain; at {height:g} "
+            f"units friction leaves k·(A − c)/A = {seen:.2f}, what the area method measures.",
         )
     ]
     if breakaway_at_bound:

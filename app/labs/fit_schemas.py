@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 from datetime import datetime
-from typing import Annotated, Any
+from typing import Annotated, Any, Literal
 
 from pydantic import BaseModel, Field
 
@@ -16,9 +16,18 @@ Sample = Annotated[float, Field(allow_inf_nan=False, ge=-1e9, le=1e9)]
 Samples = Annotated[list[Sample], Field(max_length=MAX_UPLOAD)]
 
 
-class FitOptions(Strict):
-    """How to fit: the model's free parameters, the encoder correction, where to save it."""
+FitModelName = Literal["auto", "linear", "friction"]
 
+
+class FitOptions(Strict):
+    """How to fit: the model, its free parameters, the encoder correction, where to save it."""
+
+    model: FitModelName = Field(
+        default="auto",
+        description="linear: eq. 1 behind a dead zone; friction: eq. 1 with Coulomb friction "
+        "and breakaway (ζ = 1 unless fixed ≥ 1); auto: friction for a stored motor run, linear "
+        "for uploaded samples",
+    )
     fit_deadzone: bool = Field(default=True, description="fit the dead zone (needs 2 heights)")
     fixed_zeta: float | None = Field(
         default=None, gt=0, le=20, description="fix ζ at this value (e.g. 1); null: fit it"
@@ -50,13 +59,42 @@ class PlantValues(BaseModel):
 
 
 class SigmaOut(BaseModel):
-    """1-σ uncertainties (same units); null for a fixed parameter. ``lag_s``: of 2ζ/ωn."""
+    """1-σ uncertainties (same units), residual-based (model error included as far as the
+    residuals show it); null for a fixed or undetermined parameter. ``lag_s``: of 2ζ/ωn."""
 
     k: float | None
     zeta: float | None
     wn_rad_s: float | None
     deadzone: float | None
     lag_s: float | None
+    breakaway: float | None = None
+
+
+class IntervalOut(BaseModel):
+    """A 95 % interval (estimate ± 1.96 σ), same units as the parameter."""
+
+    low: float
+    high: float
+
+
+class IntervalsOut(BaseModel):
+    """The 95 % intervals of the fitted parameters; null for a fixed one."""
+
+    k: IntervalOut | None
+    zeta: IntervalOut | None
+    wn_rad_s: IntervalOut | None
+    deadzone: IntervalOut | None
+    lag_s: IntervalOut | None
+
+
+class WnMethodsOut(BaseModel):
+    """ωn [rad/s] three ways: the fit with ζ free, with ζ = 1 (the friction fit for the
+    friction model), and 2/lag of the ramp asymptote; ``spread``: (max − min)/min."""
+
+    free_fit: float | None
+    zeta_fixed: float | None
+    lag: float | None
+    spread: float | None
 
 
 class AreaOut(BaseModel):
@@ -117,8 +155,10 @@ class TeamModelPut(Strict):
 
 
 class FitOut(BaseModel):
-    """The grey-box fit (``k``, ``zeta``, ``wn_rad_s``, ``deadzone`` with ``sigma``), the
-    hand estimates, the Fig. 3 series, the saved model if any, and advice."""
+    """The grey-box fit (``k``, ``zeta``, ``wn_rad_s``, ``deadzone`` with ``sigma`` and
+    95 % ``intervals``), the hand estimates, the Fig. 3 series, the saved model if any, and
+    advice. ``model``: the model fitted; for ``friction`` the dead zone is the Coulomb level
+    and ``breakaway`` the level a stuck motor must exceed [power units]."""
 
     run_id: int | None
     ts_s: float
@@ -140,6 +180,10 @@ class FitOut(BaseModel):
     series: FitSeriesOut
     saved_model: TeamModelOut | None
     warnings: list[WarningOut]
+    model: Literal["linear", "friction"]
+    breakaway: float | None
+    intervals: IntervalsOut
+    wn_methods: WnMethodsOut
 
 
 class FitCsvQuery(FitOptions):

@@ -1,7 +1,9 @@
 """Lab 1 fits (``POST /api/v1/fits``) and team models (``/api/v1/models/team``).
 
 A fit takes a stored run the caller may see (another team's run is 404; instructors see every
-run) or uploaded samples, and returns the grey-box fit with the hand estimates beside it.
+run) or uploaded samples, and returns the grey-box fit with the hand estimates beside it. The
+model is the caller's choice; ``auto`` fits a stored run (motor data) with Coulomb friction and
+uploaded samples with the linear model.
 """
 
 from __future__ import annotations
@@ -22,15 +24,21 @@ from app.labs.fit_schemas import (
     FitOptions,
     FitOut,
     FitSeriesOut,
+    IntervalOut,
+    IntervalsOut,
     PlantValues,
     SigmaOut,
     TeamModelOut,
     TeamModelPut,
+    WnMethodsOut,
 )
+from app.labs.fit_uncertainty import Z_95
+from app.labs.friction_sim import beta_of, friction_response
 from app.labs.identify import analytic_estimate, area_estimate
 from app.labs.model_sim import simulate_integrator, simulate_model
 from app.labs.models import ModelSource, TeamModel
 from app.labs.run_data import LabRun, lab_run
+from app.labs.validate import FloatArray
 from app.runs import service as runs
 from app.runs import storage
 from app.runs.models import RunData
@@ -89,7 +97,42 @@ def _sigma(result: FitResult) -> SigmaOut:
         wn_rad_s=wire.num(s.wn_rad_s),
         deadzone=wire.num(s.deadzone),
         lag_s=wire.num(s.lag_s),
+        breakaway=wire.num(s.breakaway),
     )
+
+
+def _interval(value: float, sigma: float | None) -> IntervalOut | None:
+    if sigma is None:
+        return None
+    return IntervalOut(low=value - Z_95 * sigma, high=value + Z_95 * sigma)
+
+
+def _intervals(result: FitResult) -> IntervalsOut:
+    m, s = result.model, result.sigma
+    return IntervalsOut(
+        k=_interval(m.k, s.k),
+        zeta=_interval(m.zeta, s.zeta),
+        wn_rad_s=_interval(m.wn_rad_s, s.wn_rad_s),
+        deadzone=_interval(m.deadzone, s.deadzone),
+        lag_s=_interval(2.0 * m.zeta / m.wn_rad_s, s.lag_s),
+    )
+
+
+def _wn_methods(result: FitResult) -> WnMethodsOut:
+    w = result.wn_methods
+    if w is None:
+        return WnMethodsOut(free_fit=None, zeta_fixed=None, lag=None, spread=None)
+    return WnMethodsOut(free_fit=w.free_fit, zeta_fixed=w.zeta_fixed, lag=w.lag, spread=w.spread())
+
+
+def _model_angles(run: LabRun, result: FitResult) -> FloatArray:
+    m = result.model
+    if result.friction and result.breakaway is not None:
+        beta = beta_of(m.zeta)
+        return friction_response(
+            run.u, run.ts_s, m.k, beta, m.wn_rad_s, m.deadzone, result.breakaway
+        )
+    return simulate_model(run.u, run.ts_s, m)
 
 
 def _estimates(
@@ -119,7 +162,7 @@ def _estimates(
 def _series(run: LabRun, result: FitResult, integrator_k: float) -> FitSeriesOut:
     y = run.y_deg - run.y_deg[0]
     k_over_s = simulate_integrator(run.u, run.ts_s, integrator_k)
-    model = simulate_model(run.u, run.ts_s, result.model) + result.offset_deg
+    model = _model_angles(run, result) + result.offset_deg
     stride = max(1, -(-len(y) // wire.MAX_POINTS))
     return FitSeriesOut(
         t_s=[float(v) for v in run.t_s[::stride]],
@@ -165,6 +208,7 @@ def fit(
             fit_deadzone=body.fit_deadzone,
             zeta=body.fixed_zeta,
             truncated_encoder=body.truncated_encoder,
+            friction=body.model == "friction" or (body.model == "auto" and run_id is not None),
         )
     except LabInputError as err:
         field = "fixed_zeta" if err.field == "zeta" else err.field or ""
@@ -208,6 +252,10 @@ def fit(
         series=_series(run, result, area.k if area is not None else m.k),
         saved_model=None if saved is None else team_model_out(saved),
         warnings=wire.warnings_out(result.warnings),
+        model="friction" if result.friction else "linear",
+        breakaway=result.breakaway,
+        intervals=_intervals(result),
+        wn_methods=_wn_methods(result),
     )
 
 

@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from app.labs import validate
 from app.labs.validate import FloatArray
 
 BLOCK_S = 1.0
@@ -45,7 +46,7 @@ def _at_least(cov: FloatArray, white: FloatArray) -> FloatArray:
     raised = cov * np.outer(scale, scale)
     index = np.flatnonzero(sd == 0.0)
     raised[index, index] = floor[index] ** 2
-    return raised
+    return validate.floats(raised)
 
 
 def block_samples(ts_s: float, n: int) -> int:

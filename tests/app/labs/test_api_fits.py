@@ -16,6 +16,7 @@ from app.labs.plant import PlantModel
 from app.labs.run_data import lab_run
 from hardware.control.spec import LtiController, spec_from_dict
 from hardware.sim.loop import simulate
+from hardware.sim.plant import NxtPlant, spread_params
 from tests.app.labs.api import complete_run, error_fields, strict_json
 from tests.app.labs.conftest import LabsApi
 from tests.app.labs.runs import encoder, pulse_train, true_angles
@@ -93,9 +94,9 @@ def test_fit_a_stored_run_save_it_and_read_the_team_model(
     alice, bob = api_token(client, "alice", "pw-alice"), api_token(client, "bob", "pw-bob")
     assert client.get("/api/v1/models/team", headers=alice).status_code == 404
     run_id = _stored_pulse_run(client, app, lab, alice)
-    fit = strict_json(
-        client.post(FITS, json={"run_id": run_id, "fixed_zeta": 1.0, "save": True}, headers=bob)
-    )
+    body = {"run_id": run_id, "model": "linear", "fixed_zeta": 1.0, "save": True}
+    fit = strict_json(client.post(FITS, json=body, headers=bob))
+    assert fit["model"] == "linear"
     assert_allclose(fit["k"], 8.34, rtol=2e-3)
     assert_allclose(fit["wn_rad_s"], 40.0, rtol=0.03)
     assert fit["zeta"] == 1.0 and fit["sigma"]["zeta"] is None and fit["zeta_fixed"] is True
@@ -274,7 +275,8 @@ def test_stored_runs_without_data_or_excitation_are_422(
 def test_a_two_height_pulse_run_identifies_the_dead_zone(
     client: TestClient, app: FastAPI, lab: Lab
 ) -> None:
-    """A stored run of the two-height pulse train (20 and 40) separates d from k."""
+    """A stored run of the two-height pulse train (20 and 40) separates d from k (the linear
+    model asked for: the run is of a motor with a dead zone at its input, not friction)."""
     alice = api_token(client, "alice", "pw-alice")
     body = {
         **PULSE_RUN,
@@ -289,7 +291,66 @@ def test_a_two_height_pulse_run_identifies_the_dead_zone(
     assert set(result.columns[3]) == {0.0, 20.0, 40.0}
     run_id = int(run.json()["id"])
     complete_run(app, run_id=run_id, station_id=lab.station_ids["S01"], columns=result.columns)
-    fit = strict_json(client.post(FITS, json={"run_id": run_id}, headers=alice))
+    fit = strict_json(client.post(FITS, json={"run_id": run_id, "model": "linear"}, headers=alice))
     assert fit["deadzone_fitted"] is True
     assert_allclose([fit["k"], fit["deadzone"]], [8.0, 4.0], rtol=5e-3)
     assert_allclose(fit["area"]["deadzone"], 4.0, atol=0.1)
+
+
+def _station_pulse_run(client: TestClient, app: FastAPI, lab: Lab, headers: dict[str, str]) -> int:
+    """Alice's paper pulse run, completed with the log of demo station S01's simulated motor."""
+    run = client.post("/api/v1/runs", json=PULSE_RUN, headers=headers)
+    assert run.status_code == 201, run.text
+    result = simulate(station_spec(PULSE_RUN), NxtPlant.from_seed(1))
+    run_id = int(run.json()["id"])
+    complete_run(app, run_id=run_id, station_id=lab.station_ids["S01"], columns=result.columns)
+    return run_id
+
+
+def test_a_stored_motor_run_is_fitted_with_friction_by_default(
+    client: TestClient, app: FastAPI, lab: Lab
+) -> None:
+    """A station's run gets the friction model: ωn of the motor's core within 10 %, a 95 %
+    interval around each estimate, the model curve on the measurement; the linear model on
+    request gives the biased ζ and says the ωn methods disagree."""
+    alice = api_token(client, "alice", "pw-alice")
+    run_id = _station_pulse_run(client, app, lab, alice)
+    truth = spread_params(1)
+    fit = strict_json(client.post(FITS, json={"run_id": run_id}, headers=alice))
+    assert fit["model"] == "friction" and fit["zeta"] == 1.0
+    assert_allclose(fit["wn_rad_s"], truth.wn_rad_s, rtol=0.10)
+    assert 0.5 * truth.friction.coulomb < fit["deadzone"] < 2 * truth.friction.coulomb
+    assert fit["breakaway"] >= fit["deadzone"]
+    for name in ("k", "wn_rad_s", "deadzone"):
+        interval = fit["intervals"][name]
+        assert interval["low"] < fit[name] < interval["high"]
+    assert fit["intervals"]["zeta"] is None  # ζ is fixed in the friction model
+    series = fit["series"]
+    residual = np.array(series["y_model_deg"]) - np.array(series["y_deg"])
+    assert np.sqrt(np.mean(residual**2)) < 0.6
+    assert "friction_model" in [w["code"] for w in fit["warnings"]]
+    linear = strict_json(
+        client.post(FITS, json={"run_id": run_id, "model": "linear"}, headers=alice)
+    )
+    assert linear["model"] == "linear" and linear["zeta"] < 0.8
+    methods = linear["wn_methods"]
+    assert methods["free_fit"] == linear["wn_rad_s"] and methods["spread"] > 0.10
+    assert "wn_methods_disagree" in [w["code"] for w in linear["warnings"]]
+
+
+def test_uploaded_samples_get_the_linear_model_unless_asked(labs_api: LabsApi) -> None:
+    """``auto`` fits uploaded samples with the linear model; ``friction`` on request, and a
+    fixed ζ below 1 is refused for it, naming fixed_zeta."""
+    u, y = _samples()
+    body = {"ts_ms": 10, "u": u.tolist(), "y_deg": y.tolist()}
+    client, alice = labs_api.client, labs_api.alice
+    assert strict_json(client.post(FITS, json=body, headers=alice))["model"] == "linear"
+    friction = strict_json(client.post(FITS, json={**body, "model": "friction"}, headers=alice))
+    assert friction["model"] == "friction" and friction["breakaway"] is not None
+    refused = client.post(
+        FITS, json={**body, "model": "friction", "fixed_zeta": 0.7}, headers=alice
+    )
+    assert error_fields(refused) == ["fixed_zeta"]
+    assert "ζ must be ≥ 1" in refused.json()["detail"][0]["msg"]
+    unknown = client.post(FITS, json={**body, "model": "cubic"}, headers=alice)
+    assert error_fields(unknown) == ["model"]
