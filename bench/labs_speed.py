@@ -6,7 +6,9 @@ Run from the repository root::
 
 Fit: ``app.labs.fit.fit_model`` on 10 s of a two-height pulse train (20 and 40 units, 2.5 s
 on / 2.5 s off) through a motor with k = 8.34, ζ = 1, ωn = 40, a dead zone of 3 units,
-0.3° of noise and 1° truncation, at 100 Hz and at 1 kHz (targets ≤ 20 ms and ≤ 200 ms).
+0.3° of noise and 1° truncation, at 100 Hz and at 1 kHz (targets ≤ 20 ms and ≤ 200 ms); and
+the friction model (``friction=True``, what a stored motor run gets) on the paper's pulse run
+(20 units, 2.5 s on / 2.5 s off) of demo station S01's simulated motor, same targets.
 
 Prediction: ``app.labs.predict.predict`` (the universal runtime via ``hardware.sim.loop``)
 for 10 s of closed loop, on the model plant and on the faithful plant, against
@@ -43,6 +45,8 @@ from app.labs.predict import predict
 from app.labs.statespace import PoleSpec, design_discrete
 from hardware.control.references import Pulse, Ramp, Reference
 from hardware.control.spec import LtiController, RunSpec
+from hardware.sim.loop import simulate
+from hardware.sim.plant import NxtPlant
 
 DURATION_S = 10.0
 FIT_TARGET_MS = {10: 20.0, 1: 200.0}
@@ -73,6 +77,13 @@ def lab1_run(ts_ms: int) -> tuple[np.ndarray, np.ndarray]:
         plant.advance(int(value), ts_ms)
     noise = np.random.default_rng(0).normal(0.0, 0.3, n)
     return u, np.floor(np.array(angles) + noise)
+
+
+def station_run(ts_ms: int) -> tuple[np.ndarray, np.ndarray]:
+    """(u, y_deg) of the paper's pulse run on station S01's simulated motor at ``ts_ms``."""
+    spec = RunSpec(ts_ms, DURATION_S, Pulse(20.0, 2.5, 5.0))
+    _, _, y, u = simulate(spec, NxtPlant.from_seed(1)).columns
+    return u, y
 
 
 def linear_loop(controller: LtiController, ts_ms: int) -> control.StateSpace:
@@ -120,6 +131,16 @@ def main(argv: list[str] | None = None) -> int:
         mark = "" if fit_ms <= target else "  (above target)"
         m = fit_model(u=u, y_deg=y, ts_ms=ts_ms).model
         found = f"k {m.k:.4f} ζ {m.zeta:.3f} ωn {m.wn_rad_s:.2f} d {m.deadzone:.3f}"
+        rate = 1000 // ts_ms
+        print(f"  {rate:>5} Hz  {fit_ms:7.2f} ms  target ≤ {target:g} ms{mark}   ({found})")
+    print("\nLab 1 fit with friction, S01's motor (k, ωn, Coulomb, breakaway; ζ = 1)")
+    for ts_ms, target in FIT_TARGET_MS.items():
+        u, y = station_run(ts_ms)
+        run = functools.partial(fit_model, u=u, y_deg=y, ts_ms=ts_ms, friction=True)
+        fit_ms = median_ms(run, repeat)
+        mark = "" if fit_ms <= target else "  (above target)"
+        m = run().model
+        found = f"k {m.k:.4f} ωn {m.wn_rad_s:.2f} c {m.deadzone:.3f}"
         rate = 1000 // ts_ms
         print(f"  {rate:>5} Hz  {fit_ms:7.2f} ms  target ≤ {target:g} ms{mark}   ({found})")
     print(f"\nPrediction, 10 s of closed loop; target ratio ≥ {TARGET_RATIO:g}×")
