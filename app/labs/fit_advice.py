@@ -82,7 +82,9 @@ def friction_advice(fit: FrictionFit, run: LabRun, breakaway_at_bound: bool) -> 
         LabWarning(
             "friction_model",
             f"Fitted with Coulomb friction of {coulomb:.2f} units (the dead zone it implies) "
-            f"and ζ = {fit.zeta:.3g}: k = {k:.2f} is the motor's linear gain; at {height:g} "
+            f"and ζ held at {fit.zeta:.3g} (not fitted: with friction acting, a pulse run "
+            "cannot tell ζ from ωn, so ζ is fixed and ωn fitted): "
+            f"k = {k:.2f} is the motor's linear gain; at {height:g} "
             f"units friction leaves k·(A − c)/A = {seen:.2f}, what the area method measures.",
         )
     ]
