@@ -33,6 +33,7 @@ from app.scheduling.dispatcher import Dispatcher
 from app.scheduling.forecast import Estimate
 from app.scheduling.forecast_feed import WAIT_S, ForecastFeed
 from app.scheduling.leader import Leadership
+from app.stations.feed import StationFeed
 from app.stations.health_monitor import HealthMonitor
 
 log = logging.getLogger(__name__)
@@ -56,6 +57,7 @@ class Services:
     twins: TwinRunner
     health: HealthMonitor
     wall: LabWall
+    station_feed: StationFeed
     forecasts: ForecastFeed
     leadership: Leadership
     server_id: str
@@ -110,6 +112,7 @@ class Services:
             twins=twins,
             health=health,
             wall=LabWall(hub=hub, live=live, sessions=sessions, settings=settings),
+            station_feed=StationFeed(hub=hub, sessions=sessions, settings=settings),
             forecasts=forecasts,
             leadership=Leadership(
                 engine,
@@ -134,6 +137,7 @@ class Services:
     async def stop(self) -> None:
         """Stop in the reverse order; the engine is disposed last."""
         await self.wall.stop()
+        await self.station_feed.stop()
         await self.leadership.stop()
         await self.control.stop()
         await self.waker.stop()

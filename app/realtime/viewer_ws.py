@@ -167,18 +167,18 @@ async def _close(websocket: WebSocket) -> None:
 
 @router.websocket("/ws/stations")
 async def stations_socket(websocket: WebSocket) -> None:
-    """A ``{"type": "stations.changed"}`` message whenever any station's status changes."""
+    """Every station's status, on connect and whenever it changes (``app.stations.feed``)."""
     services = services_of(websocket.app)
     await websocket.accept()
     user = await run_in_threadpool(_user_only, services.sessions, websocket)
     if user is None:
         await websocket.close(code=CLOSE_POLICY, reason="log in first")
         return
-    viewer = services.hub.subscribe_stations(lambda p: _send(websocket, p))
+    viewer = await services.station_feed.subscribe(lambda p: _send(websocket, p))
     try:
         await _serve_viewer(websocket, viewer)
     finally:
-        services.hub.unsubscribe_stations(viewer)
+        services.station_feed.unsubscribe(viewer)
         await _close(websocket)
 
 

@@ -27,7 +27,7 @@ from app.labs.plant import PlantModel
 from app.runs import lifecycle, storage
 from app.runs.models import ACTIVE, Run, RunData, RunPurpose, RunStatus
 from app.stations import health
-from app.stations.models import Station, StationCalibration
+from app.stations.models import Station, StationCalibration, StationCheck
 from app.users.models import User
 from hardware.control.spec import spec_from_dict
 
@@ -146,7 +146,7 @@ def on_finished(db: Session, run: Run) -> None:
         log.exception("run %s: the %s verdict failed", run.id, run.purpose)
         station = db.get(Station, run.station_id) if run.station_id is not None else None
         if station is not None:
-            _record_health(station, False, f"{run.purpose}: the verdict failed: {err}")
+            _record_health(db, station, run, False, f"{run.purpose}: the verdict failed: {err}")
 
 
 def on_lost(db: Session, run: Run) -> None:
@@ -175,7 +175,7 @@ def record_outcome(db: Session, *, run: Run) -> None:
     if station is None or run.purpose == RunPurpose.EXPERIMENT:
         return
     if run.status != RunStatus.COMPLETED:
-        _not_completed(station, run)
+        _not_completed(db, station, run)
         return
     u, y = _pulse_columns(db, run)
     if run.purpose == RunPurpose.CALIBRATION:
@@ -201,18 +201,29 @@ def _pulse_columns(db: Session, run: Run) -> tuple[np.ndarray, np.ndarray]:
     return columns[names.index("u")], columns[names.index("y_deg")]
 
 
-def _record_health(station: Station, ok: bool, detail: str) -> None:
-    station.last_health_at, station.last_health_ok = utcnow(), ok
-    station.last_health_detail = detail[:500]
+def _record_health(db: Session, station: Station, run: Run, ok: bool, detail: str) -> None:
+    """The station's newest verdict, and one more row of its history."""
+    now, detail = utcnow(), detail[:500]
+    station.last_health_at, station.last_health_ok, station.last_health_detail = now, ok, detail
+    db.add(
+        StationCheck(
+            station_id=station.id,
+            run_id=run.id,
+            purpose=run.purpose,
+            ok=ok,
+            detail=detail,
+            checked_at=now,
+        )
+    )
 
 
-def _not_completed(station: Station, run: Run) -> None:
+def _not_completed(db: Session, station: Station, run: Run) -> None:
     why = f"run {run.id} {run.status}" + (f" ({run.status_reason})" if run.status_reason else "")
     if run.purpose == RunPurpose.CALIBRATION:
         if run.status != RunStatus.CANCELLED:
             station.fault_reason = f"{CALIBRATION_FAULT}{why}"[:500]
         return
-    _record_health(station, False, f"{HEALTH_FAULT}{why}")
+    _record_health(db, station, run, False, f"{HEALTH_FAULT}{why}")
     if run.status == RunStatus.FAILED and not station.fault_reason:
         station.fault_reason = f"{HEALTH_FAULT}{why}"[:500]
 
@@ -222,7 +233,7 @@ def _calibrated(db: Session, station: Station, run: Run, u: np.ndarray, y: np.nd
         fitted = health.fit_pulse_test(u, y, run.ts_ms)
     except health.PulseTestFailed as err:
         station.fault_reason = f"{CALIBRATION_FAULT}{err}"[:500]
-        _record_health(station, False, f"{CALIBRATION_FAULT}{err}")
+        _record_health(db, station, run, False, f"{CALIBRATION_FAULT}{err}")
         return
     m = fitted.model
     db.add(
@@ -239,18 +250,20 @@ def _calibrated(db: Session, station: Station, run: Run, u: np.ndarray, y: np.nd
     )
     if station.fault_reason and station.fault_reason.startswith((CALIBRATION_FAULT, *AUTO_CLEARED)):
         station.fault_reason = None
-    _record_health(station, True, f"calibrated: k = {m.k:.3f} °/(s·unit), ωn = {m.wn_rad_s:.1f}")
+    _record_health(
+        db, station, run, True, f"calibrated: k = {m.k:.3f} °/(s·unit), ωn = {m.wn_rad_s:.1f}"
+    )
 
 
 def _health_checked(db: Session, station: Station, run: Run, u: np.ndarray, y: np.ndarray) -> None:
     row = baseline(db, station_id=station.id)
     if row is None:
-        _record_health(station, False, f"{HEALTH_FAULT}no baseline to compare with")
+        _record_health(db, station, run, False, f"{HEALTH_FAULT}no baseline to compare with")
         return
     verdict = health.judge(
         baseline=model_of(row), u=u, y_deg=y, ts_ms=run.ts_ms, tolerance=_tolerance(run)
     )
-    _record_health(station, verdict.ok, verdict.detail)
+    _record_health(db, station, run, verdict.ok, verdict.detail)
     if not verdict.ok and (station.fault_reason is None or auto_cleared(station.fault_reason)):
         station.fault_reason = verdict.detail[:500]
     elif verdict.ok and auto_cleared(station.fault_reason):

@@ -71,3 +71,25 @@ class StationCalibration(Base):
     deadzone: Mapped[float] = mapped_column(Float)
     residual_rms_deg: Mapped[float] = mapped_column(Float)
     fitted_at: Mapped[datetime] = mapped_column(UtcDateTime, default=utcnow)
+
+
+class StationCheck(Base):
+    """One verdict on a station: a health check's, or a calibration's (passed or failed).
+
+    The station's ``last_health_*`` columns hold the newest; these rows are the history.
+    ``purpose`` is the run's (``health`` or ``calibration``); ``run_id`` the run judged.
+    """
+
+    __tablename__ = "station_checks"
+
+    id: Mapped[int] = mapped_column(primary_key=True)
+    station_id: Mapped[int] = mapped_column(
+        ForeignKey("stations.id", ondelete="CASCADE"), index=True
+    )
+    run_id: Mapped[int | None] = mapped_column(
+        ForeignKey("runs.id", ondelete="SET NULL"), nullable=True
+    )
+    purpose: Mapped[str] = mapped_column(String(16))
+    ok: Mapped[bool] = mapped_column(Boolean)
+    detail: Mapped[str] = mapped_column(String(500))
+    checked_at: Mapped[datetime] = mapped_column(UtcDateTime, default=utcnow)

@@ -11,17 +11,20 @@ from starlette.concurrency import run_in_threadpool
 
 from app.core.deps import CurrentUser, SessionDep, SettingsDep, StaffUser
 from app.core.errors import Conflict
-from app.core.inputs import Id
+from app.core.inputs import Id, Limit, Offset
 from app.core.openapi_errors import errors
 from app.realtime.control import OFFLINE
 from app.realtime.control import Request as ControlRequest
 from app.runs import cancel
 from app.runs.models import Run, RunPurpose
 from app.services import services_of
-from app.stations import calibration, service
+from app.stations import calibration, feed, history, service
 from app.stations.models import Station
 from app.stations.schemas import (
+    BaselineRead,
+    CalibrationFit,
     CalibrationQueued,
+    CheckRead,
     StationAborted,
     StationCreate,
     StationCreated,
@@ -39,12 +42,9 @@ NO_REPLY: dict[int | str, dict[str, Any]] = {
 
 @router.get("", response_model=list[StationRead])
 def read_stations(db: SessionDep, settings: SettingsDep, _user: CurrentUser) -> list[StationRead]:
-    """Every station with its derived status, baseline and last health check."""
-    timeout, baselines = settings.agent_timeout_s, calibration.baselines(db)
-    return [
-        service.to_read_with_health(s, baseline=baselines.get(s.id), timeout_s=timeout)
-        for s in service.list_stations(db)
-    ]
+    """Every station with its derived status, baseline and last health check (the same list
+    ``/ws/stations`` pushes on every change)."""
+    return feed.read_all(db, timeout_s=settings.agent_timeout_s)
 
 
 @router.get("/{station_id}", response_model=StationDetail)
@@ -58,6 +58,40 @@ def read_station(
     return StationDetail(
         **read.model_dump(), calibrations=[service.baseline_read(c) for c in history]
     )
+
+
+@router.get("/{station_id}/calibrations", response_model=list[BaselineRead], responses=errors(404))
+def read_station_calibrations(
+    station_id: Id, db: SessionDep, _user: CurrentUser, limit: Limit = 20, offset: Offset = 0
+) -> list[BaselineRead]:
+    """The station's calibrations, newest first, ``limit`` after skipping ``offset``."""
+    service.get(db, station_id=station_id)
+    rows = history.calibrations(db, station_id=station_id, limit=limit, offset=offset)
+    return [service.baseline_read(row) for row in rows]
+
+
+@router.get(
+    "/{station_id}/calibrations/{calibration_id}/fit",
+    response_model=CalibrationFit,
+    responses=errors(403, 404),
+)
+def read_calibration_fit(
+    station_id: Id, calibration_id: Id, db: SessionDep, _staff: StaffUser
+) -> CalibrationFit:
+    """The calibration's pulse run (input and measured angle) with the fitted response
+    (instructors)."""
+    row = history.calibration_row(db, station_id=station_id, calibration_id=calibration_id)
+    return history.fit_curve(db, row=row)
+
+
+@router.get("/{station_id}/checks", response_model=list[CheckRead], responses=errors(403, 404))
+def read_station_checks(
+    station_id: Id, db: SessionDep, _staff: StaffUser, limit: Limit = 20, offset: Offset = 0
+) -> list[CheckRead]:
+    """The station's health-check and calibration verdicts, newest first (instructors)."""
+    service.get(db, station_id=station_id)
+    rows = history.checks(db, station_id=station_id, limit=limit, offset=offset)
+    return [CheckRead.model_validate(row, from_attributes=True) for row in rows]
 
 
 @router.post(

@@ -114,3 +114,31 @@ class StationAborted(BaseModel):
 
     run_id: int
     status: RunStatus
+
+
+class CheckRead(BaseModel):
+    """One verdict of the station's history: a health check's or a calibration's.
+
+    ``purpose`` is ``health`` or ``calibration``; ``detail`` names the figures or the fault.
+    """
+
+    id: int
+    run_id: int | None
+    purpose: str
+    ok: bool
+    detail: str
+    checked_at: datetime
+
+
+class CalibrationFit(BaseModel):
+    """A calibration's pulse run and its fitted model's response, sample by sample (thinned
+    to ≤ 500 points): ``t_s`` [s], ``u`` [power units], ``measured_deg`` and ``fitted_deg``
+    [deg]; ``residual_rms_deg`` [deg] as the fit found it."""
+
+    calibration_id: int
+    run_id: int
+    residual_rms_deg: float
+    t_s: list[float]
+    u: list[float]
+    measured_deg: list[float]
+    fitted_deg: list[float]

@@ -2,9 +2,12 @@
 
 from __future__ import annotations
 
+from typing import Any
+
 import pytest
 from fastapi import FastAPI
 from fastapi.testclient import TestClient
+from starlette.testclient import WebSocketTestSession
 
 from app.realtime import agent_db
 from app.realtime.agent_messages import DeviceHello
@@ -132,3 +135,35 @@ def test_abort_needs_a_current_run(client: TestClient, lab: Lab) -> None:
     reply = client.post(f"/api/v1/stations/{lab.station_ids['S01']}/abort", headers=teacher)
     assert reply.status_code == 409
     assert reply.json()["detail"] == "station S01 has no current run"
+
+
+def _stations_pushed(ws: WebSocketTestSession) -> dict[str, dict[str, Any]]:
+    """The next ``/ws/stations`` message's stations, by name."""
+    message = ws.receive_json()
+    assert message["type"] == "stations.changed"
+    return {s["name"]: s for s in message["stations"]}
+
+
+def test_the_stations_socket_pushes_each_change_with_the_list(
+    client: TestClient, app: FastAPI, lab: Lab
+) -> None:
+    """A ``/ws/stations`` viewer gets every station's status on connecting, then the new list
+    when one goes into maintenance and when it comes back: no GET needed."""
+    teacher = api_token(client, "instructor", "instructor")
+    alice = api_token(client, "alice", "pw-alice")
+    s01 = lab.station_ids["S01"]
+    _online(app, s01)
+    token = alice["Authorization"].split()[1]
+    with client.websocket_connect(f"/ws/stations?token={token}") as ws:
+        first = _stations_pushed(ws)
+        assert (first["S01"]["status"], first["S02"]["status"]) == ("idle", "offline")
+        assert first == {s["name"]: s for s in client.get("/api/v1/stations", headers=alice).json()}
+        body = {"reason": "gearbox noisy"}
+        client.post(f"/api/v1/stations/{s01}/maintenance", json=body, headers=teacher)
+        taken = _stations_pushed(ws)
+        assert (taken["S01"]["status"], taken["S01"]["status_reason"]) == (
+            "maintenance",
+            "gearbox noisy",
+        )
+        client.post(f"/api/v1/stations/{s01}/return", headers=teacher)
+        assert _stations_pushed(ws)["S01"]["status"] == "idle"
