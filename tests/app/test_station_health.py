@@ -259,3 +259,58 @@ def test_a_station_lost_mid_run_returns_to_service_after_a_passing_check(
     assert back["health"]["ok"] is True and back["fault_reason"] is None
     checks = _get(server, teacher, f"/runs?purpose=health&station_id={s01}")
     assert [r["status"] for r in checks] == ["completed"]
+
+
+def test_the_history_lists_every_verdict_newest_first_and_plots_the_fit(
+    station: tuple[LiveServer, Lab], motor: SimDevice
+) -> None:
+    """Calibration, a passing and a failing check: the history names each verdict, newest
+    first and paged; the fit endpoint gives the run against the fitted model's response."""
+    server, lab = station
+    teacher = bearer(server.base_url, "instructor", "instructor")
+    s01 = lab.station_ids["S01"]
+    calibrated = _calibrate(server, teacher, s01)
+    passed = _post(server, teacher, f"/stations/{s01}/health-check").json()["run_id"]
+    wait_for_run(server.base_url, teacher, passed, {"completed"}, 30)
+    motor.plant.set_fault(Fault.UNPLUGGED)
+    failed = _post(server, teacher, f"/stations/{s01}/health-check").json()["run_id"]
+    wait_for_run(server.base_url, teacher, failed, {"completed"}, 30)
+    motor.plant.set_fault(Fault.NONE)
+    checks = _get(server, teacher, f"/stations/{s01}/checks")
+    assert [(c["run_id"], c["purpose"], c["ok"]) for c in checks[:3]] == [
+        (failed, "health", False),
+        (passed, "health", True),
+        (calibrated["id"], "calibration", True),
+    ]
+    assert checks[0]["detail"].startswith("health check: no motion")
+    assert checks[2]["detail"].startswith("calibrated: k = 8.")
+    assert _get(server, teacher, f"/stations/{s01}/checks?limit=1&offset=1") == [checks[1]]
+    [calibration] = _get(server, teacher, f"/stations/{s01}/calibrations")
+    assert calibration["run_id"] == calibrated["id"]
+    fit = _get(server, teacher, f"/stations/{s01}/calibrations/{calibration['id']}/fit")
+    assert (fit["run_id"], len(fit["t_s"])) == (calibrated["id"], 500)
+    assert max(fit["u"]) == 20.0 and fit["t_s"][-1] > 9.9
+    misfit = [m - f for m, f in zip(fit["measured_deg"], fit["fitted_deg"], strict=True)]
+    rms = (sum(d * d for d in misfit) / len(misfit)) ** 0.5
+    assert rms == pytest.approx(calibration["residual_rms_deg"], abs=0.5)
+    assert max(fit["measured_deg"]) - min(fit["measured_deg"]) > 100
+
+
+def test_the_history_is_for_staff_and_names_a_missing_calibration(
+    station: tuple[LiveServer, Lab],
+) -> None:
+    """Students get 403 for the verdicts and the fit; a calibration of no station is 404."""
+    server, lab = station
+    teacher = bearer(server.base_url, "instructor", "instructor")
+    alice = bearer(server.base_url, "alice", "pw-alice")
+    s01 = lab.station_ids["S01"]
+    base = f"{server.base_url}/api/v1/stations/{s01}"
+    assert httpx.get(f"{base}/checks", headers=alice).status_code == 403
+    assert httpx.get(f"{base}/calibrations/1/fit", headers=alice).status_code == 403
+    missing = httpx.get(f"{base}/calibrations/4242/fit", headers=teacher)
+    assert missing.status_code == 404
+    assert "no calibration 4242" in missing.json()["detail"]
+    assert (
+        httpx.get(f"{server.base_url}/api/v1/stations/4242/checks", headers=teacher).status_code
+        == 404
+    )
