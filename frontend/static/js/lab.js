@@ -8,7 +8,7 @@ import { LivePlot } from "./live-plot.js";
 import { exportButtons } from "./plot-export.js";
 import { RunStream } from "./run-stream.js";
 import { queueDetail, queueFields } from "./run-watch.js";
-import { loadStations as fillStations, runPlace, twinChoice } from "./stations.js";
+import { keepStationsFresh, loadStations as fillStations, runPlace, twinChoice } from "./stations.js";
 import { lastFinite, Wheel } from "./wheel.js";
 
 const FINISHED = new Set(["completed", "failed", "cancelled", "interrupted"]);
@@ -89,8 +89,12 @@ async function loadStations() {
   try {
     found = await fillStations(select);
   } catch {
-    return; // keep the last list; the next refresh will try again
+    return; // keep the last list; the next push will bring it
   }
+  useStations(found);
+}
+
+function useStations(found) {
   stations.clear();
   for (const [id, s] of found) stations.set(id, s);
   twin.update(stations);
@@ -372,7 +376,7 @@ async function main() {
     const active = runs.find((run) => !FINISHED.has(run.status));
     if (active) watch(active);
   }
-  setInterval(loadStations, 5000);
+  keepStationsFresh(select, 5000, useStations);
 }
 
 main();

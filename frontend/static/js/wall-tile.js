@@ -1,9 +1,11 @@
 // One station tile of the lab wall: name, status, battery, team and run, a small uPlot of the
-// last 20 s of angle and reference, time left, the station's own queue. Samples go into
+// last 20 s of angle and reference, time left, the station's own queue, and the instructor's
+// actions on the station behind an "Actions" disclosure. Samples go into
 // fixed-capacity Float64Arrays (slid with copyWithin, passed to uPlot as subarray views); the
 // wall's single animation loop calls draw() on dirty tiles at most 10 times a second.
 
 import uPlot from "uplot";
+import { StationActions } from "./station-actions.js";
 
 export const WINDOW_S = 20;
 const CAPACITY = 2 * WINDOW_S * 20; // two windows of the server's 20 samples/s
@@ -55,7 +57,12 @@ export class Tile {
     track.append(this.bar);
     this.queue = el("span", "tile-queue");
     foot.append(this.left, track, this.queue);
-    this.root.append(head, this.run, this.plotEl, foot);
+    this.menu = el("details", "tile-menu");
+    const summary = el("summary", "", "Actions");
+    summary.setAttribute("aria-label", `Actions on ${station.name}`);
+    this.actions = new StationActions(station);
+    this.menu.append(summary, this.actions.root);
+    this.root.append(head, this.run, this.plotEl, foot, this.menu);
     this.t = new Float64Array(CAPACITY);
     this.y = new Float64Array(CAPACITY);
     this.r = new Float64Array(CAPACITY);
@@ -123,7 +130,7 @@ export class Tile {
     this.run.className = "tile-run";
     if (run && run.id !== this.runId) this.startRun(run);
     if (run) {
-      const who = run.team ? `Team ${run.team}` : "staff";
+      const who = run.team ?? "staff"; // a team's name as it was given ("Team 1", "Red")
       this.run.textContent = `${who} · #${run.id}${run.label ? ` ${run.label}` : ""}`;
       this.run.title = this.run.textContent;
     } else if (station.status_reason) {
@@ -133,6 +140,7 @@ export class Tile {
       this.run.textContent = this.runId ? `last run #${this.runId}` : "";
     }
     this.queue.textContent = station.queued ? `${station.queued} queued` : "";
+    this.actions.update(station);
     this.tick(clock);
   }
 
