@@ -61,6 +61,7 @@ export class StationActions {
 
   /** The station's new state: which actions apply now. */
   update(station) {
+    this.raw = station;
     this.station = actionView(station);
     const { status, runId } = this.station;
     this.buttons.maintenance.hidden = status === "maintenance";
@@ -84,7 +85,7 @@ export class StationActions {
       this.say(`${b.textContent.replace("…", "")}: ${err.message}`, true);
     } finally {
       b.disabled = false;
-      this.update(this.station);
+      this.update(this.raw);
     }
   }
 
