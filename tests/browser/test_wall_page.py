@@ -111,3 +111,35 @@ def test_the_wall_header_shows_the_session_on_now(page: Page, sqlite_url: str) -
         expect(line).to_contain_text("min left · ran 0/2 · handed in 0/2 · 0 queued")
         expect(line.locator(".wall-team")).to_have_text(["A@S01", "B@S02"])
         expect(page.locator("#wall-progress")).to_be_hidden()
+
+
+def test_a_tile_names_the_team_and_acts_on_its_station(page: Page, live_server: LiveServer) -> None:
+    """A run of the team called "Team 1" reads "Team 1 · #…" on its tile (not "Team Team 1");
+    the tile's actions take S13 out of service with a reason and back."""
+    student = bearer(live_server.base_url, "student1", "student")
+    headers = bearer(live_server.base_url, "instructor", "instructor")
+    stations = httpx.get(f"{live_server.base_url}/api/v1/stations", headers=headers).json()
+    s13 = next(s["id"] for s in stations if s["name"] == "S13")
+    log_in(page, "instructor", "instructor", then="/lab/wall")
+    tile = page.locator('#tiles .tile:has(.tile-name:text-is("S13"))')
+    expect(tile).to_have_attribute("data-status", "idle")
+    created = httpx.post(
+        f"{live_server.base_url}/api/v1/runs",
+        json={**RUN, "station_id": s13, "label": "team check"},
+        headers=student,
+    )
+    assert created.status_code == 201, created.text
+    run_id = created.json()["id"]
+    expect(tile.locator(".tile-run")).to_have_text(f"Team 1 · #{run_id} team check", timeout=60_000)
+    expect(tile).to_have_attribute("data-status", "idle", timeout=60_000)
+    try:
+        tile.get_by_text("Actions").click()
+        tile.get_by_role("button", name="Maintenance…").click()
+        page.get_by_label("Reason (shown with the station)").fill("cable check")
+        page.locator("#maintenance-submit").click()
+        expect(tile).to_have_attribute("data-status", "maintenance")
+        expect(tile.locator(".tile-run")).to_have_text("cable check")
+        tile.get_by_role("button", name="Return to service").click()
+        expect(tile).to_have_attribute("data-status", "idle")
+    finally:
+        httpx.post(f"{live_server.base_url}/api/v1/stations/{s13}/return", headers=headers)
