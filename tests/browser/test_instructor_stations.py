@@ -35,7 +35,7 @@ def _station_ids(server: LiveServer) -> dict[str, int]:
 
 
 def _row(page: Page, name: str) -> Locator:
-    return page.locator(f'#stations tbody tr:has(th:text-is("{name}"))')
+    return page.locator(f'#stations tbody tr[data-name="{name}"]')
 
 
 def _open_stations(page: Page) -> None:

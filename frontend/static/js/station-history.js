@@ -49,6 +49,10 @@ function build() {
     view.chart = null;
   });
   more.addEventListener("click", () => loadChecks(view.offset));
+  new ResizeObserver(() => {
+    const width = plotWidth(plot);
+    if (view.chart && Math.abs(view.chart.width - width) > 1) view.chart.setSize({ width, height: 240 });
+  }).observe(plot);
   return { dialog, title, plot, plotNote, calibrations, checks, more, error, chart: null, station: null, offset: 0 };
 }
 
@@ -112,13 +116,16 @@ async function loadChecks(offset) {
   view.more.hidden = rows.length < PAGE;
 }
 
+function plotWidth(plot) {
+  return Math.max(Math.min(plot.clientWidth || 640, 900), 240);
+}
+
 async function plotFit(c) {
   view.plotNote.textContent = "Loading the fit…";
   const fit = await api(`/api/v1/stations/${view.station.id}/calibrations/${c.id}/fit`);
   if (view.chart) view.chart.destroy();
-  const width = Math.max(Math.min(view.plot.clientWidth || 640, 900), 280);
   view.chart = new uPlot({
-    width,
+    width: plotWidth(view.plot),
     height: 240,
     scales: { x: { time: false }, u: { range: [0, Math.max(...fit.u, 1) * 1.6] } },
     series: [

@@ -23,23 +23,44 @@ function kindText(s) {
   return s.kind === "sim" ? "simulated" : `${s.kind}${s.simulated ? " (simulated)" : ""}`;
 }
 
+const COLUMNS = [
+  ["name", "Name"],
+  ["status", "Status"],
+  ["battery", "Battery [mV]"],
+  ["run", "Current run"],
+  ["seen", "Last seen"],
+  ["baseline", "Baseline"],
+  ["health", "Health check"],
+  ["actions", "Actions"],
+];
+
 export class StationRow {
   constructor(station, { onChanged }) {
     this.tr = document.createElement("tr");
     this.tr.dataset.stationId = String(station.id);
+    this.tr.dataset.name = station.name;
     this.cells = {};
-    for (const name of ["name", "kind", "status", "battery", "run", "seen", "baseline", "health", "actions"]) {
+    for (const [name, label] of COLUMNS) {
       const td = document.createElement(name === "name" ? "th" : "td");
       if (name === "name") td.scope = "row";
       td.className = `col-${name}`;
+      td.dataset.label = label; // the heading shown beside the value on a narrow screen
       this.cells[name] = td;
       this.tr.append(td);
     }
     this.cells.battery.classList.add("num");
+    const named = document.createElement("span");
+    this.name = document.createElement("span");
+    this.kind = document.createElement("span");
+    this.kind.className = "station-kind";
+    named.append(this.name, this.kind);
+    this.cells.name.append(named);
+    const state = document.createElement("span");
     this.badge = document.createElement("span");
     this.reason = document.createElement("span");
     this.reason.className = "status-reason";
-    this.cells.status.append(this.badge, this.reason);
+    state.append(this.badge, this.reason);
+    this.cells.status.append(state);
     this.seen = document.createElement("time");
     this.cells.seen.append(this.seen);
     this.health = document.createElement("span");
@@ -52,14 +73,19 @@ export class StationRow {
   update(s) {
     this.station = s;
     this.tr.dataset.status = s.status;
-    this.cells.name.textContent = s.name;
-    this.cells.kind.textContent = kindText(s);
+    this.name.textContent = s.name;
+    this.kind.textContent = kindText(s);
     this.badge.className = `status status-${s.status}`;
     this.badge.textContent = s.status;
     this.reason.textContent = s.status_reason ? ` ${s.status_reason}` : "";
     this.cells.battery.textContent = s.battery_mv == null ? "–" : String(s.battery_mv);
     this.cells.run.textContent = s.current_run_id == null ? "–" : `#${s.current_run_id}`;
     this.cells.baseline.textContent = baselineText(s.baseline);
+    // nothing to say: left out of a narrow screen's card
+    this.cells.battery.dataset.empty = String(s.battery_mv == null);
+    this.cells.run.dataset.empty = String(s.current_run_id == null);
+    this.cells.seen.dataset.empty = String(s.status !== "offline");
+    this.cells.health.dataset.empty = String(!s.health || s.health.ok == null);
     this.tick();
     this.actions.update(s);
   }
