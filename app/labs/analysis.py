@@ -1,9 +1,13 @@
 """Loop analysis shared by Labs 2 and 3: stability, margins, root locus and Bode data.
 
-Margins are those of a loop transfer function L with negative unity feedback. For discrete
-loops ``stability_margins`` is called with ``method='poly'``: the default silently falls back
-to a frequency grid and reports a phase margin of inf. Crossings at ω ≈ 0 where |L| is infinite
-(the integrator of the motor) are not margins and are dropped (``epsw``).
+Margins are those of a loop L with negative unity feedback, read off its frequency response
+(:mod:`app.labs.frequency`: a state-space evaluation on a dense grid, each crossing refined),
+never from polynomial roots, which fail when discrete poles crowd near z = 1 (Ts = 1 ms). They
+describe a stable closed loop only: for an unstable one every margin is NaN and
+``Margins.stable`` is False. The gain margin is the factor by which the gain may *grow* before
+the loop goes unstable; a loop that also goes unstable when its gain shrinks (a PI loop with a
+small kp) has that factor in ``lower_gain_margin``. The phase margin is the one of the gain
+crossover nearest to instability (the smallest |PM|).
 """
 
 from __future__ import annotations
@@ -14,22 +18,27 @@ from dataclasses import dataclass
 import control
 import numpy as np
 
+from app.labs.frequency import LoopSystem, gain_crossovers, grid, phase_crossovers
 from app.labs.validate import ComplexArray, FloatArray
 
-STATIC_OMEGA = 1e-6  # rad/s; crossings below are the integrator's, not margins
 BODE_POINTS = 400
 MARGINAL = 1e-9
 
 
 @dataclass(frozen=True)
 class Margins:
-    """Gain margin (a ratio; inf if the phase never crosses −180°) at ``gm_omega_rad_s``, phase
-    margin [deg] at ``pm_omega_rad_s`` (inf if |L| never crosses 1); NaN frequencies if none."""
+    """Gain margin (a ratio > 1; inf if no phase crossover limits it) at ``gm_omega_rad_s``,
+    phase margin [deg] at ``pm_omega_rad_s`` (inf if |L| never crosses 1); NaN frequencies if
+    none. ``lower_gain_margin`` (< 1, NaN if none): the loop is also unstable below that factor.
+    An unstable closed loop (``stable`` False) has no margins: everything NaN."""
 
     gain_margin: float
     gm_omega_rad_s: float
     phase_margin_deg: float
     pm_omega_rad_s: float
+    stable: bool = True
+    lower_gain_margin: float = math.nan
+    lower_gm_omega_rad_s: float = math.nan
 
     @property
     def gain_margin_db(self) -> float:
@@ -75,11 +84,47 @@ def is_stable(poles: ComplexArray, discrete: bool) -> bool:
     return stability_measure(poles, discrete) < -MARGINAL * scale
 
 
-def margins(loop: control.LTI) -> Margins:
-    """Gain and phase margins of the SISO loop ``loop`` (continuous or discrete)."""
-    method = "poly" if is_discrete(loop) else "best"
-    gm, pm, _sm, wg, wp, _ws = control.stability_margins(loop, method=method, epsw=STATIC_OMEGA)
-    return Margins(float(gm), float(wg), float(pm), float(wp))
+UNSTABLE = Margins(math.nan, math.nan, math.nan, math.nan, stable=False)
+
+
+def margins(loop: control.LTI, *, stable: bool | None = None) -> Margins:
+    """Gain and phase margins of the SISO ``loop`` (continuous or discrete), or
+    :data:`UNSTABLE` when its closed loop is not stable (``stable``: the caller's verdict, else
+    the closed-loop poles of the loop's own realization decide). Raises ``ValueError`` for an
+    ill-posed loop (1 + L(∞) = 0)."""
+    system = LoopSystem.of(loop)
+    if stable is None:
+        stable = is_stable(system.closed_loop_poles(), bool(system.dt))
+    if not stable:
+        return UNSTABLE
+    omega = grid(system)
+    values = system.response(omega)
+    upper, lower = _gain_margins(system, phase_crossovers(system, omega, values))
+    pm, pm_omega = _phase_margin(system, gain_crossovers(system, omega, values))
+    return Margins(*upper, pm, pm_omega, True, *lower)
+
+
+def _gain_margins(
+    system: LoopSystem, crossings: list[float]
+) -> tuple[tuple[float, float], tuple[float, float]]:
+    """((GM, ω) above 1, (GM, ω) below 1) nearest to 1 among the phase crossovers."""
+    factors = [(1.0 / abs(system.at(w)), w) for w in crossings]
+    above = [f for f in factors if f[0] > 1.0]
+    below = [f for f in factors if 0.0 < f[0] < 1.0]
+    upper = min(above) if above else (math.inf, math.nan)
+    lower = max(below) if below else (math.nan, math.nan)
+    return upper, lower
+
+
+def _phase_margin(system: LoopSystem, crossings: list[float]) -> tuple[float, float]:
+    """(PM [deg], ω) of the gain crossover with the smallest |PM|; (inf, NaN) if none."""
+    found = []
+    for w in crossings:
+        pm = 180.0 + math.degrees(np.angle(system.at(w)))
+        found.append(((pm + 180.0) % 360.0 - 180.0, w))
+    if not found:
+        return math.inf, math.nan
+    return min(found, key=lambda f: abs(f[0]))
 
 
 def root_locus(loop: control.LTI, gains: FloatArray | None = None) -> RootLocus:

@@ -169,7 +169,8 @@ def _response(
 
 def _continuous(model: PlantModel, gains: PidGains, body: PidDesignIn) -> ContinuousOut:
     facts, _ = _stability(model, gains, None, "zoh")
-    found, _notes = wire.guarded_margins(lambda: margins(loop_tf(model, gains)))
+    loop = loop_tf(model, gains)
+    found, _notes = wire.guarded_margins(lambda: margins(loop, stable=facts.stable))
     prediction = _continuous_response(model, gains, body)
     return ContinuousOut(**facts.model_dump(), **found.model_dump(), prediction=prediction)
 
@@ -206,7 +207,7 @@ def design_pid(db: Session, *, user: User, body: PidDesignIn, settings: Settings
         gains = body.gains()
     facts, advice = _stability(model, gains, ts_ms, method)
     loop = loop_tf(model, gains, ts_ms, method)
-    found, notes = wire.guarded_margins(lambda: margins(loop))
+    found, notes = wire.guarded_margins(lambda: margins(loop, stable=facts.stable))
     prediction, predict_advice = _response(plant, gains, body)
     compared = [_compare(plant, body, i) for i in range(len(body.compare))]
     continuous = None

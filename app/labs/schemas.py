@@ -63,8 +63,10 @@ class PredictionOut(BaseModel):
 
 
 class MarginsOut(BaseModel):
-    """Gain margin (a ratio, and in dB) and phase margin [deg] with their crossover
-    frequencies [rad/s]; ``null`` when infinite or absent (a warning says which)."""
+    """Gain margin (the factor by which the loop gain may grow, and in dB) and phase margin
+    [deg] with their crossover frequencies [rad/s], from the loop's frequency response;
+    ``null`` when infinite or absent, and all ``null`` when the closed loop is unstable
+    (margins describe a stable loop): a warning says which."""
 
     gain_margin: float | None
     gain_margin_db: float | None
@@ -198,8 +200,10 @@ class StateSpaceDesignOut(MarginsOut):
     """A Lab 3 design. ``H`` is the output matrix of the design's model (b when discrete,
     [0, 0, kωn²] when continuous); ``F``, ``G``, ``H_continuous`` are always the paper's
     control-canonical realization. Discrete-only fields are null for eq. 4 and vice versa.
-    Margins: at the measurement with the compiled controller (discrete), at the plant input
-    with the full state fed back (continuous)."""
+    Margins: of the loop cut at the measurement y with the estimator in it, in both: the
+    compiled controller (discrete), the continuous estimator of the same poles (continuous;
+    without an estimator the state is measured and its feedback stays closed). Step figures:
+    the linear loop's unit step (discrete: at the samples); null when the loop is unstable."""
 
     plant: PlantOut
     ts_ms: int | None
@@ -233,7 +237,9 @@ class StateSpaceDesignOut(MarginsOut):
     pole_plane: Literal["s", "z"]
     stable: bool
     verdict: str
-    overshoot_pct: float | None = Field(description="step overshoot of eq. 4's loop [%]")
+    overshoot_pct: float | None = Field(description="step overshoot of the linear loop [%]")
+    rise_s: float | None = Field(description="10–90 % rise time of the linear loop's step [s]")
+    settling_s: float | None = Field(description="1 % settling time of the linear step [s]")
     controller: dict[str, Any] | None
     prediction: PredictionOut
     warnings: list[WarningOut]

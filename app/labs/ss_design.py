@@ -1,4 +1,10 @@
-"""``POST /api/v1/designs/state-space``: a Lab 3 design (eq. 6, or eq. 4 when continuous)."""
+"""``POST /api/v1/designs/state-space``: a Lab 3 design (eq. 6, or eq. 4 when continuous).
+
+Margins are those of the loop cut at the measurement y with the estimator in it, in both: the
+compiled controller with the zoh plant (discrete), the continuous estimator with the same
+γ-times-faster poles with the plant (continuous). The step figures (overshoot, rise, settling)
+are those of the linear loop's unit step: no rounding, saturation or quantization.
+"""
 
 from __future__ import annotations
 
@@ -11,14 +17,17 @@ from sqlalchemy.orm import Session
 from app.core.settings import Settings
 from app.labs import controllers, service, team_models, wire
 from app.labs.analysis import is_stable, margins
-from app.labs.compile import loop_margins, measurement_loop
+from app.labs.compile import measurement_loop
 from app.labs.continuous import respond
 from app.labs.controllers import api_fields
 from app.labs.errors import LabWarning
+from app.labs.plant import DiscretePlant
 from app.labs.schemas import StateSpaceDesignIn, StateSpaceDesignOut
-from app.labs.statespace import PoleSpec, acker, design_continuous, step_overshoot_pct
+from app.labs.statespace import PoleSpec, acker, continuous_measurement_loop, design_continuous
+from app.labs.step_figures import StepFigures, continuous_step_figures, discrete_step_figures
 from app.labs.team_models import ResolvedPlant
 from app.users.models import User
+from hardware.control.spec import LtiController
 
 
 def _verdict(stable: bool, discrete: bool) -> str:
@@ -31,6 +40,37 @@ def _verdict(stable: bool, discrete: bool) -> str:
         + ("on or outside the unit circle" if discrete else "on or right of the imaginary axis")
         + ". The prediction shows it; on a station the run's limits contain it."
     )
+
+
+def _figures(found: StepFigures | None) -> dict[str, float | None]:
+    """The step figures as response fields (all null when there are none)."""
+    if found is None:
+        return {"overshoot_pct": None, "rise_s": None, "settling_s": None}
+    return {
+        "overshoot_pct": wire.num(found.overshoot_pct),
+        "rise_s": wire.num(found.rise_s),
+        "settling_s": wire.num(found.settling_s),
+    }
+
+
+def linear_closed_loop(
+    controller: LtiController, plant: DiscretePlant
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(A, B, C) of r → y for ``controller`` on the zoh ``plant``, without rounding or
+    saturation: state [x; x_c], u = C_c·x_c + D_r·r + D_y·y, x_c⁺ = A_c·x_c + B_r·r + B_y·y
+    + E·u, y = H·x."""
+    phi, gamma, h = plant.Phi, plant.Gamma, plant.H
+    a_c, b_c, c_c, d_c, e_c = controller.A, controller.B, controller.C, controller.D, controller.E
+    n, m = phi.shape[0], a_c.shape[0]
+    d_r, d_y = d_c[:, :1], d_c[:, 1:]
+    a = np.zeros((n + m, n + m))
+    a[:n, :n] = phi + gamma @ d_y @ h
+    a[:n, n:] = gamma @ c_c
+    a[n:, :n] = (b_c[:, 1:] + e_c @ d_y) @ h
+    a[n:, n:] = a_c + e_c @ c_c
+    b = np.vstack([gamma @ d_r, b_c[:, :1] + e_c @ d_r])
+    c = np.hstack([h, np.zeros((1, m))])
+    return a, b, c
 
 
 def _common(plant: ResolvedPlant, body: StateSpaceDesignIn) -> dict[str, Any]:
@@ -53,9 +93,11 @@ def _discrete(plant: ResolvedPlant, body: StateSpaceDesignIn, ts_ms: int) -> Sta
     design, estimator, controller = found.design, found.estimator, found.controller
     dp = design.plant
     loop = measurement_loop(controller, dp)
-    poles = np.asarray(control.feedback(loop, 1).poles(), dtype=np.complex128)
-    margins_found, notes = wire.guarded_margins(lambda: loop_margins(controller, dp))
+    closed = linear_closed_loop(controller, dp)
+    poles = np.asarray(np.linalg.eigvals(closed[0]), dtype=np.complex128)
     stable = is_stable(poles, True)
+    margins_found, notes = wire.guarded_margins(lambda: margins(loop, stable=stable))
+    figures = discrete_step_figures(*closed, 0.0, dp.ts_s) if stable else None
     spec = service.run_spec(
         ts_ms=ts_ms,
         duration_s=body.duration_s,
@@ -104,7 +146,7 @@ def _discrete(plant: ResolvedPlant, body: StateSpaceDesignIn, ts_ms: int) -> Sta
         pole_plane="z",
         stable=stable,
         verdict=_verdict(stable, True),
-        overshoot_pct=None,
+        **_figures(figures),
         controller=service.controller_out(controller),
         prediction=prediction,
         warnings=wire.warnings_out([*found.warnings, *unstable, *notes, *advice]),
@@ -122,7 +164,6 @@ def _continuous(plant: ResolvedPlant, body: StateSpaceDesignIn) -> StateSpaceDes
     a_cl = f - g @ k_total
     closed = np.asarray(np.linalg.eigvals(a_cl), dtype=np.complex128)
     stable = is_stable(closed, False)
-    margins_found, notes = wire.guarded_margins(lambda: margins(control.ss(f, g, k_total, 0)))
     response = respond(
         control.ss(a_cl, g * design.kp, h, 0),
         control.ss(a_cl, g * design.kp, -k_total, design.kp),
@@ -135,10 +176,10 @@ def _continuous(plant: ResolvedPlant, body: StateSpaceDesignIn) -> StateSpaceDes
     gain = None
     if est_poles is not None:
         with api_fields():
-            gain = wire.matrix(acker(f.T, h.T, est_poles).T, "gamma")
-    overshoot: float | None = design.overshoot_pct
-    if body.output_feedback_only:
-        overshoot = step_overshoot_pct(a_cl, g * design.kp, h) if stable else None
+            gain = acker(f.T, h.T, est_poles).T
+    loop = continuous_measurement_loop(model, k, design.kp, gain)
+    margins_found, notes = wire.guarded_margins(lambda: margins(loop, stable=stable))
+    figures = continuous_step_figures(a_cl, g * design.kp, h) if stable else None
     unstable = [] if stable else [LabWarning("unstable", _verdict(False, False))]
     return StateSpaceDesignOut(
         **_common(plant, body),
@@ -155,7 +196,7 @@ def _continuous(plant: ResolvedPlant, body: StateSpaceDesignIn) -> StateSpaceDes
         K=wire.matrix(k, "p"),
         kp=design.kp,
         k_total=wire.matrix(k_total, "p"),
-        L=gain,
+        L=None if gain is None else wire.matrix(gain, "gamma"),
         Lp=None,
         Lc=None,
         desired_poles_s=wire.pairs(design.poles),
@@ -166,7 +207,7 @@ def _continuous(plant: ResolvedPlant, body: StateSpaceDesignIn) -> StateSpaceDes
         pole_plane="s",
         stable=stable,
         verdict=_verdict(stable, False),
-        overshoot_pct=wire.num(overshoot),
+        **_figures(figures),
         controller=None,
         prediction=wire.continuous_prediction(response),
         warnings=wire.warnings_out([*unstable, *notes]),

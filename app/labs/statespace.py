@@ -16,17 +16,17 @@ kp = (1 + Σβ)/Σb, which is what makes the closed-loop DC gain exactly 1.
 
 from __future__ import annotations
 
+import math
 from collections.abc import Sequence
 from dataclasses import dataclass
 
 import control
 import numpy as np
-import scipy.linalg
-from scipy.optimize import minimize_scalar
 
 from app.labs import validate
 from app.labs.errors import LabInputError
 from app.labs.plant import DiscretePlant, PlantModel
+from app.labs.step_figures import continuous_step_figures
 from app.labs.validate import ComplexArray, FloatArray, polymul
 
 SINGULAR_RCOND = 1e-12
@@ -149,32 +149,29 @@ def design_continuous(model: PlantModel, poles: PoleSpec) -> ContinuousDesign:
     return ContinuousDesign(alpha[1:], k, kp, poles.s_poles(), overshoot)
 
 
-def step_overshoot_pct(a: FloatArray, b: FloatArray, c: FloatArray) -> float:
-    """Step overshoot [%] of the stable continuous (a, b, c) with unit DC gain.
+def continuous_measurement_loop(
+    model: PlantModel, k: FloatArray, kp: float, observer: FloatArray | None
+) -> control.StateSpace:
+    """Eq. 4's loop cut at the measurement y, as the discrete loop is (``measurement_loop`` of
+    :mod:`app.labs.compile`): L(s) = −C_y(s)·G(s), C_y from y to u with r = 0.
 
-    The peak is bracketed on a grid of the slowest time constant and refined with the exact
-    step response y(t) = c·∫e^(aτ)dτ·b (one matrix exponential per evaluation).
+    With an estimator of gain ``observer`` (3×1): x̂' = F·x̂ + G·u + L·(y − H·x̂),
+    u = −K·x̂ − kp·y. Without one (None) the state is measured and its feedback stays closed:
+    L(s) = kp·H·(sI − F + G·K)⁻¹·G.
     """
-    n = a.shape[0]
-    block = np.zeros((n + 1, n + 1))
-    block[:n, :n], block[:n, n:] = a, b
+    f, g, h = model.realization()
+    plant = control.ss(f, g, h, np.zeros((1, 1)))
+    if observer is None:
+        return kp * control.ss(f - g @ k, g, h, np.zeros((1, 1)))
+    controller = control.ss(f - g @ k - observer @ h, observer - g * kp, -k, [[-kp]])
+    return -controller * plant
 
-    def y(t: float) -> float:
-        return float((c @ scipy.linalg.expm(block * t)[:n, n:])[0, 0])
 
-    horizon = 12.0 / float(np.min(np.abs(np.linalg.eigvals(a).real)))
-    grid = np.linspace(0.0, horizon, 401)
-    step, power = scipy.linalg.expm(block * grid[1]), np.eye(n + 1)
-    values = []
-    for _ in grid:
-        values.append(float((c @ power[:n, n:])[0, 0]))
-        power = power @ step
-    i = int(np.argmax(values))
-    lo, hi = grid[max(i - 1, 0)], grid[min(i + 1, len(grid) - 1)]
-    best = minimize_scalar(
-        lambda t: -y(t), bounds=(lo, hi), method="bounded", options={"xatol": 1e-12}
-    )
-    return max(0.0, max(values[i], -float(best.fun)) - 1.0) * 100.0
+def step_overshoot_pct(a: FloatArray, b: FloatArray, c: FloatArray) -> float:
+    """Step overshoot [%] of the stable continuous (a, b, c) relative to its final value, exact
+    (:func:`app.labs.step_figures.continuous_step_figures`); NaN if it is not stable."""
+    figures = continuous_step_figures(a, b, c)
+    return math.nan if figures is None else figures.overshoot_pct
 
 
 def design_discrete(model: PlantModel, poles: PoleSpec, ts_ms: int) -> DiscreteDesign:

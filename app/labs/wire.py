@@ -91,21 +91,43 @@ def guarded_margins(compute: Callable[[], Margins]) -> tuple[MarginsOut, list[La
     try:
         found = compute()
     except (np.linalg.LinAlgError, ValueError, ZeroDivisionError) as err:
-        empty = MarginsOut(
-            gain_margin=None,
-            gain_margin_db=None,
-            gm_omega_rad_s=None,
-            phase_margin_deg=None,
-            pm_omega_rad_s=None,
-        )
-        return empty, [LabWarning("margins_not_computed", f"No margins for this loop: {err}.")]
+        return _no_margins(), [LabWarning("margins_not_computed", f"No margins for this loop: {err}.")]
     return margins_out(found)
 
 
+def _no_margins() -> MarginsOut:
+    return MarginsOut(
+        gain_margin=None,
+        gain_margin_db=None,
+        gm_omega_rad_s=None,
+        phase_margin_deg=None,
+        pm_omega_rad_s=None,
+    )
+
+
+def _lower_gain_margin(margins: Margins) -> list[LabWarning]:
+    """A warning when the loop also goes unstable if its gain shrinks (conditionally stable)."""
+    lower = num(margins.lower_gain_margin)
+    if lower is None:
+        return []
+    message = (
+        f"The loop is conditionally stable: it also becomes unstable if its gain drops by a "
+        f"factor of {1.0 / lower:.3g} (the phase crosses −180° at "
+        f"{margins.lower_gm_omega_rad_s:.4g} rad/s where |L| = {1.0 / lower:.3g})."
+    )
+    return [LabWarning("lower_gain_margin", message)]
+
+
+UNSTABLE_LOOP = "Margins describe a stable loop; this one is unstable: no margins (null)."
+
+
 def margins_out(margins: Margins) -> tuple[MarginsOut, list[LabWarning]]:
-    """The margins with ``None`` for an infinite or absent one, and a warning saying so."""
+    """The margins with ``None`` for an infinite or absent one, and a warning saying so; all
+    ``None`` with the ``margins_unstable_loop`` warning when the closed loop is unstable."""
+    if not margins.stable:
+        return _no_margins(), [LabWarning("margins_unstable_loop", UNSTABLE_LOOP)]
     gm, pm = num(margins.gain_margin), num(margins.phase_margin_deg)
-    notes = []
+    notes = _lower_gain_margin(margins)
     if gm is None:
         notes.append(
             LabWarning(

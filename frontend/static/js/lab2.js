@@ -79,11 +79,13 @@ function critical(value, omega, reason) {
 }
 
 function gainMargin(f) {
+  if (!f.stable) return "none (margins describe a stable loop; this one is unstable)";
   if (f.gain_margin == null) return "infinite (the phase never reaches −180°)";
   return `${num(f.gain_margin)} (${num(f.gain_margin_db, 4)} dB) at ${num(f.gm_omega_rad_s, 4)} rad/s`;
 }
 
 function phaseMargin(f) {
+  if (!f.stable) return "none (margins describe a stable loop; this one is unstable)";
   if (f.phase_margin_deg == null) return "infinite (|L| never crosses 1)";
   return `${num(f.phase_margin_deg, 4)}° at ${num(f.pm_omega_rad_s, 4)} rad/s`;
 }

@@ -77,6 +77,7 @@ function matrices(target, entries) {
 }
 
 function margins(d) {
+  if (!d.stable) return "no margins (margins describe a stable loop; this one is unstable)";
   const gm = d.gain_margin == null ? "infinite" : `${num(d.gain_margin, 4)} (${num(d.gain_margin_db, 3)} dB)`;
   const pm = d.phase_margin_deg == null ? "infinite" : `${num(d.phase_margin_deg, 4)}°`;
   const os = d.overshoot_pct == null ? "" : `, step overshoot ${num(d.overshoot_pct, 3)} %`;
