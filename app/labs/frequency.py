@@ -71,7 +71,7 @@ class LoopSystem:
     def point(self, omega_rad_s: FloatArray) -> ComplexArray:
         """The complex frequency of each ω: e^(jωTs) or jω."""
         w = np.asarray(omega_rad_s, dtype=np.float64)
-        return np.exp(1j * w * self.dt) if self.dt else 1j * w
+        return np.asarray(np.exp(1j * w * self.dt) if self.dt else 1j * w, dtype=np.complex128)
 
     def response(self, omega_rad_s: FloatArray) -> ComplexArray:
         """L at every ω [rad/s] (one linear solve each)."""
@@ -168,9 +168,7 @@ def _negative_real(value: complex) -> bool:
     return value.real < 0.0 and abs(value.imag) < ROOT_TOL * size and size < 1.0 / MIN_FACTOR
 
 
-def _refined(
-    f: Callable[[float], float], omega: FloatArray, values: FloatArray
-) -> list[float]:
+def _refined(f: Callable[[float], float], omega: FloatArray, values: FloatArray) -> list[float]:
     """Roots of ``f`` bracketed by the sign changes of ``values`` (f on ``omega``)."""
     finite = np.isfinite(values)
     signs = np.sign(values)

@@ -67,8 +67,10 @@ def continuous_step_figures(a: FloatArray, b: FloatArray, c: FloatArray) -> Step
         return None
     horizon = min(TIME_CONSTANTS / float(np.min(-poles.real)), MAX_HORIZON_S)
     fastest = float(np.max(np.abs(poles.imag)))
-    n = min(max(MIN_SAMPLES, math.ceil(horizon * fastest / (2 * math.pi) * SAMPLES_PER_PERIOD)),
-            MAX_SAMPLES)
+    n = min(
+        max(MIN_SAMPLES, math.ceil(horizon * fastest / (2 * math.pi) * SAMPLES_PER_PERIOD)),
+        MAX_SAMPLES,
+    )
     h = horizon / (n - 1)
     dim = a.shape[0]
     block = np.zeros((dim + 1, dim + 1))
@@ -138,8 +140,9 @@ def _figures(
     if refine and peak > 1.0:
         i = int(np.argmax(e))
         lo, hi = max(i - 1, 0) * h, min(i + 1, e.size - 1) * h
-        best = minimize_scalar(lambda t: -value(t), bounds=(lo, hi), method="bounded",
-                               options={"xatol": 1e-12})
+        best = minimize_scalar(
+            lambda t: -value(t), bounds=(lo, hi), method="bounded", options={"xatol": 1e-12}
+        )
         peak = max(peak, -float(best.fun))
     rise = _first(e, h, RISE_HIGH, value) - _first(e, h, RISE_LOW, value)
     settling = 0.0

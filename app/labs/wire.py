@@ -91,7 +91,9 @@ def guarded_margins(compute: Callable[[], Margins]) -> tuple[MarginsOut, list[La
     try:
         found = compute()
     except (np.linalg.LinAlgError, ValueError, ZeroDivisionError) as err:
-        return _no_margins(), [LabWarning("margins_not_computed", f"No margins for this loop: {err}.")]
+        return _no_margins(), [
+            LabWarning("margins_not_computed", f"No margins for this loop: {err}.")
+        ]
     return margins_out(found)
 
 

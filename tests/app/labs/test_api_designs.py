@@ -27,6 +27,13 @@ BETA_REF = [-2.0890040073, 1.5155955412, -0.3678794412]
 K_REF = [0.2397950815, -0.3133073426, 0.0735122611]
 KP_REF = 6.477037748
 README = Path(__file__).resolve().parents[3] / "README.md"
+MARGIN_FIELDS = [
+    "gain_margin",
+    "gain_margin_db",
+    "gm_omega_rad_s",
+    "phase_margin_deg",
+    "pm_omega_rad_s",
+]
 
 
 def _post(client: TestClient, path: str, headers: dict[str, str], **body: Any) -> Any:
@@ -134,6 +141,22 @@ def test_unstable_gains_are_predicted_with_the_verdict(labs_api: LabsApi) -> Non
         assert len(design["prediction"]["y_deg"]) == 500
     wild = _post(labs_api.client, PID, labs_api.alice, kp=10.0, ts_ms=10)["prediction"]
     assert max(abs(u) for u in wild["u"]) == 100  # saturated, contained by the limits
+
+
+def test_an_unstable_loop_has_null_margins_and_says_why(labs_api: LabsApi) -> None:
+    """kp = 0.1, ki = 5 is unstable at 10 ms and in continuous time: every margin field is null
+    with "margins describe a stable loop" (not an infinite margin, not 4.5e-8)."""
+    body = {"kp": 0.1, "ki": 5.0, "ts_ms": 10, "compare_continuous": True}
+    design = _post(labs_api.client, PID, labs_api.alice, **body)
+    for facts in (design, design["continuous"]):
+        assert facts["stable"] is False
+        assert [facts[f] for f in MARGIN_FIELDS] == [None] * len(MARGIN_FIELDS)
+    messages = {w["code"]: w["message"] for w in design["warnings"]}
+    assert (
+        "margins describe a stable loop; this one is unstable"
+        in messages["margins_unstable_loop"].lower()
+    )
+    assert "gain_margin_infinite" not in messages and "phase_margin_undefined" not in messages
 
 
 def test_compare_returns_several_ramp_responses(labs_api: LabsApi) -> None:
@@ -268,13 +291,19 @@ def test_estimator_gains_margins_and_aliasing(
     gain_margin: float,
     aliased: bool,
 ) -> None:
-    """Lp for γ = 10 and γ = 0.84; GM 2.97 → 2.30; γ = 10 passes Nyquist (a warning)."""
+    """Lp for γ = 10 and γ = 0.84; GM 2.97 → 2.30; γ = 10 passes Nyquist (a warning); the
+    linear step's figures are the design's whatever γ (12.14 %, separation)."""
     design = _post(
         labs_api.client, SS, labs_api.alice, gamma=gamma, estimator="prediction", **PAPER_POLES
     )
     assert_allclose(np.ravel(design["L"]), lp, rtol=1e-7)
     assert_allclose(np.ravel(design["Lp"]), lp, rtol=1e-7)
     assert_allclose(design["gain_margin"], gain_margin, atol=5e-3)
+    assert_allclose(
+        [design["overshoot_pct"], design["rise_s"], design["settling_s"]],
+        [12.144, 0.05074, 0.23450],
+        rtol=1e-3,
+    )
     codes = [w["code"] for w in design["warnings"]]
     assert ("estimator_beyond_nyquist" in codes) is aliased
     desired_s = _complex(design["desired_poles_s"])
@@ -316,9 +345,16 @@ def test_the_step_prediction_reaches_the_reference(labs_api: LabsApi) -> None:
 
 
 def test_eq4_continuous_design(labs_api: LabsApi) -> None:
-    """ts_ms null: α = [100, 4000, 96000], K = [20, 2400, 0], kp = 7.194245, 12.2 % overshoot."""
+    """ts_ms null: α = [100, 4000, 96000], K = [20, 2400, 0], kp = 7.194245, 12.2 % overshoot;
+    margins cut at y with the estimator like the discrete ones (γ = 10: GM 13.58, PM 53.01°)."""
     design = _post(labs_api.client, SS, labs_api.alice, ts_ms=None, gamma=10.0, **PAPER_POLES)
     assert_allclose(design["alpha"], [100.0, 4000.0, 96000.0], rtol=1e-12)
+    assert_allclose(
+        [design["gain_margin"], design["phase_margin_deg"]], [13.582, 53.012], atol=1e-3
+    )
+    assert_allclose([design["rise_s"], design["settling_s"]], [0.05005, 0.23429], rtol=1e-3)
+    slow = _post(labs_api.client, SS, labs_api.alice, ts_ms=None, gamma=0.84, **PAPER_POLES)
+    assert_allclose([slow["gain_margin"], slow["phase_margin_deg"]], [2.8039, 37.007], atol=1e-3)
     assert_allclose(design["K"], [[20.0, 2400.0, 0.0]], atol=1e-9)
     assert_allclose(design["kp"], 7.194245, atol=5e-7)
     assert_allclose(design["overshoot_pct"], 12.2, atol=0.05)
@@ -364,7 +400,10 @@ def test_an_unstable_state_space_design_is_predicted(labs_api: LabsApi) -> None:
         p=100.0,
     )
     assert design["stable"] is False and design["verdict"].startswith("unstable")
-    assert "unstable" in [w["code"] for w in design["warnings"]]
+    codes = [w["code"] for w in design["warnings"]]
+    assert "unstable" in codes and "margins_unstable_loop" in codes
+    assert [design[f] for f in MARGIN_FIELDS] == [None] * len(MARGIN_FIELDS)
+    assert [design[f] for f in ("overshoot_pct", "rise_s", "settling_s")] == [None] * 3
     assert len(design["prediction"]["y_deg"]) > 0
 
 

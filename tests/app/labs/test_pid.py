@@ -151,8 +151,9 @@ def test_margins_of_the_continuous_loop() -> None:
     assert_allclose(m.gain_margin_db, 20 * np.log10(9.5923), atol=1e-4)
 
 
-def test_margins_of_the_discrete_loop_use_the_poly_method() -> None:
-    """At Ts = 0.01 the phase margin is 65.04°, and the gain margin is kp_crit = 6.9640."""
+def test_margins_of_the_discrete_loop_come_from_its_frequency_response() -> None:
+    """At Ts = 0.01 the phase margin is 65.04°, and the gain margin is kp_crit = 6.9640;
+    python-control's default method falls back to a coarse grid and reports a PM of inf."""
     m = margins(loop_tf(PAPER, PidGains(1.0), ts_ms=10))
     assert_allclose(m.phase_margin_deg, 65.04, atol=5e-3)
     assert_allclose(m.gain_margin, 6.9640, atol=5e-5)

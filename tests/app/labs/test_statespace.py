@@ -1,4 +1,5 @@
-"""Lab 3: eq. 4 and eq. 6 designs, estimators and loop margins (control-reference.md)."""
+"""Lab 3: eq. 4 and eq. 6 designs, estimators, loop margins and step figures
+(control-reference.md)."""
 
 from __future__ import annotations
 
@@ -11,6 +12,7 @@ from app.labs.compile import compile_design, loop_margins
 from app.labs.errors import LabInputError
 from app.labs.estimator import design_estimator
 from app.labs.plant import DiscretePlant, PlantModel
+from app.labs.ss_design import linear_closed_loop
 from app.labs.statespace import (
     DiscreteDesign,
     PoleSpec,
@@ -18,6 +20,7 @@ from app.labs.statespace import (
     design_continuous,
     design_discrete,
 )
+from app.labs.step_figures import continuous_step_figures, discrete_step_figures
 
 PAPER = PlantModel.paper()
 POLES = PoleSpec(0.5, 40.0, 60.0)
@@ -209,3 +212,68 @@ def test_bad_estimator_inputs() -> None:
     with pytest.raises(LabInputError) as caught:
         compile_design(design, None)
     assert caught.value.field == "estimator"
+
+
+def _textbook_closed_loop(ts_ms: int, gamma: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """r → y of eq. 6 with the prediction estimator, state [x; x̂], from the paper's equations."""
+    design = design_discrete(PAPER, POLES, ts_ms)
+    lp = design_estimator(design, gamma=gamma).Lp
+    p, k, kp = design.plant, design.K, design.kp
+    a = np.block(
+        [
+            [p.Phi - kp * p.Gamma @ p.H, -p.Gamma @ k],
+            [lp @ p.H - kp * p.Gamma @ p.H, p.Phi - p.Gamma @ k - lp @ p.H],
+        ]
+    )
+    return a, np.vstack([p.Gamma * kp, p.Gamma * kp]), np.hstack([p.H, np.zeros((1, 3))])
+
+
+def _crossing(t: np.ndarray, y: np.ndarray, level: float) -> float:
+    i = int(np.argmax(y >= level))
+    return float(t[i - 1] + (level - y[i - 1]) / (y[i] - y[i - 1]) * (t[i] - t[i - 1]))
+
+
+def test_discrete_step_figures_are_those_of_the_sampled_step() -> None:
+    """Ts = 10 ms, γ = 0.84: the compiled loop's figures are the samples' overshoot, 10–90 %
+    rise and 1 % settling (interpolated between samples): 12.14 %, 0.0507 s, 0.2345 s."""
+    design = design_discrete(PAPER, POLES, 10)
+    controller = compile_design(design, design_estimator(design, gamma=0.84))
+    found = discrete_step_figures(*linear_closed_loop(controller, design.plant), 0.0, 0.01)
+    assert found is not None
+    a, b, c = _textbook_closed_loop(10, 0.84)
+    t = np.arange(300) * 0.01
+    y = control.step_response(control.ss(a, b, c, 0, 0.01), t).outputs
+    assert_allclose(found.overshoot_pct, (np.max(y) - 1.0) * 100.0, rtol=1e-9)
+    rise = _crossing(t, y, 0.9) - _crossing(t, y, 0.1)
+    assert_allclose(found.rise_s, rise, rtol=1e-9)
+    last = int(np.flatnonzero(np.abs(y - 1.0) > 0.01)[-1])
+    assert t[last] < found.settling_s <= t[last + 1]
+    assert_allclose(
+        [found.overshoot_pct, found.rise_s, found.settling_s], [12.144, 0.05074, 0.23450], rtol=1e-3
+    )
+
+
+def test_discrete_step_figures_approach_eq4_as_ts_shrinks() -> None:
+    """At 1 ms the sampled step has eq. 4's 12.17 % overshoot, rise and settling within 0.2 %."""
+    f, g, h = PAPER.realization()
+    eq4 = design_continuous(PAPER, POLES)
+    continuous = continuous_step_figures(f - g @ (eq4.K + eq4.kp * h), g * eq4.kp, h)
+    design = design_discrete(PAPER, POLES, 1)
+    controller = compile_design(design, design_estimator(design, gamma=10.0))
+    sampled = discrete_step_figures(*linear_closed_loop(controller, design.plant), 0.0, 0.001)
+    assert continuous is not None and sampled is not None
+    assert_allclose(continuous.overshoot_pct, eq4.overshoot_pct, rtol=1e-12)
+    assert_allclose(
+        [sampled.overshoot_pct, sampled.rise_s, sampled.settling_s],
+        [continuous.overshoot_pct, continuous.rise_s, continuous.settling_s],
+        rtol=2e-3,
+    )
+
+
+def test_an_unstable_loop_has_no_step_figures() -> None:
+    """K = 0 at 20 ms is unstable (kp above kp_crit): no figures, continuous or discrete."""
+    design = design_discrete(PAPER, POLES, 20).output_feedback_only()
+    controller = compile_design(design, None)
+    assert discrete_step_figures(*linear_closed_loop(controller, design.plant), 0.0, 0.02) is None
+    f, g, h = PAPER.realization()
+    assert continuous_step_figures(f - g @ (20.0 * h), g * 20.0, h) is None
