@@ -49,6 +49,7 @@ def test_verdicts_and_the_facts_from_the_api(page: Page) -> None:
     expect(page.locator("#facts-main-head")).to_have_text("continuous")
     expect(page.locator("#fact-kp_critical-main")).to_contain_text("9.5923")
     expect(page.locator("#fact-ramp-main")).to_contain_text("unstable")
+    expect(page.locator("#fact-gm-main")).to_contain_text("margins describe a stable loop")
     expect(page.locator("#motor-hint")).to_contain_text("cannot run on a motor")
 
     page.locator("#ts-continuous").uncheck()

@@ -367,6 +367,19 @@ def test_eq4_continuous_design(labs_api: LabsApi) -> None:
     assert_allclose(max(y), 90.0 * 1.122, rtol=2e-3)
 
 
+def test_continuous_margins_without_an_estimator(labs_api: LabsApi) -> None:
+    """Eq. 4 with K = 0 is kp·G cut at y: GM = kp_crit/kp = 9.5923/7.194245 = 4/3. Without γ
+    the state is measured and only the kp path is cut: a stable loop with finite margins."""
+    only = _post(
+        labs_api.client, SS, labs_api.alice, ts_ms=None, output_feedback_only=True, **PAPER_POLES
+    )
+    assert_allclose(only["gain_margin"], 4.0 / 3.0, rtol=1e-9)
+    assert_allclose(only["gm_omega_rad_s"], 40.0, rtol=1e-9)
+    measured = _post(labs_api.client, SS, labs_api.alice, ts_ms=None, **PAPER_POLES)
+    assert measured["estimator"] == "none" and measured["stable"] is True
+    assert measured["phase_margin_deg"] is not None and measured["phase_margin_deg"] > 0
+
+
 SS_BAD = [
     ("gamma", {"ts_ms": 500, "gamma": 10.0}),  # acker: unobservable at 500 ms (singular)
     ("gamma", {}),  # state feedback needs an estimator
