@@ -319,6 +319,22 @@ def test_estimator_gains_margins_and_aliasing(
     assert design["stable"] is True
 
 
+@pytest.mark.parametrize(
+    ("estimator", "gm", "pm", "pm_omega"),
+    [("prediction", 2.7285, 37.084, 27.562), ("current", 2.7208, 36.728, 27.735)],
+)
+def test_margins_at_1_ms_with_the_slow_estimator(
+    labs_api: LabsApi, estimator: str, gm: float, pm: float, pm_omega: float
+) -> None:
+    """Ts = 1 ms, γ = 0.84: the compiled loop's PM is 37.08° at 27.6 rad/s (not 1.25° at 95
+    rad/s), 36.73° with the current estimator (not 39.2°); no margin warning."""
+    body = {**PAPER_POLES, "ts_ms": 1, "gamma": 0.84, "estimator": estimator, "duration_s": 1.0}
+    design = _post(labs_api.client, SS, labs_api.alice, **body)
+    assert_allclose([design["gain_margin"], design["phase_margin_deg"]], [gm, pm], atol=1e-3)
+    assert_allclose(design["pm_omega_rad_s"], pm_omega, atol=1e-3)
+    assert not [w for w in design["warnings"] if "margin" in w["code"]]
+
+
 def test_current_estimator_and_output_feedback_only(labs_api: LabsApi) -> None:
     """Current form: Lp = Φ·Lc; K = 0: no estimator, gain margin 1.075 (it rings)."""
     current = _post(

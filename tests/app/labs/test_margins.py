@@ -34,18 +34,25 @@ def _placed(a: np.ndarray, b: np.ndarray, poles: np.ndarray) -> np.ndarray:
     return np.asarray(place_poles(a, b, poles).gain_matrix, dtype=np.float64)
 
 
-def _discrete_loop(ts_ms: int, gamma: float) -> control.StateSpace:
-    """L(z) = −C_y(z)·G(z) of eq. 6 with the prediction estimator, from the textbook equations:
-    x̂⁺ = Φx̂ + Γu + Lp(y − Hx̂), u = −Kx̂ + kp(r − y), cut at y (r = 0)."""
+def _discrete_loop(ts_ms: int, gamma: float, form: str = "prediction") -> control.StateSpace:
+    """L(z) = −C_y(z)·G(z) of eq. 6 from the textbook equations, cut at y (r = 0), with
+    u = −Kx̂ + kp(r − y) and the prediction estimator x̂⁺ = Φx̂ + Γu + Lp(y − Hx̂) or the
+    current one x̂ = x̄ + Lc(y − Hx̄), x̄⁺ = Φx̂ + Γu (Lc = Φ⁻¹Lp)."""
     plant = design_discrete(PAPER, POLES, ts_ms).plant
     z_poles = np.exp(POLES.s_poles() * plant.ts_s)
     beta = np.real(np.poly(z_poles))[1:]
     kp = (1.0 + beta.sum()) / plant.b.sum()
     k = _placed(plant.Phi, plant.Gamma, z_poles) - kp * plant.H
     lp = _placed(plant.Phi.T, plant.H.T, np.exp(POLES.s_poles() * gamma * plant.ts_s)).T
-    phi, gam, h = plant.Phi, plant.Gamma, plant.H
-    controller = control.ss(phi - gam @ k - lp @ h, lp - gam * kp, -k, [[-kp]], plant.ts_s)
-    return -controller * control.ss(phi, gam, h, 0, plant.ts_s)
+    phi, gam, h, dt = plant.Phi, plant.Gamma, plant.H, plant.ts_s
+    if form == "prediction":
+        controller = control.ss(phi - gam @ k - lp @ h, lp - gam * kp, -k, [[-kp]], dt)
+    else:
+        lc = np.linalg.solve(phi, lp)
+        keep = np.eye(3) - lc @ h  # x̂ = keep·x̄ + Lc·y
+        d = -(k @ lc + kp)
+        controller = control.ss((phi - gam @ k) @ keep, phi @ lc + gam @ d, -k @ keep, d, dt)
+    return -controller * control.ss(phi, gam, h, 0, dt)
 
 
 def _continuous_loop(gamma: float) -> control.StateSpace:
@@ -147,6 +154,20 @@ def test_discrete_margins_match_an_independent_sweep(
 ) -> None:
     """Lab 3 at Ts = 1, 5, 10, 20 ms with γ = 10 and 0.84 (the 10 ms pair: 2.97 and 2.30)."""
     loop = _discrete_loop(ts_ms, gamma)
+    found = margins(loop)
+    assert_allclose([found.gain_margin, found.phase_margin_deg], [gm, pm], atol=1e-3)
+    _assert_agree(found, _swept(loop, 0.1, math.pi / (ts_ms / 1000) * (1 - 1e-9)))
+    _boundary_pole_at(loop, found.gain_margin, found.gm_omega_rad_s)
+
+
+@pytest.mark.parametrize(
+    ("ts_ms", "gamma", "gm", "pm"), [(1, 0.84, 2.7208, 36.728), (10, 10.0, 5.0403, 47.985)]
+)
+def test_current_estimator_margins_match_an_independent_sweep(
+    ts_ms: int, gamma: float, gm: float, pm: float
+) -> None:
+    """The current form at 1 ms, γ = 0.84: PM 36.73° (the polynomial method said 39.2°)."""
+    loop = _discrete_loop(ts_ms, gamma, "current")
     found = margins(loop)
     assert_allclose([found.gain_margin, found.phase_margin_deg], [gm, pm], atol=1e-3)
     _assert_agree(found, _swept(loop, 0.1, math.pi / (ts_ms / 1000) * (1 - 1e-9)))
