@@ -34,7 +34,7 @@ STATIC_OMEGA = 1e-6  # rad/s; a loop with no pole away from the origin still get
 LIGHT_DAMPING = 0.3  # poles this lightly damped get extra points around their frequency
 LOCAL_POINTS = 101
 SINGULAR_RCOND = 1e-13
-RESOLUTION = 1e-7  # poles slower than this share of the fastest are rounding (z ≈ 1)
+RESOLUTION = 1e-5  # |z − 1| (or |s| per fastest pole) below which a pole is an integrator
 MIN_FACTOR = 1e-6  # a phase crossover where |L| > 1e6 is rounding next to an integrator
 ROOT_TOL = 1e-6  # |Im L|/|L| at a true phase crossover (not a pole passed by)
 
@@ -74,22 +74,28 @@ class LoopSystem:
         return np.asarray(np.exp(1j * w * self.dt) if self.dt else 1j * w, dtype=np.complex128)
 
     def response(self, omega_rad_s: FloatArray) -> ComplexArray:
-        """L at every ω [rad/s] (one linear solve each)."""
+        """L at every ω [rad/s] (one linear solve each; infinite on a pole)."""
         z = self.point(omega_rad_s)
         n = self.a.shape[0]
         if n == 0:
             return np.full(z.shape, self.d, dtype=np.complex128)
         systems = z[:, None, None] * np.eye(n) - self.a[None, :, :]
-        x = np.linalg.solve(systems, np.broadcast_to(self.b, (z.size, n, 1)))
+        try:
+            x = np.linalg.solve(systems, np.broadcast_to(self.b, (z.size, n, 1)))
+        except np.linalg.LinAlgError:  # a point on a pole: evaluate one by one
+            return np.array([self.at(float(w)) for w in omega_rad_s], dtype=np.complex128)
         return np.asarray((self.c @ x)[:, 0, 0] + self.d, dtype=np.complex128)
 
     def at(self, omega_rad_s: float) -> complex:
-        """L at one ω [rad/s]."""
+        """L at one ω [rad/s] (infinite on a pole)."""
         n = self.a.shape[0]
         if n == 0:
             return complex(self.d)
         z = complex(self.point(np.array([omega_rad_s]))[0])
-        x = np.linalg.solve(z * np.eye(n) - self.a, self.b)
+        try:
+            x = np.linalg.solve(z * np.eye(n) - self.a, self.b)
+        except np.linalg.LinAlgError:
+            return complex(math.inf, 0.0)
         return complex((self.c @ x)[0, 0] + self.d)
 
     def static_gain(self) -> float | None:
@@ -110,23 +116,26 @@ class LoopSystem:
         return np.asarray(np.linalg.eigvals(a_cl), dtype=np.complex128)
 
     def pole_frequencies(self) -> tuple[FloatArray, FloatArray]:
-        """(natural frequency [rad/s], damping) of the open- and closed-loop poles."""
+        """(natural frequency [rad/s], damping) of the open- and closed-loop poles, leaving out
+        those that are an integrator split by rounding (within ``RESOLUTION`` of s = 0, z = 1)."""
         poles = np.concatenate([np.linalg.eigvals(self.a), self.closed_loop_poles()])
         s = np.log(poles[poles != 0] + 0j) / self.dt if self.dt else poles
         wn = np.abs(s)
-        keep = wn > max(STATIC_OMEGA, RESOLUTION * float(np.max(wn, initial=0.0)))
+        scale = 1.0 / self.dt if self.dt else float(np.max(wn, initial=0.0))
+        keep = wn > max(STATIC_OMEGA, RESOLUTION * scale)
         damping = -s.real[keep] / wn[keep]
         return validate.floats(wn[keep]), validate.floats(damping)
 
 
 def grid(loop: LoopSystem) -> FloatArray:
-    """The search grid [rad/s]: log-spaced, denser around lightly damped poles, ending at
-    Nyquist (discrete) or ``HIGH_FACTOR`` above the fastest pole (continuous)."""
+    """The search grid [rad/s]: log-spaced from ``LOW_FACTOR`` times the slowest pole, denser
+    around lightly damped poles, ending at Nyquist (discrete) or ``HIGH_FACTOR`` times the
+    fastest pole (continuous)."""
     wn, damping = loop.pole_frequencies()
     slow = float(np.min(wn)) if wn.size else 1.0
     fast = float(np.max(wn)) if wn.size else 1.0
     lo = max(slow * LOW_FACTOR, STATIC_OMEGA)
-    hi = min(fast * HIGH_FACTOR, loop.nyquist_rad_s)
+    hi = loop.nyquist_rad_s if loop.dt else fast * HIGH_FACTOR
     decades = max(math.log10(hi / lo), 1.0)
     parts = [np.logspace(math.log10(lo), math.log10(hi), int(decades * POINTS_PER_DECADE) + 1)]
     for w, z in zip(wn, damping, strict=True):
@@ -149,12 +158,12 @@ def phase_crossovers(loop: LoopSystem, omega: FloatArray, values: ComplexArray) 
 
     def normalized_imag(w: float) -> float:
         value = loop.at(w)
-        return value.imag / abs(value)
+        return value.imag / abs(value) if math.isfinite(abs(value)) else 0.0
 
     inner = omega.size - 1 if loop.dt else omega.size  # L is real at Nyquist: handled below
     found = _refined(normalized_imag, omega[:inner], values.imag[:inner] / np.abs(values[:inner]))
     crossings = [w for w in found if _negative_real(loop.at(w))]
-    if loop.dt and loop.at(loop.nyquist_rad_s).real < 0.0:
+    if loop.dt and _negative_real(loop.at(loop.nyquist_rad_s)):
         crossings.append(loop.nyquist_rad_s)
     static = loop.static_gain()
     if static is not None and static < 0.0:

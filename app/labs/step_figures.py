@@ -6,7 +6,7 @@ overshoot (peak − y∞)/|y∞| [%] (0 when the response never exceeds y∞), t
 
 A discrete loop is read at its samples, as a station logs it, with crossings interpolated
 linearly between samples. A continuous loop is sampled exactly (a constant input makes the
-zero-order hold exact) on a grid fine enough for its fastest oscillation, and every crossing
+zero-order hold exact) on a grid fine enough for its fastest pole, and every crossing
 and the peak are then refined on the exact response y(t) = c·∫₀ᵗ e^(aτ)dτ·b. Either is
 simulated over ``TIME_CONSTANTS`` of its slowest pole (at most ``MAX_HORIZON_S``).
 """
@@ -66,7 +66,7 @@ def continuous_step_figures(a: FloatArray, b: FloatArray, c: FloatArray) -> Step
     if poles.size == 0 or float(np.max(poles.real)) >= 0.0:
         return None
     horizon = min(TIME_CONSTANTS / float(np.min(-poles.real)), MAX_HORIZON_S)
-    fastest = float(np.max(np.abs(poles.imag)))
+    fastest = float(np.max(np.abs(poles)))
     n = min(
         max(MIN_SAMPLES, math.ceil(horizon * fastest / (2 * math.pi) * SAMPLES_PER_PERIOD)),
         MAX_SAMPLES,
