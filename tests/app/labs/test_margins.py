@@ -218,13 +218,14 @@ def test_an_unstable_pi_loop_has_no_margins(ts_ms: int | None) -> None:
         (PidGains(1.0), 10, 6.9640, 65.040),
         (PidGains(0.5, ki=5.0), None, 9.5923, 15.174),
         (PidGains(0.5, ki=5.0), 10, 6.8163, 13.169),
+        (PidGains(0.5, ki=5.0), 1, 9.2231, 14.972),  # two poles at z = 1, split by rounding
         (PidGains(2.0, kd=0.02), 10, 4.7499, 52.606),
     ],
 )
 def test_lab2_margins_match_an_independent_sweep(
     gains: PidGains, ts_ms: int | None, gm: float, pm: float
 ) -> None:
-    """The PID loops of Lab 2, continuous and at 10 ms (P: GM = kp_crit)."""
+    """The PID loops of Lab 2, continuous, at 10 ms (P: GM = kp_crit) and the PI at 1 ms."""
     loop = control.ss(loop_tf(PAPER, gains, ts_ms))
     found = margins(loop)
     assert_allclose([found.gain_margin, found.phase_margin_deg], [gm, pm], atol=1e-3)
