@@ -10,10 +10,10 @@ from __future__ import annotations
 from fastapi import APIRouter, Response, status
 from sqlalchemy.orm import Session
 
-from app.core.deps import CurrentUser, SessionDep, StaffUser
+from app.core.deps import CurrentUser, SessionDep, SettingsDep, StaffUser
 from app.core.inputs import Id
 from app.core.openapi_errors import errors
-from app.courses import access, service, staff
+from app.courses import access, service, staff, teams
 from app.courses.models import Course, CourseGroup
 from app.courses.schemas import (
     CourseCreate,
@@ -23,6 +23,7 @@ from app.courses.schemas import (
     StaffRead,
     StaffWrite,
     StudentRead,
+    TeamMove,
 )
 from app.users.models import User
 
@@ -116,23 +117,50 @@ def delete_group(course_id: Id, group_id: Id, db: SessionDep, user: CurrentUser)
     return Response(status_code=status.HTTP_204_NO_CONTENT)
 
 
+def _student_read(s: service.Student) -> StudentRead:
+    return StudentRead(
+        id=s.user.id,
+        username=s.user.username,
+        display_name=s.user.display_name,
+        email=s.user.email,
+        group_id=s.group.id if s.group else None,
+        group=s.group.name if s.group else None,
+        team_id=s.team.id if s.team else None,
+        team=s.team.name if s.team else None,
+    )
+
+
 @router.get("/{course_id}/students", response_model=list[StudentRead])
 def read_students(course_id: Id, db: SessionDep, user: CurrentUser) -> list[StudentRead]:
     """The class list with each student's group and team (the course's staff)."""
     course = access.require_course(db, user=user, course_id=course_id)
-    return [
-        StudentRead(
-            id=s.user.id,
-            username=s.user.username,
-            display_name=s.user.display_name,
-            email=s.user.email,
-            group_id=s.group.id if s.group else None,
-            group=s.group.name if s.group else None,
-            team_id=s.team.id if s.team else None,
-            team=s.team.name if s.team else None,
-        )
-        for s in service.list_students(db, course=course)
-    ]
+    return [_student_read(s) for s in service.list_students(db, course=course)]
+
+
+@router.put(
+    "/{course_id}/students/{user_id}/team", response_model=StudentRead, responses=errors(409)
+)
+def move_student(
+    course_id: Id,
+    user_id: Id,
+    body: TeamMove,
+    db: SessionDep,
+    settings: SettingsDep,
+    user: CurrentUser,
+) -> StudentRead:
+    """Move a student into another team in one step (``"team_id": null``: out of any team; the
+    course's instructors); 409 when that team is full, and nothing changes."""
+    course = access.require_course(db, user=user, course_id=course_id, manage=True)
+    team = (
+        teams.get(db, course=course, team_id=body.team_id, field="team_id")
+        if body.team_id is not None
+        else None
+    )
+    student = teams.move_student(
+        db, course=course, user_id=user_id, team=team, max_size=settings.max_team_size
+    )
+    db.commit()
+    return _student_read(service.get_student(db, course=course, user=student))
 
 
 def _staff_reads(db: Session, course: Course) -> list[StaffRead]:

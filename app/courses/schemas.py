@@ -2,10 +2,12 @@
 
 from __future__ import annotations
 
+import re
 from datetime import datetime
-from typing import Literal
+from typing import Annotated, Literal
 
-from pydantic import BaseModel, Field
+from pydantic import AfterValidator, BaseModel, Field
+from pydantic_core import PydanticCustomError
 
 from app.core.inputs import Id, Text
 from app.courses.models import StaffRole
@@ -35,10 +37,24 @@ class CourseRead(BaseModel):
     )
 
 
+def _group_name(value: str) -> str:
+    if not re.fullmatch(GROUP_NAME, value):
+        raise PydanticCustomError(
+            "group_name",
+            "a group name is 1 to 32 letters, digits, spaces, _ . or -, and starts with a letter "
+            "or digit",
+        )
+    return value
+
+
+GroupName = Annotated[str, AfterValidator(_group_name)]
+"""A group name matching ``GROUP_NAME``, refused in words (not as a regular expression)."""
+
+
 class GroupWrite(BaseModel):
     """A lab group's name (``A``–``D`` in the paper)."""
 
-    name: str = Field(pattern=GROUP_NAME, examples=["A"])
+    name: GroupName = Field(examples=["A"], json_schema_extra={"pattern": GROUP_NAME})
 
 
 class GroupRead(BaseModel):
@@ -81,6 +97,13 @@ class TeamRead(BaseModel):
     group_id: int | None
     group: str | None
     members: list[MemberRead]
+    max_members: int = Field(description="the most members it may have (NXTLAB_MAX_TEAM_SIZE)")
+
+
+class TeamMove(BaseModel):
+    """The team a student moves to (``null``: out of any team, staying on the class list)."""
+
+    team_id: Id | None
 
 
 class MemberAdd(BaseModel):

@@ -127,6 +127,19 @@ class Student:
     team: Team | None
 
 
+def get_student(db: Session, *, course: Course, user: User) -> Student:
+    """``user`` as a student of the course's class list, with their group and team; they must
+    be on it."""
+    row = db.get(CourseStudent, (course.id, user.id))
+    group = db.get(CourseGroup, row.group_id) if row and row.group_id else None
+    query = (
+        select(Team)
+        .join(TeamMember, TeamMember.team_id == Team.id)
+        .where(Team.course_id == course.id, TeamMember.user_id == user.id)
+    )
+    return Student(user, group, db.scalars(query).first())
+
+
 def list_students(db: Session, *, course: Course) -> list[Student]:
     """The course's class list by username, each with their group and team."""
     groups = {g.id: g for g in list_groups(db, course=course)}

@@ -20,8 +20,8 @@ from app.courses.schemas import MemberAdd, MemberRead, TeamCreate, TeamRead, Tea
 router = APIRouter(prefix="/api/v1/courses/{course_id}/teams", tags=["teams"])
 
 
-def team_read(db: Session, *, team: Team) -> TeamRead:
-    """The API view of a team."""
+def team_read(db: Session, *, team: Team, max_members: int) -> TeamRead:
+    """The API view of a team; ``max_members`` is the course-wide limit on its size."""
     group = db.get(CourseGroup, team.group_id) if team.group_id is not None else None
     return TeamRead(
         id=team.id,
@@ -33,23 +33,33 @@ def team_read(db: Session, *, team: Team) -> TeamRead:
             MemberRead(id=m.id, username=m.username, display_name=m.display_name)
             for m in teams.members(db, team=team)
         ],
+        max_members=max_members,
     )
 
 
 @router.get("", response_model=list[TeamRead])
-def read_teams(course_id: Id, db: SessionDep, user: CurrentUser) -> list[TeamRead]:
+def read_teams(
+    course_id: Id, db: SessionDep, settings: SettingsDep, user: CurrentUser
+) -> list[TeamRead]:
     """The course's teams by name (a student: only their own)."""
     course = access.require_course_member(db, user=user, course_id=course_id)
     ids = access.visible_team_ids(db, user=user)
-    return [team_read(db, team=t) for t in teams.list_teams(db, course=course, ids=ids)]
+    size = settings.max_team_size
+    return [
+        team_read(db, team=t, max_members=size)
+        for t in teams.list_teams(db, course=course, ids=ids)
+    ]
 
 
 @router.get("/{team_id}", response_model=TeamRead)
-def read_team(course_id: Id, team_id: Id, db: SessionDep, user: CurrentUser) -> TeamRead:
+def read_team(
+    course_id: Id, team_id: Id, db: SessionDep, settings: SettingsDep, user: CurrentUser
+) -> TeamRead:
     """One team the caller may see."""
     course = access.require_course_member(db, user=user, course_id=course_id)
     access.require_team(db, user=user, team_id=team_id)
-    return team_read(db, team=teams.get(db, course=course, team_id=team_id))
+    team = teams.get(db, course=course, team_id=team_id)
+    return team_read(db, team=team, max_members=settings.max_team_size)
 
 
 @router.post(
@@ -74,12 +84,17 @@ def create_team(
         max_size=settings.max_team_size,
     )
     db.commit()
-    return team_read(db, team=team)
+    return team_read(db, team=team, max_members=settings.max_team_size)
 
 
 @router.patch("/{team_id}", response_model=TeamRead, responses=errors(409))
 def update_team(
-    course_id: Id, team_id: Id, body: TeamUpdate, db: SessionDep, user: CurrentUser
+    course_id: Id,
+    team_id: Id,
+    body: TeamUpdate,
+    db: SessionDep,
+    settings: SettingsDep,
+    user: CurrentUser,
 ) -> TeamRead:
     """Rename a team or move it to another group (``"group_id": null``: no group)."""
     course = access.require_course(db, user=user, course_id=course_id, manage=True)
@@ -92,7 +107,7 @@ def update_team(
     )
     teams.update(db, course=course, team=team, name=body.name, group=group, set_group=set_group)
     db.commit()
-    return team_read(db, team=team)
+    return team_read(db, team=team, max_members=settings.max_team_size)
 
 
 @router.delete(
@@ -125,16 +140,21 @@ def add_member(
         db, course=course, team=team, username=body.username, max_size=settings.max_team_size
     )
     db.commit()
-    return team_read(db, team=team)
+    return team_read(db, team=team, max_members=settings.max_team_size)
 
 
 @router.delete("/{team_id}/members/{user_id}", response_model=TeamRead)
 def remove_member(
-    course_id: Id, team_id: Id, user_id: Id, db: SessionDep, user: CurrentUser
+    course_id: Id,
+    team_id: Id,
+    user_id: Id,
+    db: SessionDep,
+    settings: SettingsDep,
+    user: CurrentUser,
 ) -> TeamRead:
     """Take a student out of the team (they stay on the class list)."""
     course = access.require_course(db, user=user, course_id=course_id, manage=True)
     team = teams.get(db, course=course, team_id=team_id)
     teams.remove_member(db, team=team, user_id=user_id)
     db.commit()
-    return team_read(db, team=team)
+    return team_read(db, team=team, max_members=settings.max_team_size)

@@ -7,17 +7,19 @@ from sqlalchemy.orm import Session
 
 from app.core.errors import Conflict, InvalidInput, NotFound
 from app.courses import service
-from app.courses.models import Course, CourseGroup, Team, TeamMember
+from app.courses.models import Course, CourseGroup, CourseStudent, Team, TeamMember
 from app.labs.models import TeamModel
 from app.runs.models import Run
 from app.users.models import Role, User
 
 
-def get(db: Session, *, course: Course, team_id: int) -> Team:
-    """One of the course's teams; ``NotFound`` otherwise."""
+def get(db: Session, *, course: Course, team_id: int, field: str | None = None) -> Team:
+    """One of the course's teams: ``NotFound`` otherwise, or ``InvalidInput`` naming ``field``
+    when the id came in a request body."""
     team = db.get(Team, team_id)
     if team is None or team.course_id != course.id:
-        raise NotFound(f"course {course.code} has no team {team_id}")
+        message = f"course {course.code} has no team {team_id}"
+        raise InvalidInput(message, field=field) if field else NotFound(message)
     return team
 
 
@@ -151,3 +153,32 @@ def remove_member(db: Session, *, team: Team, user_id: int) -> None:
     if db.execute(query).rowcount == 0:  # type: ignore[attr-defined]
         raise NotFound(f"user {user_id} is not in team {team.name}")
     db.flush()
+
+
+def move_student(
+    db: Session, *, course: Course, user_id: int, team: Team | None, max_size: int
+) -> User:
+    """Move a student of the course's class list into ``team`` (None: out of any team), in one
+    step: out of their current team and into the new one, or neither.
+
+    ``NotFound`` for a user not on the class list; ``Conflict`` (field ``team_id``) when
+    ``team`` is full. The student takes the new team's group (if it has one).
+    """
+    user = db.get(User, user_id)
+    if user is None or db.get(CourseStudent, (course.id, user_id)) is None:
+        raise NotFound(f"user {user_id} is not on the class list of {course.code}")
+    current = team_of(db, course_id=course.id, user_id=user.id)
+    if team is not None and current is not None and current.id == team.id:
+        return user
+    if team is not None:
+        count = len(members(db, team=team))
+        if count >= max_size:
+            message = f"team {team.name} already has {count} members (at most {max_size})"
+            raise Conflict(message, field="team_id")
+    if current is not None:
+        remove_member(db, team=current, user_id=user.id)
+    if team is not None:
+        service.enroll(db, course_id=course.id, user=user, group_id=team.group_id)
+        db.add(TeamMember(team_id=team.id, user_id=user.id))
+        db.flush()
+    return user

@@ -189,3 +189,72 @@ def test_course_staff_are_managed_by_instructors(client: TestClient, people: Peo
         client.get(f"/api/v1/courses/{people.course_u}", headers=_as(client, "tina")).status_code
         == 404
     )
+
+
+def _team_members(client: TestClient, base: str, headers: dict[str, str]) -> dict[str, list[str]]:
+    teams = client.get(f"{base}/teams", headers=headers).json()
+    return {t["name"]: [m["username"] for m in t["members"]] for t in teams}
+
+
+def test_a_student_moves_between_teams_in_one_step(
+    app: FastAPI, client: TestClient, people: People
+) -> None:
+    """PUT …/students/{uid}/team moves alice into a team with room; into a full team it is a
+    409 naming team_id and she stays where she was; null takes her out of any team."""
+    staff, base = _as(client, "instructor"), f"/api/v1/courses/{people.course_t}"
+    students = {s["username"]: s for s in client.get(f"{base}/students", headers=staff).json()}
+    alice = students["alice"]["id"]
+    group = client.post(f"{base}/groups", json={"name": "G"}, headers=staff).json()
+    spare = client.post(f"{base}/teams", json={"name": "S", "group_id": group["id"]}, headers=staff)
+    assert spare.json()["members"] == [] and spare.json()["max_members"] == 2
+    move = f"{base}/students/{alice}/team"
+
+    full = client.put(move, json={"team_id": people.team_b}, headers=staff)
+    assert full.status_code == 409
+    assert full.json()["detail"] == "team B already has 2 members (at most 2)"
+    assert _team_members(client, base, staff) == {
+        "A": ["alice", "bob"],
+        "B": ["carol", "dave"],
+        "S": [],
+    }
+
+    moved = client.put(move, json={"team_id": spare.json()["id"]}, headers=staff)
+    assert moved.status_code == 200, moved.text
+    assert (moved.json()["team"], moved.json()["group"]) == ("S", "G")
+    assert _team_members(client, base, staff)["A"] == ["bob"]
+    assert client.put(move, json={"team_id": spare.json()["id"]}, headers=staff).status_code == 200
+
+    out = client.put(move, json={"team_id": None}, headers=staff)
+    assert (out.json()["team"], out.json()["group"]) == (None, "G")
+    assert _team_members(client, base, staff)["S"] == []
+
+
+def test_moving_a_student_is_refused_in_words(client: TestClient, people: People) -> None:
+    """Another course's team is a 422 naming team_id; a user not on the class list a 404; an
+    assistant a 403; a missing team_id a 422."""
+    staff, base = _as(client, "instructor"), f"/api/v1/courses/{people.course_t}"
+    students = {s["username"]: s for s in client.get(f"{base}/students", headers=staff).json()}
+    move = f"{base}/students/{students['alice']['id']}/team"
+    foreign = client.put(move, json={"team_id": people.team_c}, headers=staff)
+    assert foreign.status_code == 422
+    assert foreign.json()["detail"][0]["loc"] == ["body", "team_id"]
+    assert "has no team" in foreign.json()["detail"][0]["msg"]
+    other = client.get(f"/api/v1/courses/{people.course_u}/students", headers=staff).json()
+    stranger = f"{base}/students/{other[0]['id']}/team"
+    assert client.put(stranger, json={"team_id": None}, headers=staff).status_code == 404
+    tina = client.put(move, json={"team_id": None}, headers=_as(client, "tina"))
+    assert tina.status_code == 403
+    assert client.put(move, json={}, headers=staff).status_code == 422
+    assert _team_members(client, base, staff)["A"] == ["alice", "bob"]
+
+
+def test_a_bad_group_name_is_refused_in_words(client: TestClient, people: People) -> None:
+    """Not a regular expression: the rule, in a sentence, on the name field."""
+    staff = _as(client, "instructor")
+    base = f"/api/v1/courses/{people.course_t}/groups"
+    for name in ("", " A", "A/B", "x" * 33):
+        reply = client.post(base, json={"name": name}, headers=staff)
+        assert reply.status_code == 422, name
+        [problem] = reply.json()["detail"]
+        assert problem["loc"] == ["body", "name"]
+        assert problem["msg"].startswith("a group name is 1 to 32 letters, digits"), problem
