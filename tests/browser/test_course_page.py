@@ -56,7 +56,9 @@ def test_an_instructor_imports_a_class_list_and_resets_a_password(
     page.locator("#import-confirm").click()
     expect(page.locator("#import-summary")).to_contain_text("Created 3 account(s)")
     expect(page.locator("#students tbody tr")).to_have_count(7)
-    expect(page.locator('#teams tr[data-team="Team 7"]')).to_contain_text("Anna Page (pp_anna)")
+    expect(page.locator('#teams .team-tile[data-team="Team 7"]')).to_contain_text(
+        "Anna Page (pp_anna)"
+    )
 
     saved = download(page, page.locator("#import-download")).decode()
     passwords = {r["username"]: r["initial_password"] for r in csv.DictReader(io.StringIO(saved))}
@@ -78,7 +80,7 @@ def test_a_student_sees_only_their_team_on_the_course_page(page: Page) -> None:
     log_in(page, "student2", "student", then="/courses")
     page.get_by_role("link", name="CTRL3 · Control Engineering 3 (demo)").click()
     expect(page.locator("#course-role")).to_have_text("You are a student of this course.")
-    expect(page.locator("#teams tbody tr")).to_have_count(1)
-    expect(page.locator('#teams tr[data-team="Team 1"]')).to_be_visible()
+    expect(page.locator("#teams .team-tile")).to_have_count(1)
+    expect(page.locator('#teams .team-tile[data-team="Team 1"]')).to_be_visible()
     expect(page.locator("#students-card")).to_be_hidden()
     expect(page.locator("#import-card")).to_be_hidden()

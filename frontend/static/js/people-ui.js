@@ -1,4 +1,5 @@
-// Small DOM helpers shared by the settings and course pages: table cells, dates, copy, download.
+// Small DOM helpers shared by the settings and course pages: elements, table cells, dates, copy,
+// download, and the words of an API refusal.
 
 /** A <td> holding text or a node. */
 export function cell(content, className) {
@@ -52,4 +53,27 @@ export function downloadText(name, text, type = "text/csv") {
   a.click();
   a.remove();
   setTimeout(() => URL.revokeObjectURL(url), 1000);
+}
+
+/** An element with properties (`className`, `id`, `hidden`, `dataset: {}`, attributes in `attrs: {}`)
+ * and children (nodes or text; null and false are skipped). */
+export function el(tag, props = {}, ...children) {
+  const node = document.createElement(tag);
+  const { dataset, attrs, ...rest } = props;
+  Object.assign(node, rest);
+  Object.assign(node.dataset, dataset || {});
+  for (const [name, value] of Object.entries(attrs || {})) node.setAttribute(name, value);
+  node.append(...children.filter((c) => c != null && c !== false));
+  return node;
+}
+
+/** The words of an API refusal, without the field paths a 422 puts in front of them. */
+export function refusal(err) {
+  if (err && Array.isArray(err.fields) && err.fields.length) return err.fields.map((f) => f.msg).join("; ");
+  return err instanceof Error ? err.message : String(err);
+}
+
+/** A student as people know them: "Anna Page (anna)", or the username alone. */
+export function personName(p) {
+  return p.display_name && p.display_name !== p.username ? `${p.display_name} (${p.username})` : p.username;
 }
