@@ -145,7 +145,7 @@ def _move_students(page: Page) -> None:
     expect(page.locator('#students tr[data-username="tu_ann"]')).to_contain_text("A")
 
     ben = page.locator("#move-" + _student_id(page, "tu_ben"))
-    ben.select_option(label="Team 2 (A) · 2/2, full")
+    ben.select_option(label="Team 2 (A) · full")
     page.get_by_role("button", name="Move tu_ben", exact=True).click()
     slot = page.locator(f"#{ben.get_attribute('id')}-error")
     expect(slot).to_have_text("team Team 2 already has 2 members (at most 2)")
@@ -153,6 +153,7 @@ def _move_students(page: Page) -> None:
     expect(ben.locator("option:checked")).to_have_text("Team 1 (A) · 1/2")
 
     tile = _tile(page, "Team 2")
+    _edit(page, "Edit Team 2")
     tile.get_by_label("Add a student").fill("tu_ben")
     tile.get_by_role("button", name="Add to Team 2").click()
     expect(tile.get_by_role("alert").filter(has_text="already")).to_have_text(
@@ -160,7 +161,8 @@ def _move_students(page: Page) -> None:
     )
     tile.get_by_role("button", name="Remove tu_cid from Team 2").click()
     expect(page.locator("#teams-status")).to_have_text("tu_cid is no longer in Team 2.")
-    expect(_tile(page, "Team 2").get_by_label("Add a student")).to_be_focused()
+    expect(_tile(page, "Team 2").get_by_role("heading", name="Team 2")).to_be_focused()
+    expect(_tile(page, "Team 2").locator("details.editor")).to_have_attribute("open", "")
 
 
 def _edit_teams(page: Page) -> None:
@@ -255,3 +257,15 @@ def test_teams_are_found_by_group_or_name(page: Page, live_server: LiveServer) -
     page.get_by_label("Find a student").fill("dora")
     expect(page.locator("#students tbody tr:visible")).to_have_count(1)
     expect(page.locator('#students tr[data-username="tu_dora"]')).to_be_visible()
+
+
+def test_an_assistant_sees_the_teams_but_cannot_edit_them(page: Page) -> None:
+    """The demo course as its assistant: tiles and the class list, no editor, form or select."""
+    log_in(page, "assistant", "assistant", then="/courses")
+    page.get_by_role("link", name="CTRL3 · Control Engineering 3 (demo)").click()
+    expect(_tile(page, "Team 1")).to_contain_text("student1")
+    expect(page.locator("#students tbody tr").first).to_be_visible()
+    expect(page.locator("#team-forms")).to_be_hidden()
+    expect(page.locator("#teams details.editor")).to_have_count(0)
+    expect(page.locator("#teams .icon-button")).to_have_count(0)
+    expect(page.locator("#students select")).to_have_count(0)

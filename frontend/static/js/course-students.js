@@ -40,8 +40,8 @@ async function revokeTokens(student) {
 
 function teamLabel(t) {
   const where = t.group ? ` (${t.group})` : "";
-  const full = t.members.length >= t.max_members ? ", full" : "";
-  return `${t.name}${where} · ${t.members.length}/${t.max_members}${full}`;
+  const size = t.members.length >= t.max_members ? "full" : `${t.members.length}/${t.max_members}`;
+  return `${t.name}${where} · ${size}`;
 }
 
 function moveControl(s, teams, ctx) {

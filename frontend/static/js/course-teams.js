@@ -13,7 +13,7 @@ const $ = (id) => document.getElementById(id);
 const byName = (a, b) => a.name.localeCompare(b.name, undefined, { numeric: true });
 
 function memberItem(team, member, key, ctx, slot) {
-  const item = el("li", { dataset: { username: member.username } }, el("span", {}, personName(member)));
+  const item = el("li", { dataset: { username: member.username } }, el("span", { className: "member" }, personName(member)));
   if (!ctx.canEdit) return item;
   const remove = el("button", {
     type: "button",
@@ -25,7 +25,7 @@ function memberItem(team, member, key, ctx, slot) {
   remove.addEventListener("click", () =>
     ctx.attempt(slot, remove, () => api(`${ctx.base}/teams/${team.id}/members/${member.id}`, { method: "DELETE" }), {
       done: `${member.username} is no longer in ${team.name}.`,
-      focus: `${key}-add`,
+      focus: `${key}-title`,
     }),
   );
   item.append(remove);
@@ -87,7 +87,8 @@ function teamEditor(team, key, ctx) {
       focus: `group-${team.group_id ?? "none"}-title`,
     });
   });
-  return editor(`${key}-edit`, `Edit ${team.name}`, rename, move, el("div", { className: "tile-form" }, del, delSlot));
+  return editor(`${key}-edit`, `Edit ${team.name}`, addMemberForm(team, key, ctx), rename, move,
+    el("div", { className: "tile-form" }, del, delSlot));
 }
 
 function teamTile(team, ctx) {
@@ -99,9 +100,9 @@ function teamTile(team, ctx) {
   const members = el("ul", { className: "members" }, ...team.members.map((m) => memberItem(team, m, key, ctx, slot)));
   if (!count) members.append(el("li", { className: "hint" }, "no members yet"));
   const tile = el("li", { className: "team-tile", dataset: { team: team.name, teamId: String(team.id) } },
-    el("div", { className: "tile-head" }, el("h4", {}, team.name), badge), members, slot);
+    el("div", { className: "tile-head" }, el("h4", { tabIndex: -1, dataset: { key: `${key}-title` } }, team.name), badge), members, slot);
   tile.dataset.search = [team.name, ...team.members.flatMap((m) => [m.username, m.display_name])].join(" ").toLowerCase();
-  if (ctx.canEdit) tile.append(addMemberForm(team, key, ctx), teamEditor(team, key, ctx));
+  if (ctx.canEdit) tile.append(teamEditor(team, key, ctx));
   return tile;
 }
 
