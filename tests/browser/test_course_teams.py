@@ -269,3 +269,16 @@ def test_an_assistant_sees_the_teams_but_cannot_edit_them(page: Page) -> None:
     expect(page.locator("#teams details.editor")).to_have_count(0)
     expect(page.locator("#teams .icon-button")).to_have_count(0)
     expect(page.locator("#students select")).to_have_count(0)
+    assert accessibility_problems(page) == []
+
+
+def test_a_student_sees_their_team_alone(page: Page) -> None:
+    """No filter, no course-wide count, no editor: the student's own team under "Your team"."""
+    log_in(page, "student1", "student", then="/courses")
+    page.get_by_role("link", name="CTRL3 · Control Engineering 3 (demo)").click()
+    expect(page.get_by_role("heading", name="Your team")).to_be_visible()
+    expect(_tile(page, "Team 1")).to_contain_text("student2")
+    expect(page.locator("#teams-filter")).to_be_hidden()
+    expect(page.locator("#teams-count")).to_be_hidden()
+    expect(page.locator("#teams details.editor")).to_have_count(0)
+    assert accessibility_problems(page) == []

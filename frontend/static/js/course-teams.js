@@ -69,7 +69,7 @@ function teamEditor(team, key, ctx) {
   const group = el("select", { id: `${key}-group`, dataset: { key: `${key}-group` } }, ...groupOptions(ctx.groups, team.group_id));
   const groupSlot = slotFor(`${key}-group`, group);
   const move = el("form", { className: "tile-form", noValidate: true }, field("Group", group, groupSlot),
-    el("button", { type: "submit", dataset: { key: `${key}-move` } }, "Move"));
+    el("button", { type: "submit", dataset: { key: `${key}-move` }, attrs: { "aria-label": `Move ${team.name} to this group` } }, "Move"));
   move.addEventListener("submit", (event) => {
     event.preventDefault();
     const groupId = group.value ? Number(group.value) : null;

@@ -56,7 +56,12 @@ async function reload({ focus } = {}) {
 function setupEditing() {
   const teamsCtx = { base, canEdit: role === "instructor", ...actions({ status: $("teams-status"), reload }) };
   drawTeams = setupTeams(teamsCtx);
-  if (role === "student") return;
+  if (role === "student") {
+    $("teams-title").textContent = "Your team";
+    $("teams-filter").hidden = true;
+    $("teams-count").hidden = true;
+    return;
+  }
   drawStudents = setupStudents({ base, role, ...actions({ status: $("students-status"), reload }) });
   if (role !== "instructor") return;
   setupTeamForms(base, async (message, focus) => {
