@@ -127,7 +127,10 @@ def delete_team(db: Session, *, team: Team) -> None:
         select(func.count()).select_from(TeamModel).where(TeamModel.team_id == team.id)
     )
     if runs or models:
-        raise Conflict(f"team {team.name} has {runs} run(s) and {models} saved model(s)")
+        raise Conflict(
+            f"team {team.name} has {runs} run(s) and {models} saved model(s), which must be kept: "
+            "move its members to other teams instead"
+        )
     db.delete(team)
     db.flush()
 

@@ -161,7 +161,12 @@ def test_a_team_with_runs_cannot_be_deleted(client: TestClient, people: People) 
     client.post("/api/v1/runs", json=PULSE_RUN, headers=_as(client, "alice"))
     base = f"/api/v1/courses/{people.course_t}/teams/{people.team_a}"
     staff = _as(client, "instructor")
-    assert client.delete(base, headers=staff).status_code == 409
+    refused = client.delete(base, headers=staff)
+    assert refused.status_code == 409
+    assert refused.json()["detail"] == (
+        "team A has 1 run(s) and 0 saved model(s), which must be kept: "
+        "move its members to other teams instead"
+    )
     assert client.get(base, headers=staff).status_code == 200
 
 
