@@ -12,6 +12,11 @@ from app.courses.models import Course, CourseGroup, CourseStudent, Team, TeamMem
 from app.users.models import User
 
 
+def named(kind: str, name: str) -> str:
+    """A group or team as a sentence names it: "team A", but "Team 1" (never "team Team 1")."""
+    return name if name.lower().startswith(f"{kind} ") else f"{kind} {name}"
+
+
 def team_ids_for(db: Session, *, user: User) -> list[int]:
     """Ids of the teams ``user`` belongs to."""
     query = select(TeamMember.team_id).where(TeamMember.user_id == user.id)
@@ -87,7 +92,9 @@ def delete_group(db: Session, *, group: CourseGroup) -> None:
     """
     teams = db.scalar(select(func.count()).select_from(Team).where(Team.group_id == group.id))
     if teams:
-        raise Conflict(f"group {group.name} has {teams} team(s): move or delete them first")
+        raise Conflict(
+            f"{named('group', group.name)} has {teams} team(s): move or delete them first"
+        )
     db.delete(group)
     db.flush()
 

@@ -60,7 +60,9 @@ def student_by_username(db: Session, *, username: str, field: str) -> User:
 def _check_free(db: Session, *, course: Course, user: User, team: Team | None, field: str) -> None:
     current = team_of(db, course_id=course.id, user_id=user.id)
     if current is not None and (team is None or current.id != team.id):
-        message = f"{user.username} is already in team {current.name} of this course"
+        message = (
+            f"{user.username} is already in {service.named('team', current.name)} of this course"
+        )
         raise Conflict(message, field=field)
 
 
@@ -128,8 +130,8 @@ def delete_team(db: Session, *, team: Team) -> None:
     )
     if runs or models:
         raise Conflict(
-            f"team {team.name} has {runs} run(s) and {models} saved model(s), which must be kept: "
-            "move its members to other teams instead"
+            f"{service.named('team', team.name)} has {runs} run(s) and {models} saved model(s), "
+            "which must be kept: move its members to other teams instead"
         )
     db.delete(team)
     db.flush()
@@ -143,7 +145,8 @@ def add_member(db: Session, *, course: Course, team: Team, username: str, max_si
     if any(m.id == user.id for m in present):
         return user
     if len(present) >= max_size:
-        raise Conflict(f"team {team.name} already has {len(present)} members (at most {max_size})")
+        called = service.named("team", team.name)
+        raise Conflict(f"{called} already has {len(present)} members (at most {max_size})")
     service.enroll(db, course_id=course.id, user=user, group_id=team.group_id)
     db.add(TeamMember(team_id=team.id, user_id=user.id))
     db.flush()
@@ -154,7 +157,7 @@ def remove_member(db: Session, *, team: Team, user_id: int) -> None:
     """Take a student out of the team (they stay on the class list); ``NotFound`` if absent."""
     query = delete(TeamMember).where(TeamMember.team_id == team.id, TeamMember.user_id == user_id)
     if db.execute(query).rowcount == 0:  # type: ignore[attr-defined]
-        raise NotFound(f"user {user_id} is not in team {team.name}")
+        raise NotFound(f"user {user_id} is not in {service.named('team', team.name)}")
     db.flush()
 
 
@@ -176,7 +179,8 @@ def move_student(
     if team is not None:
         count = len(members(db, team=team))
         if count >= max_size:
-            message = f"team {team.name} already has {count} members (at most {max_size})"
+            called = service.named("team", team.name)
+            message = f"{called} already has {count} members (at most {max_size})"
             raise Conflict(message, field="team_id")
     if current is not None:
         remove_member(db, team=current, user_id=user.id)

@@ -105,7 +105,7 @@ def _make_teams(page: Page) -> None:
     page.locator("#team-members").fill("tu_ann")
     page.locator("#team-add").click()
     expect(page.locator("#team-form-error")).to_have_text(
-        "tu_ann is already in team Team 1 of this course"
+        "tu_ann is already in Team 1 of this course"
     )
     _add_team(page, "Team 3", "C", "")
     expect(_tile(page, "Team 1")).to_contain_text("Ann Teams (tu_ann)")
@@ -148,7 +148,7 @@ def _move_students(page: Page) -> None:
     ben.select_option(label="Team 2 (A) · full")
     page.get_by_role("button", name="Move tu_ben", exact=True).click()
     slot = page.locator(f"#{ben.get_attribute('id')}-error")
-    expect(slot).to_have_text("team Team 2 already has 2 members (at most 2)")
+    expect(slot).to_have_text("Team 2 already has 2 members (at most 2)")
     expect(ben).to_have_attribute("aria-invalid", "true")
     expect(ben.locator("option:checked")).to_have_text("Team 1 (A) · 1/2")
 
@@ -157,7 +157,7 @@ def _move_students(page: Page) -> None:
     tile.get_by_label("Add a student").fill("tu_ben")
     tile.get_by_role("button", name="Add to Team 2").click()
     expect(tile.get_by_role("alert").filter(has_text="already")).to_have_text(
-        "tu_ben is already in team Team 1 of this course"
+        "tu_ben is already in Team 1 of this course"
     )
     tile.get_by_role("button", name="Remove tu_cid from Team 2").click()
     expect(page.locator("#teams-status")).to_have_text("tu_cid is no longer in Team 2.")
