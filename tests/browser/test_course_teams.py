@@ -1,7 +1,7 @@
 """Groups and teams edited on a course's page in Chromium, by its instructor, without a CSV:
-groups created, renamed and deleted, teams created, renamed and filled, a student moved from
-one team to another (with the keyboard too); every rule the API holds to is shown beside the
-control it refused, and a reload shows what was changed."""
+groups created, renamed and deleted, teams created, renamed, filled and moved to another group,
+a student moved from one team to another (with the keyboard too); every rule the API holds to
+is shown beside the control it refused, and a reload shows what was changed."""
 
 from __future__ import annotations
 
@@ -55,9 +55,11 @@ def _section(page: Page, title: str) -> Locator:
 
 
 def _edit(page: Page, summary: str) -> Locator:
-    """Open the editor whose summary reads ``summary``; returns it."""
+    """Open the editor whose summary reads ``summary`` (an open one stays open); returns it."""
     editor = page.locator("details.editor").filter(has=page.locator("summary", has_text=summary))
-    editor.locator("summary").click()
+    if editor.get_attribute("open") is None:
+        editor.locator("summary").click()
+    expect(editor).to_have_attribute("open", "")
     return editor
 
 
@@ -107,6 +109,11 @@ def _make_teams(page: Page) -> None:
     expect(page.locator("#team-form-error")).to_have_text(
         "tu_ann is already in Team 1 of this course"
     )
+    page.locator("#team-members").fill("tu_dora, nobody_here")
+    page.locator("#team-add").click()
+    expect(page.locator("#team-members-error")).to_have_text("no user 'nobody_here'")
+    expect(page.locator("#team-members")).to_have_attribute("aria-invalid", "true")
+    expect(page.locator("#team-form-error")).to_be_hidden()
     _add_team(page, "Team 3", "C", "")
     expect(_tile(page, "Team 1")).to_contain_text("Ann Teams (tu_ann)")
     expect(_tile(page, "Team 1").locator(".badge")).to_have_text("2/2")
@@ -166,7 +173,8 @@ def _move_students(page: Page) -> None:
 
 
 def _edit_teams(page: Page) -> None:
-    """Team 3 renamed Team 9; a taken name is refused beside the name field."""
+    """Team 3 renamed Team 9 (a taken name is refused beside the name field), then moved from
+    group C to group A."""
     editor = _edit(page, "Edit Team 3")
     editor.get_by_label("Name").fill("Team 1")
     editor.get_by_role("button", name="Rename").click()
@@ -177,6 +185,12 @@ def _edit_teams(page: Page) -> None:
     editor.get_by_role("button", name="Rename").click()
     expect(page.locator("#teams-status")).to_have_text("Team 3 is now called Team 9.")
     expect(_tile(page, "Team 9")).to_be_visible()
+    editor = _edit(page, "Edit Team 9")
+    editor.get_by_label("Group", exact=True).select_option(label="A")
+    editor.get_by_role("button", name="Move Team 9 to this group").click()
+    expect(page.locator("#teams-status")).to_have_text("Team 9 is now in group A.")
+    expect(_section(page, "Group A").locator(".team-tile")).to_have_count(3)
+    expect(_section(page, "Group C")).to_contain_text("No teams in this group yet.")
 
 
 def _student_id(page: Page, username: str) -> str:
@@ -209,10 +223,10 @@ def test_an_instructor_edits_groups_and_teams_in_the_browser(
     errors.clear()  # the refusals above were logged as failed requests; a plain load has none
     page.reload()
     expect(page.locator("#teams-count")).to_have_text("2 groups · 3 teams")
-    expect(_section(page, "Group A").locator(".team-tile")).to_have_count(2)
+    expect(_section(page, "Group A").locator(".team-tile")).to_have_count(3)
     expect(_tile(page, "Team 1").locator(".members li span")).to_have_text(["Ben Teams (tu_ben)"])
     expect(_tile(page, "Team 2").locator(".members li span")).to_have_text(["Ann Teams (tu_ann)"])
-    expect(_section(page, "Group C").locator(".team-tile")).to_have_count(1)
+    expect(_section(page, "Group C").locator(".team-tile")).to_have_count(0)
     expect(_tile(page, "Team 9")).to_contain_text("no members yet")
     assert accessibility_problems(page) == []
     assert errors == []
@@ -221,7 +235,7 @@ def test_an_instructor_edits_groups_and_teams_in_the_browser(
     assert {(t["name"], t["group"]): [m["username"] for m in t["members"]] for t in teams} == {
         ("Team 1", "A"): ["tu_ben"],
         ("Team 2", "A"): ["tu_ann"],
-        ("Team 9", "C"): [],
+        ("Team 9", "A"): [],
     }
     groups = _get(url, headers, f"/api/v1/courses/{course_id}/groups")
     assert [g["name"] for g in groups] == ["A", "C"]
