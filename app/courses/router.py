@@ -1,4 +1,5 @@
-"""Course routes (authenticated): courses, lab groups, staff and the class list.
+"""Course routes (authenticated): courses, lab groups, staff, the class list, and moving a
+student between teams.
 
 Who may do what is decided in :mod:`app.courses.access`: lab staff create courses and see them
 all; a course's instructors manage it, its assistants read it; students see the courses they
