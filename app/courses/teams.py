@@ -7,17 +7,19 @@ from sqlalchemy.orm import Session
 
 from app.core.errors import Conflict, InvalidInput, NotFound
 from app.courses import service
-from app.courses.models import Course, CourseGroup, Team, TeamMember
+from app.courses.models import Course, CourseGroup, CourseStudent, Team, TeamMember
 from app.labs.models import TeamModel
 from app.runs.models import Run
 from app.users.models import Role, User
 
 
-def get(db: Session, *, course: Course, team_id: int) -> Team:
-    """One of the course's teams; ``NotFound`` otherwise."""
+def get(db: Session, *, course: Course, team_id: int, field: str | None = None) -> Team:
+    """One of the course's teams: ``NotFound`` otherwise, or ``InvalidInput`` naming ``field``
+    when the id came in a request body."""
     team = db.get(Team, team_id)
     if team is None or team.course_id != course.id:
-        raise NotFound(f"course {course.code} has no team {team_id}")
+        message = f"course {course.code} has no team {team_id}"
+        raise InvalidInput(message, field=field) if field else NotFound(message)
     return team
 
 
@@ -58,7 +60,9 @@ def student_by_username(db: Session, *, username: str, field: str) -> User:
 def _check_free(db: Session, *, course: Course, user: User, team: Team | None, field: str) -> None:
     current = team_of(db, course_id=course.id, user_id=user.id)
     if current is not None and (team is None or current.id != team.id):
-        message = f"{user.username} is already in team {current.name} of this course"
+        message = (
+            f"{user.username} is already in {service.named('team', current.name)} of this course"
+        )
         raise Conflict(message, field=field)
 
 
@@ -125,7 +129,10 @@ def delete_team(db: Session, *, team: Team) -> None:
         select(func.count()).select_from(TeamModel).where(TeamModel.team_id == team.id)
     )
     if runs or models:
-        raise Conflict(f"team {team.name} has {runs} run(s) and {models} saved model(s)")
+        raise Conflict(
+            f"{service.named('team', team.name)} has {runs} run(s) and {models} saved model(s), "
+            "which must be kept: move its members to other teams instead"
+        )
     db.delete(team)
     db.flush()
 
@@ -138,7 +145,8 @@ def add_member(db: Session, *, course: Course, team: Team, username: str, max_si
     if any(m.id == user.id for m in present):
         return user
     if len(present) >= max_size:
-        raise Conflict(f"team {team.name} already has {len(present)} members (at most {max_size})")
+        called = service.named("team", team.name)
+        raise Conflict(f"{called} already has {len(present)} members (at most {max_size})")
     service.enroll(db, course_id=course.id, user=user, group_id=team.group_id)
     db.add(TeamMember(team_id=team.id, user_id=user.id))
     db.flush()
@@ -149,5 +157,35 @@ def remove_member(db: Session, *, team: Team, user_id: int) -> None:
     """Take a student out of the team (they stay on the class list); ``NotFound`` if absent."""
     query = delete(TeamMember).where(TeamMember.team_id == team.id, TeamMember.user_id == user_id)
     if db.execute(query).rowcount == 0:  # type: ignore[attr-defined]
-        raise NotFound(f"user {user_id} is not in team {team.name}")
+        raise NotFound(f"user {user_id} is not in {service.named('team', team.name)}")
     db.flush()
+
+
+def move_student(
+    db: Session, *, course: Course, user_id: int, team: Team | None, max_size: int
+) -> User:
+    """Move a student of the course's class list into ``team`` (None: out of any team), in one
+    step: out of their current team and into the new one, or neither.
+
+    ``NotFound`` for a user not on the class list; ``Conflict`` (field ``team_id``) when
+    ``team`` is full. The student takes the new team's group (if it has one).
+    """
+    user = db.get(User, user_id)
+    if user is None or db.get(CourseStudent, (course.id, user_id)) is None:
+        raise NotFound(f"user {user_id} is not on the class list of {course.code}")
+    current = team_of(db, course_id=course.id, user_id=user.id)
+    if team is not None and current is not None and current.id == team.id:
+        return user
+    if team is not None:
+        count = len(members(db, team=team))
+        if count >= max_size:
+            called = service.named("team", team.name)
+            message = f"{called} already has {count} members (at most {max_size})"
+            raise Conflict(message, field="team_id")
+    if current is not None:
+        remove_member(db, team=current, user_id=user.id)
+    if team is not None:
+        service.enroll(db, course_id=course.id, user=user, group_id=team.group_id)
+        db.add(TeamMember(team_id=team.id, user_id=user.id))
+        db.flush()
+    return user
