@@ -10,6 +10,7 @@ from fastapi.responses import HTMLResponse, RedirectResponse, Response
 
 from app.core.deps import SessionDep, SettingsDep
 from app.core.security import csrf_matches, new_csrf_token
+from app.courses import access
 from app.services import services_of
 from app.users import browser_sessions
 from app.users import service as users
@@ -166,10 +167,14 @@ def _staff_page(request: Request, db: SessionDep, template: str) -> Response:
     if user is None:
         return _to_login(request)
     if not user.is_staff:
-        response = _page(request, "forbidden.html", user)
-        response.status_code = 403
-        return response
+        return _forbidden(request, user)
     return _page(request, template, user)
+
+
+def _forbidden(request: Request, user: User) -> Response:
+    response = _page(request, "forbidden.html", user)
+    response.status_code = 403
+    return response
 
 
 @router.get("/labs/{number}/worksheet", response_class=HTMLResponse, response_model=None)
@@ -185,10 +190,15 @@ def worksheet_page(request: Request, db: SessionDep, number: int) -> Response:
 
 @router.get("/worksheets/review", response_class=HTMLResponse, response_model=None)
 def review_page(request: Request, db: SessionDep) -> Response:
-    """Course staff review a lab's submissions side by side, grade them and download exports
-    (the API decides which courses the caller may see)."""
+    """Course staff (lab staff, and each course's instructors and assistants) review a lab's
+    submissions, grade them and download exports (the API decides which courses they see);
+    the 403 page for everyone else."""
     user = _session_user(request, db)
-    return _page(request, "review.html", user, active="review") if user else _to_login(request)
+    if user is None:
+        return _to_login(request)
+    if access.staffed_course_ids(db, user=user) == set():
+        return _forbidden(request, user)
+    return _page(request, "review.html", user, active="review")
 
 
 # The page helpers, for the other page modules (app/web/people_pages.py).

@@ -29,11 +29,13 @@ LAB3: dict[str, Any] = {
                     "key": "experiment_runs",
                     "max_items": 3,
                     "prompt": "Attach your three runs (γ = 10, γ = 0.84, K = 0).",
+                    "controller_kinds": ["state_space"],
                 },
                 {
                     "kind": "plot",
                     "key": "gamma10_plot",
                     "prompt": "Attach the plot of the run with γ = 10 (Fig. 11(a)).",
+                    "controller_kinds": ["state_space"],
                 },
             ],
         },

@@ -98,14 +98,29 @@ class ChoiceQuestion(_Question):
         return self
 
 
-class RunQuestion(_Question):
+ReferenceKind = Literal["step", "pulse", "ramp", "sine", "chirp"]
+ControllerKind = Literal["open_loop", "lti", "pid", "state_space"]
+
+
+class _Evidence(_Question):
+    """A question citing runs: the pickers offer the runs that fit it first."""
+
+    reference_kinds: list[ReferenceKind] = Field(
+        default_factory=list, max_length=5, description="runs with these inputs fit; [] any"
+    )
+    controller_kinds: list[ControllerKind] = Field(
+        default_factory=list, max_length=4, description="runs with these controllers fit; [] any"
+    )
+
+
+class RunQuestion(_Evidence):
     """Attach one or more of the team's runs (``max_items``) as evidence."""
 
     kind: Literal["run"] = "run"
     max_items: int = Field(default=3, ge=1, le=20)
 
 
-class PlotQuestion(_Question):
+class PlotQuestion(_Evidence):
     """Attach a plot: one of the team's runs and which of its plots (drawn from the stored data
     on the review page, so it never goes stale or blurry)."""
 

@@ -107,6 +107,8 @@ class RunEvidence(BaseModel):
     n_samples: int
     reference: str
     controller: str
+    station: str | None = Field(default=None, description='e.g. "S03" or "twin of S03"')
+    summary: str = Field(default="", description="input, controller and length in words")
 
 
 class ModelEvidence(BaseModel):
@@ -156,6 +158,12 @@ class WorksheetRead(BaseModel):
     answers: dict[str, AnswerRead]
     total_points: float | None
     max_points: float
+    suggested_points: dict[str, float] = Field(
+        default_factory=dict,
+        description="graders only: the points the automatic checks suggest, by question "
+        "(full for a right number or choice, none for a wrong or missing answer); free text "
+        "and evidence are left to the grader",
+    )
     evidence: Evidence
 
 

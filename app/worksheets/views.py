@@ -13,9 +13,10 @@ from app.courses.models import Team
 from app.labs.models import TeamModel
 from app.runs.models import Run, RunData
 from app.users.models import User
-from app.worksheets import answers, truth
+from app.worksheets import answers, run_labels, truth
 from app.worksheets.models import Worksheet, WorksheetAnswer, WorksheetStatus
-from app.worksheets.questions import parse_sections, questions_of
+from app.worksheets.questions import ChoiceQuestion, NumberQuestion, Question, parse_sections
+from app.worksheets.questions import questions_of
 from app.worksheets.schemas import (
     AnswerRead,
     Evidence,
@@ -43,8 +44,8 @@ def _public(sections: list[dict[str, Any]]) -> list[dict[str, Any]]:
     ]
 
 
-def run_evidence(run: Run) -> RunEvidence:
-    """A run as evidence lists show it."""
+def run_evidence(run: Run, *, station: str | None = None) -> RunEvidence:
+    """A run as evidence lists show it (``station``: where it ran, see run_labels)."""
     return RunEvidence(
         id=run.id,
         label=run.label,
@@ -53,7 +54,15 @@ def run_evidence(run: Run) -> RunEvidence:
         n_samples=run.n_samples,
         reference=str(run.spec.get("reference", {}).get("kind", "")),
         controller=str(run.request.get("controller", {}).get("kind", "")),
+        station=station,
+        summary=run_labels.summary(run),
     )
+
+
+def runs_evidence(db: Session, runs: list[Run]) -> list[RunEvidence]:
+    """Runs as evidence lists show them, with their stations' names."""
+    stations = run_labels.station_names(db, runs)
+    return [run_evidence(r, station=stations.get(r.id)) for r in runs]
 
 
 def model_evidence(row: TeamModel) -> ModelEvidence:
@@ -77,22 +86,18 @@ def choices(db: Session, *, team_id: int, limit: int = 100) -> Evidence:
         .where(Run.team_id == team_id)
         .order_by(Run.id.desc())
         .limit(limit)
-    )
+    ).all()
     models = db.scalars(
         select(TeamModel).where(TeamModel.team_id == team_id).order_by(TeamModel.id.desc())
     )
-    return Evidence(
-        runs=[run_evidence(r) for r in runs], models=[model_evidence(m) for m in models]
-    )
+    return Evidence(runs=runs_evidence(db, list(runs)), models=[model_evidence(m) for m in models])
 
 
 def _evidence(db: Session, *, run_ids: set[int], model_ids: set[int]) -> Evidence:
     runs = list(db.scalars(select(Run).where(Run.id.in_(run_ids)).order_by(Run.id)))
     query = select(TeamModel).where(TeamModel.id.in_(model_ids)).order_by(TeamModel.id)
     models = list(db.scalars(query))
-    return Evidence(
-        runs=[run_evidence(r) for r in runs], models=[model_evidence(m) for m in models]
-    )
+    return Evidence(runs=runs_evidence(db, list(runs)), models=[model_evidence(m) for m in models])
 
 
 def _names(db: Session, rows: dict[str, WorksheetAnswer]) -> dict[int, str]:
@@ -106,6 +111,22 @@ def total_points(rows: dict[str, WorksheetAnswer]) -> float | None:
     """The sum of the graded points, or None before any grade."""
     graded = [r.points for r in rows.values() if r.points is not None]
     return sum(graded) if graded else None
+
+
+def suggested_points(
+    questions: dict[str, Question], given: dict[str, AnswerRead]
+) -> dict[str, float]:
+    """What the automatic checks suggest a grader give, by question key: full points for a
+    number or choice that passes its check, none for one that fails or for any unanswered
+    question; free text and evidence (and numbers without a truth) are left to the grader."""
+    out = {}
+    for key, question in questions.items():
+        answer = given.get(key)
+        if answer is None or answer.value is None:
+            out[key] = 0.0
+        elif isinstance(question, NumberQuestion | ChoiceQuestion) and answer.correct is not None:
+            out[key] = question.points if answer.correct else 0.0
+    return out
 
 
 def to_read(db: Session, *, ws: Worksheet, user: User) -> WorksheetRead:
@@ -169,6 +190,7 @@ def to_read(db: Session, *, ws: Worksheet, user: User) -> WorksheetRead:
         answers=out,
         total_points=total_points(rows) if show_grade else None,
         max_points=sum(q.points for q in questions.values()),
+        suggested_points=suggested_points(questions, out) if grader else {},
         evidence=_evidence(db, run_ids=run_ids, model_ids=model_ids),
     )
 
