@@ -16,8 +16,8 @@ function series(worksheetId, runId) {
   return cache.get(key);
 }
 
-/** Draw run `runId`'s `plot` into `target` (replacing what was there). */
-export async function evidencePlot(target, worksheetId, runId, plot) {
+/** Draw run `runId`'s `plot` into `target` (replacing what was there); `height` in px. */
+export async function evidencePlot(target, worksheetId, runId, plot, { height = 220 } = {}) {
   const spec = PLOTS[plot] || PLOTS.angle;
   target.dataset.runId = String(runId);
   target.dataset.plot = plot;
@@ -28,7 +28,7 @@ export async function evidencePlot(target, worksheetId, runId, plot) {
     const chart = new Chart(target, {
       title: `Run #${runId}: ${plot === "input" ? "motor power" : "angle and reference"}`,
       name: `run${runId}-${plot}`,
-      height: 220,
+      height,
       yLabel: spec.yLabel,
       series: spec.series,
     });

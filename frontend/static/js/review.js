@@ -1,128 +1,106 @@
-// The review page: a lab's worksheets side by side (one column per team, questions in the same
-// order), each answer with its automatic check and its evidence drawn from the stored runs,
-// points / comment / "matched" per question, save and return; the gradebook and zip links, and
-// the paper's figures per group. A session picker (the course's sessions of the lab) narrows
-// all of it to one lab session.
+// The review page: a lab's worksheets of one course, graded one team at a time or one question
+// across every team (review-views.js), with the automatic checks' points pre-filled; keys move
+// between teams and questions (j / k, n / p; Enter in a points field goes to the next one);
+// the gradebook and zip links, and the paper's figures per group. A session picker (the
+// course's sessions of the lab) narrows all of it to one lab session.
 
 import { api } from "./api.js";
-import { evidencePlot } from "./evidence-plot.js";
-import { describe, el, modelLabel, runLabel } from "./worksheet-fields.js";
+import { handedIn, questionsOf, store } from "./review-store.js";
+import { questionView, teamView } from "./review-views.js";
+import { el, teamTitle } from "./worksheet-fields.js";
 
 const $ = (id) => document.getElementById(id);
 const sessionQuery = () => ($("session").value ? `&session_id=${$("session").value}` : "");
 const pct = (share) => (share == null ? "–" : `${Math.round(share * 100)} %`);
+const view = { mode: "team", team: 0, question: 0 };
+const STAFF_ROLES = new Set(["instructor", "assistant"]);
 
 function setError(message) {
   $("review-error").textContent = message;
   $("review-error").hidden = !message;
 }
 
-function evidenceOf(ws, q, value) {
-  if (value == null) return null;
-  const box = el("div", { className: "evidence" });
-  const runs = new Map(ws.evidence.runs.map((r) => [r.id, r]));
-  const plots = q.kind === "run" ? value.map((id) => [id, "angle"]) : q.kind === "plot" ? [[value.run_id, value.plot]] : [];
-  for (const [id, plot] of plots) {
-    const target = el("div", { className: "evidence-plot", "data-evidence-run": id });
-    box.append(el("p", { className: "hint", text: runs.has(id) ? runLabel(runs.get(id)) : `run #${id}` }), target);
-    evidencePlot(target, ws.id, id, plot);
-  }
-  if (q.kind === "model") {
-    const m = ws.evidence.models.find((row) => row.id === value);
-    box.append(el("p", { text: m ? modelLabel(m) : `model #${value}` }));
-  }
-  return box;
+function keys() {
+  return store.worksheets.length ? questionsOf(store.worksheets[0]) : [];
 }
 
-function expected(q) {
-  if (q.kind === "number" && q.expected != null) return `expected ${q.expected} ± ${q.relative ? `${Math.round(q.tolerance * 100)} %` : q.tolerance}`;
-  if (q.kind === "choice" && q.expected) return `expected: ${describe(q, q.expected)}`;
-  if (q.kind === "text" && q.model_answer) return `model answer: ${q.model_answer}`;
-  return "";
+function fillPickers() {
+  const total = (ws) => (ws.total_points == null ? "not graded" : `${ws.total_points} / ${ws.max_points}`);
+  $("team-pick").replaceChildren(...store.worksheets.map((ws, i) =>
+    el("option", { value: i, text: `${teamTitle(ws.team_name)} · ${ws.status} · ${total(ws)}` })));
+  $("team-pick").value = String(view.team);
+  $("question-pick").replaceChildren(...keys().map((q, i) => el("option", { value: i, text: `${i + 1}. ${q.prompt}` })));
+  $("question-pick").value = String(view.question);
 }
 
-function gradeInputs(ws, q, answer) {
-  const id = `g-${ws.id}-${q.key}`;
-  const grade = (answer && answer.grade) || { points: null, comment: "", matched: null };
-  const points = el("input", { type: "number", step: "0.5", min: 0, max: q.points, id: `${id}-points`, "data-grade": "points", value: grade.points ?? "" });
-  const comment = el("textarea", { rows: 2, id: `${id}-comment`, "data-grade": "comment", "aria-label": `Comment on ${q.key}` });
-  comment.value = grade.comment || "";
-  const matched = el("input", { type: "checkbox", id: `${id}-matched`, "data-grade": "matched" });
-  matched.checked = grade.matched === true;
-  const evidence = ["run", "plot", "model"].includes(q.kind);
-  return el("div", { className: "grade-inputs", "data-key": q.key },
-    el("label", { for: points.id, text: `Points (of ${q.points})` }), points,
-    evidence ? null : el("label", { className: "choice", for: matched.id }, matched, "matches the expected observation"),
-    comment);
-}
-
-function answerCell(ws, q) {
-  const answer = ws.answers[q.key];
-  const value = answer ? answer.value : null;
-  const check = answer && answer.correct != null ? el("span", { className: "check", "data-correct": String(answer.correct), text: answer.correct ? " ✓" : " ✗" }) : null;
-  return el("div", { className: "review-question", "data-key": q.key },
-    el("p", { className: "prompt", text: q.prompt }),
-    el("p", { className: "answer" }, el("span", { text: describe(q, value) }), check),
-    expected(q) ? el("p", { className: "hint", text: expected(q) }) : null,
-    evidenceOf(ws, q, value),
-    gradeInputs(ws, q, answer));
-}
-
-function collectGrades(card) {
-  const grades = {};
-  for (const box of card.querySelectorAll(".grade-inputs")) {
-    const points = box.querySelector('[data-grade="points"]').value;
-    grades[box.dataset.key] = {
-      points: points === "" ? null : Number(points),
-      comment: box.querySelector('[data-grade="comment"]').value,
-      matched: box.querySelector('[data-grade="matched"]')?.checked ? true : null,
-    };
-  }
-  return grades;
-}
-
-function card(ws) {
-  const status = el("span", { className: `status status-${ws.status}`, text: ws.status });
-  const total = el("p", { className: "summary", text: `Total: ${ws.total_points ?? "–"} / ${ws.max_points}` });
-  const save = el("button", { type: "button", className: "primary", "data-action": "save", text: "Save grades" });
-  const back = el("button", { type: "button", "data-action": "return", text: "Return to team" });
-  const reopen = el("button", { type: "button", "data-action": "reopen", text: "Reopen for the team" });
-  const due = el("input", { type: "datetime-local", "aria-label": "New deadline (optional)", "data-reopen-due": "" });
-  const note = el("p", { className: "hint", role: "status" });
-  const node = el("article", { className: "card submission", "data-worksheet": ws.id, "data-team": ws.team_name },
-    el("div", { className: "card-head" }, el("h2", { text: `Team ${ws.team_name}` }), status),
-    el("p", { className: "hint", text: ws.submitted_at ? `Submitted ${new Date(ws.submitted_at).toLocaleString()}` : "Not submitted" }),
-    total,
-    ...ws.sections.flatMap((s) => [el("h3", { text: s.title }), ...s.questions.map((q) => answerCell(ws, q))]),
-    el("div", { className: "actions" }, save, back),
-    el("div", { className: "actions" }, reopen, due), note);
-  const act = async (action) => {
-    note.textContent = "…";
-    try {
-      const url = `/api/v1/worksheets/${ws.id}`;
-      const next = action === "save"
-        ? await api(`${url}/grades`, { method: "PUT", json: { grades: collectGrades(node) } })
-        : action === "reopen"
-          ? await api(`${url}/reopen`, { method: "POST", json: due.value ? { due_at: new Date(due.value).toISOString() } : {} })
-          : await api(`${url}/return`, { method: "POST" });
-      status.textContent = next.status;
-      status.className = `status status-${next.status}`;
-      total.textContent = `Total: ${next.total_points ?? "–"} / ${next.max_points}`;
-      note.textContent = { save: "Grades saved.", return: "Returned to the team.", reopen: "Reopened: the team can edit it again." }[action];
-      for (const b of [save, back]) b.disabled = next.status === "open";
-      loadAnalytics();
-    } catch (err) {
-      note.textContent = err.message;
-    }
+/** Draw the current view; `message` goes to the page's status line. */
+function render(message = "") {
+  const count = store.worksheets.length;
+  view.team = Math.min(Math.max(view.team, 0), Math.max(count - 1, 0));
+  view.question = Math.min(Math.max(view.question, 0), Math.max(keys().length - 1, 0));
+  fillPickers();
+  for (const id of ["team-nav", "question-nav"]) $(id).hidden = !count;
+  $("question-nav").hidden = !count || view.mode !== "question";
+  $("team-nav").hidden = !count || view.mode !== "team";
+  const redraw = (text) => {
+    render(text);
+    loadAnalytics().catch((e) => setError(e.message));
   };
-  save.addEventListener("click", () => act("save"));
-  back.addEventListener("click", () => act("return"));
-  reopen.addEventListener("click", () => act("reopen"));
-  const open = ws.status === "open";
-  for (const b of [save, back]) b.disabled = open;
-  if (open) note.textContent = "Still open: grade it once the team has submitted.";
-  return node;
+  const body = !count ? el("p", { className: "hint", text: "No worksheets for this lab yet." })
+    : view.mode === "team" ? teamView(store.worksheets[view.team], redraw)
+      : questionView(keys()[view.question].key, redraw);
+  $("submissions").replaceChildren(body);
+  $("review-note").textContent = message;
+  $("review-state").textContent = `${store.worksheets.filter(handedIn).length} of ${count} handed in`;
 }
+
+// ---- keyboard: j / k teams, n / p questions; Enter in points goes on; Esc leaves a field ----
+
+function blocks() {
+  return [...$("submissions").querySelectorAll(view.mode === "team" ? ".review-question" : ".team-answer")];
+}
+
+function focusBlock(step) {
+  const all = blocks();
+  if (!all.length) return;
+  const at = all.findIndex((b) => b.contains(document.activeElement));
+  const next = all[Math.min(Math.max(at < 0 ? 0 : at + step, 0), all.length - 1)];
+  next.focus();
+  next.scrollIntoView({ block: "nearest" });
+}
+
+function move(what, step) {
+  const teamMode = view.mode === "team";
+  if ((what === "team") !== teamMode) return focusBlock(step); // within the view
+  if (teamMode) view.team += step;
+  else view.question += step;
+  render();
+  blocks()[0]?.focus();
+}
+
+function onKey(event) {
+  if (event.ctrlKey || event.metaKey || event.altKey) return;
+  const field = event.target.closest?.("input, textarea, select, [contenteditable]");
+  if (field) {
+    if (event.key === "Escape") field.closest(".review-question, .team-answer")?.focus();
+    if (event.key === "Enter" && field.dataset.grade === "points") {
+      event.preventDefault();
+      const all = [...$("submissions").querySelectorAll('[data-grade="points"]:not(:disabled)')];
+      const next = all[all.indexOf(field) + 1];
+      if (next) {
+        next.focus();
+        next.select();
+      }
+    }
+    return;
+  }
+  const action = { j: ["team", 1], k: ["team", -1], n: ["question", 1], p: ["question", -1] }[event.key];
+  if (!action || !store.worksheets.length) return;
+  event.preventDefault();
+  move(...action);
+}
+
+// ---- loading ----
 
 async function loadAnalytics() {
   const course = $("course").value;
@@ -162,27 +140,41 @@ async function load() {
   $("templates-link").href = `/courses/${course}/worksheets?lab=${lab}`;
   const list = await api(`/api/v1/worksheets?course_id=${course}&lab=${lab}`);
   const full = await Promise.all(list.map((w) => api(`/api/v1/worksheets/${w.id}`)));
-  const shown = full.filter((w) => w.can_grade && (!session || w.session_id === Number(session)));
-  $("submissions").replaceChildren(...(shown.length ? shown.map(card) : [el("p", { className: "hint", text: "No worksheets for this lab yet." })]));
-  $("review-state").textContent = `${shown.filter((w) => w.status !== "open").length} of ${shown.length} handed in`;
+  const byName = (a, b) => a.team_name.localeCompare(b.team_name, undefined, { numeric: true });
+  store.worksheets = full.filter((w) => w.can_grade && (!session || w.session_id === Number(session))).sort(byName);
+  store.drafts.clear();
+  view.team = 0;
+  view.question = 0;
+  render();
   await loadAnalytics();
+}
+
+function chooseMode() {
+  view.mode = $("mode-question").checked ? "question" : "team";
+  render();
 }
 
 async function start() {
   try {
-    const all = await api("/api/v1/worksheets");
-    const courses = [...new Set(all.map((w) => w.course_id))];
-    const wanted = new URLSearchParams(location.search).get("course_id");
-    if (wanted && !courses.includes(Number(wanted))) courses.unshift(Number(wanted));
+    const courses = (await api("/api/v1/courses")).filter((c) => STAFF_ROLES.has(c.my_role));
     if (!courses.length) {
-      $("review-state").textContent = "No worksheets yet";
+      $("review-state").textContent = "No courses to review";
       return;
     }
-    $("course").replaceChildren(...courses.map((c) => el("option", { value: c, text: `Course ${c}` })));
-    if (wanted) $("course").value = wanted;
+    $("course").replaceChildren(...courses.map((c) => el("option", { value: c.id, text: `${c.code} · ${c.title}` })));
+    const wanted = new URLSearchParams(location.search).get("course_id");
+    if (wanted && courses.some((c) => String(c.id) === wanted)) $("course").value = wanted;
     const reload = (sessions) => (sessions ? loadSessions() : Promise.resolve()).then(load).catch((e) => setError(e.message));
     for (const s of [$("course"), $("lab")]) s.addEventListener("change", () => reload(true));
     $("session").addEventListener("change", () => reload(false));
+    for (const r of [$("mode-team"), $("mode-question")]) r.addEventListener("change", chooseMode);
+    $("team-pick").addEventListener("change", () => { view.team = Number($("team-pick").value); render(); });
+    $("question-pick").addEventListener("change", () => { view.question = Number($("question-pick").value); render(); });
+    $("prev-team").addEventListener("click", () => move("team", -1));
+    $("next-team").addEventListener("click", () => move("team", 1));
+    $("prev-question").addEventListener("click", () => move("question", -1));
+    $("next-question").addEventListener("click", () => move("question", 1));
+    document.addEventListener("keydown", onKey);
     await loadSessions();
     await load();
   } catch (err) {

@@ -18,10 +18,23 @@ export function el(tag, attrs = {}, ...children) {
 
 const when = (iso) => new Date(iso).toLocaleString([], { dateStyle: "short", timeStyle: "short" });
 
+/** "Team 1" for a team named "Team 1" or "1" (never "Team Team 1"). */
+export function teamTitle(name) {
+  return /^team\b/i.test(name) ? name : `Team ${name}`;
+}
+
+/** A run in words: its input and controller with their parameters, station, time, label. */
 export function runLabel(r) {
-  const parts = [`#${r.id}`, `${r.reference} · ${r.controller}`, when(r.created_at), `${r.n_samples} samples`];
-  if (r.label) parts.push(r.label);
-  return parts.join(" · ");
+  const what = r.summary || `${r.reference} · ${r.controller}`;
+  const parts = [what, r.station, when(r.created_at), r.label ? `“${r.label}”` : null, `run #${r.id}`];
+  return parts.filter(Boolean).join(" · ");
+}
+
+/** Whether run `r` fits evidence question `q` (its inputs and controllers; none named: any). */
+export function fits(q, r) {
+  const refs = q.reference_kinds || [];
+  const ctrls = q.controller_kinds || [];
+  return (!refs.length || refs.includes(r.reference)) && (!ctrls.length || ctrls.includes(r.controller));
 }
 
 export function modelLabel(m) {
@@ -64,24 +77,51 @@ function choiceField(q, id, onEdit) {
   return { node, get, set: (v) => radios.forEach((r) => (r.checked = r.value === v)), inputs: radios };
 }
 
+// The runs a picker offers: those that fit the question, and any already chosen; all of them
+// once the student asks ("show every run").
+function offered(q, runs, chosen, all) {
+  return all ? runs : runs.filter((r) => fits(q, r) || chosen.has(r.id));
+}
+
+function allToggle(q, ctx, redraw) {
+  const button = el("button", { type: "button", className: "link-button", "data-show-all": "" });
+  const state = { all: false };
+  const label = () => {
+    const total = ctx.evidence.runs.length;
+    const fitting = ctx.evidence.runs.filter((r) => fits(q, r)).length;
+    button.hidden = fitting === total;
+    button.textContent = state.all ? `Show only the runs that fit (${fitting})` : `Show every run (${total})`;
+  };
+  button.addEventListener("click", () => {
+    state.all = !state.all;
+    redraw();
+  });
+  return { button, state, label };
+}
+
 function runField(q, id, onEdit, ctx) {
-  const node = el("div", { className: "pickers", id, "data-picker": "run" });
+  const list = el("div", { className: "pickers", id, "data-picker": "run" });
   let boxes = [];
   const get = () => {
     const ids = boxes.filter((b) => b.checked).map((b) => Number(b.value));
     return ids.length ? ids : null;
   };
+  const toggle = allToggle(q, ctx, () => fill(ctx.evidence.runs, get()));
   const fill = (runs, value) => {
     const chosen = new Set(value || []);
-    boxes = runs.map((r) => el("input", { type: "checkbox", value: r.id, id: `${id}-${r.id}` }));
+    const shown = offered(q, runs, chosen, toggle.state.all);
+    boxes = shown.map((r) => el("input", { type: "checkbox", value: r.id, id: `${id}-${r.id}` }));
     boxes.forEach((b) => {
       b.checked = chosen.has(Number(b.value));
       b.addEventListener("change", () => onEdit(get()));
     });
-    node.replaceChildren(...(runs.length ? boxes.map((b, i) => el("label", { className: "choice", for: b.id }, b, runLabel(runs[i])))
-      : [el("p", { className: "hint", text: "No runs yet: run the experiment on the lab page, then refresh." })]));
+    const none = runs.length ? "None of your runs fits this question yet." : "No runs yet: run the experiment on the lab page, then refresh.";
+    list.replaceChildren(...(shown.length ? boxes.map((b, i) => el("label", { className: "choice", for: b.id }, b, runLabel(shown[i])))
+      : [el("p", { className: "hint", text: none })]));
+    toggle.label();
   };
   fill(ctx.evidence.runs, null);
+  const node = el("div", { className: "run-picker" }, list, toggle.button);
   return { node, get, set: (v) => fill(ctx.evidence.runs, v), refill: (v) => fill(ctx.evidence.runs, v), inputs: () => boxes };
 }
 
@@ -101,14 +141,18 @@ function plotField(q, id, onEdit, ctx) {
     else preview.replaceChildren();
   };
   const set = (v) => {
-    options(run, ctx.evidence.runs, runLabel, "Choose a run…");
+    const chosen = new Set(v ? [v.run_id] : []);
+    options(run, offered(q, ctx.evidence.runs, chosen, toggle.state.all), runLabel, "Choose a run…");
     run.value = v ? String(v.run_id) : "";
     which.value = v ? v.plot : "angle";
+    toggle.label();
     show();
   };
+  const toggle = allToggle(q, ctx, () => set(get()));
   for (const s of [run, which]) s.addEventListener("change", () => { onEdit(get()); show(); });
   set(null);
-  return { node: el("div", { className: "plot-picker" }, el("div", { className: "field-row" }, run, which), preview), get, set, refill: set, inputs: [run, which] };
+  const node = el("div", { className: "plot-picker" }, el("div", { className: "field-row" }, run, which), toggle.button, preview);
+  return { node, get, set, refill: set, inputs: [run, which] };
 }
 
 function modelField(q, id, onEdit, ctx) {

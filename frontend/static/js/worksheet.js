@@ -1,10 +1,13 @@
 // The student's worksheet page: the lab's form (instruction, observation, conclusion) with its
 // questions, autosaved as they type (see autosave.js), evidence pickers listing the team's runs
-// and models, the partner's changes merged in, conflicts shown side by side, and submission.
+// and models, the partner's changes merged in, conflicts shown side by side, and submission
+// (after a confirmation listing the unanswered questions). Staff in no team pick a team's
+// worksheet instead and see it read-only (worksheet-staff.js).
 
 import { api } from "./api.js";
 import { Autosave } from "./autosave.js";
-import { describe, el, makeField } from "./worksheet-fields.js";
+import { describe, el, makeField, teamTitle } from "./worksheet-fields.js";
+import { showTeamPicker, staffCourses } from "./worksheet-staff.js";
 
 const $ = (id) => document.getElementById(id);
 const form = $("worksheet");
@@ -23,6 +26,9 @@ const STATE_TEXT = {
   conflict: () => "Your partner changed an answer you edited: choose below",
   locked: () => "Locked: the worksheet was handed in",
   returned: () => "Graded and returned",
+  readonly: () => "Read-only: only the team's members edit it",
+  pick: () => "Choose a team",
+  failed: () => "Could not open the worksheet",
 };
 
 function showState(name, n) {
@@ -70,7 +76,7 @@ function questionBlock(q) {
 
 function render() {
   $("ws-title").textContent = ws.title;
-  $("ws-team").textContent = `Team ${ws.team_name}`;
+  $("ws-team").textContent = teamTitle(ws.team_name);
   const sections = ws.sections.map((s) =>
     el("section", { className: "card ws-section", "data-section": s.kind },
       el("h2", { text: s.title }),
@@ -118,6 +124,7 @@ function showStatus() {
   $("ws-due").setAttribute("datetime", ws.due_at);
   $("submit").disabled = !ws.can_edit;
   $("submit").hidden = !ws.can_edit;
+  $("refresh-evidence").hidden = !ws.can_edit;
   $("ws-total").hidden = ws.total_points == null;
   $("ws-total").textContent = `Total: ${ws.total_points} / ${ws.max_points} points`;
   const late = new Date(ws.due_at) < new Date();
@@ -164,14 +171,37 @@ function showInvalid(err) {
 async function refreshEvidence() {
   ctx.evidence = await api(`/api/v1/worksheets/${ws.id}/evidence`);
   for (const [key, field] of fields) {
-    if (!field.refill) continue;
+    if (!field.refill || !saver) continue;
     const pending = saver.unsaved();
     field.refill(pending.has(key) ? pending.get(key) : ws.answers[key]?.value ?? null);
   }
   apply(ws, { values: false });
 }
 
+/** Ask before handing in, listing the questions still unanswered (each a link to its field). */
+function confirmSubmit() {
+  const dialog = $("submit-dialog");
+  const open = [...fields].filter(([, field]) => field.get() == null);
+  $("submit-dialog-text").textContent = open.length
+    ? `${open.length} question${open.length === 1 ? " is" : "s are"} still unanswered:`
+    : "Every question is answered.";
+  $("unanswered").replaceChildren(...open.map(([key, field]) => {
+    const link = el("a", { href: `#${field.id}`, text: questions.get(key).prompt });
+    link.addEventListener("click", (event) => {
+      event.preventDefault();
+      dialog.close();
+      const target = document.getElementById(field.id);
+      target.scrollIntoView({ block: "center" });
+      (target.matches("input, select, textarea") ? target : target.querySelector("input, select, textarea"))?.focus();
+    });
+    return el("li", {}, link);
+  }));
+  $("unanswered").hidden = !open.length;
+  dialog.showModal();
+}
+
 async function submit() {
+  $("submit-dialog").close();
   showError("");
   await saver.flush();
   if (saver.unsaved().size) {
@@ -195,26 +225,65 @@ async function refresh() {
   }
 }
 
-async function start() {
-  try {
-    ws = await api("/api/v1/worksheets", { method: "POST", json: { lab } });
-    ctx.worksheetId = ws.id;
-    ctx.evidence = await api(`/api/v1/worksheets/${ws.id}/evidence`);
-  } catch (err) {
-    showError(err.message);
-    showState("error", 0);
-    return;
+/** The worksheet to show: the one in the address (staff), else the caller's team's; null when
+ * the caller is staff in no team (the team picker is shown instead). */
+async function chosenWorksheet() {
+  const wanted = new URLSearchParams(location.search).get("worksheet");
+  const courses = await staffCourses().catch(() => new Map());
+  if (wanted) {
+    const found = await api(`/api/v1/worksheets/${wanted}`);
+    if (courses.has(found.course_id)) await showTeamPicker(lab, courses, found.id);
+    return found;
   }
-  render();
+  try {
+    return await api("/api/v1/worksheets", { method: "POST", json: { lab } });
+  } catch (err) {
+    if (!courses.size || !err.fields?.some((f) => f.field === "team_id")) throw err;
+    const count = await showTeamPicker(lab, courses, null);
+    $("submit-section").hidden = true;
+    $("refresh-evidence").hidden = true;
+    $("submit-note").textContent = "";
+    $("staff-note").textContent = count
+      ? "You are not in a team: choose a team to see its worksheet."
+      : `You are not in a team, and no team has opened its Lab ${lab} worksheet yet.`;
+    showState("pick", 0);
+    return null;
+  }
+}
+
+function startSaving() {
   saver = new Autosave({ worksheetId: ws.id, revision: ws.revision, onState: showState,
     onSaved: (next) => apply(next, { values: true }), onConflict: showConflicts, onInvalid: showInvalid });
   apply(ws, { values: true });
   for (const [key, value] of saver.unsaved()) fields.get(key)?.set(value);
-  form.dataset.worksheetId = String(ws.id);
-  form.dataset.ready = "true";
   if (saver.unsaved().size) saver.flush();
   else showState(ws.can_edit ? "saved" : ws.status === "returned" ? "returned" : "locked", 0);
-  $("submit").addEventListener("click", submit);
+}
+
+async function start() {
+  try {
+    ws = await chosenWorksheet();
+    if (!ws) return;
+    ctx.worksheetId = ws.id;
+    ctx.evidence = await api(`/api/v1/worksheets/${ws.id}/evidence`);
+  } catch (err) {
+    showError(err.message);
+    showState("failed", 0);
+    $("submit").disabled = true;
+    return;
+  }
+  render();
+  const member = ws.can_edit || !ws.can_grade; // staff outside the team only look
+  if (member) startSaving();
+  else {
+    apply(ws, { values: true });
+    showState("readonly", 0);
+  }
+  form.dataset.worksheetId = String(ws.id);
+  form.dataset.ready = "true";
+  $("submit").addEventListener("click", confirmSubmit);
+  $("submit-confirm").addEventListener("click", submit);
+  $("submit-cancel").addEventListener("click", () => $("submit-dialog").close());
   $("refresh-evidence").addEventListener("click", refreshEvidence);
   setInterval(refresh, 15000);
 }
