@@ -36,13 +36,14 @@ ANSWERS = {
 
 @dataclass
 class GradingCourse:
-    """The course's id and code, its students' bearer headers by team, the worksheets by team."""
+    """The course's id and code; by team: its student's bearer headers and (username,
+    password), and its Lab 1 worksheet's id."""
 
     server: LiveServer
     course_id: int
     code: str
     students: dict[str, dict[str, str]] = field(default_factory=dict)
-    usernames: dict[str, str] = field(default_factory=dict)
+    logins: dict[str, tuple[str, str]] = field(default_factory=dict)
     worksheets: dict[str, int] = field(default_factory=dict)
 
     def api(self, method: str, path: str, headers: dict[str, str], **kw: Any) -> Any:
@@ -82,12 +83,12 @@ def make_course(server: LiveServer, *, hand_in: bool = True) -> GradingCourse:
     staff = bearer(server.base_url, "instructor", "instructor")
     course_id, code = _course(server, staff, "Grading at speed")
     tag = code.lower()
-    rows = "".join(f"{tag}_{n},Student {n},,G,Team {n}\n" for n in (1, 2, 3))
+    rows = "".join(f"{tag}_{n},,,G,Team {n}\n" for n in (1, 2, 3))
     passwords = _import(server, staff, course_id, rows)
     course = GradingCourse(server, course_id, code)
     for n in (1, 2, 3):
         username = f"{tag}_{n}"
-        course.usernames[f"Team {n}"] = username
+        course.logins[f"Team {n}"] = (username, passwords[username])
         course.students[f"Team {n}"] = bearer(server.base_url, username, passwords[username])
     for team, answers in ANSWERS.items() if hand_in else []:
         headers = course.students[team]

@@ -1,6 +1,8 @@
 """A Lab 1 worksheet in Chromium: a student fills it in with an attached run, loses the
-connection mid-typing (and closes the tab while offline) without losing a word, submits; the
-instructor reviews it beside its evidence plot, grades and returns it."""
+connection mid-typing (and closes the tab while offline) without losing a word, submits after
+a confirmation listing what is unanswered; the instructor reviews it beside its evidence plot,
+grades and returns it. Staff in no team pick a team's worksheet and see it read-only; the run
+pickers offer the runs that fit the question, in words."""
 
 from __future__ import annotations
 
@@ -10,7 +12,8 @@ import httpx
 import pytest
 from playwright.sync_api import Browser, Page, expect
 
-from tests.browser.helpers import log_in
+from tests.browser.grading_course import PID_RAMP_RUN, PULSE_RUN, make_course
+from tests.browser.helpers import accessibility_problems, log_in
 from tests.support.api import bearer, wait_for_run
 from tests.support.live import LiveServer
 
@@ -68,6 +71,7 @@ def test_fill_go_offline_submit_and_grade(
     page.locator("#q-why_refine").press_sequentially("k/s ignores the lag", delay=5)
     expect(page.locator("#save-state")).to_have_attribute("data-state", "offline", timeout=60_000)
     expect(page.locator("#save-state")).to_contain_text("1 unsaved change")
+    assert accessibility_problems(page) == []  # the badge's warning colours are legible
     page.context.set_offline(False)
     _saved(page)
     server_view = _worksheet(live_server, student2, ws_id)
@@ -89,12 +93,17 @@ def test_fill_go_offline_submit_and_grade(
     assert answers["pulse_run"]["value"] == [run_id] and answers["k"]["value"] == 8.3
 
     page.locator("#submit").click()
+    expect(page.locator("#submit-dialog")).to_be_visible()
+    expect(page.locator("#unanswered")).to_contain_text("Attach the model you saved")
+    page.locator("#submit-confirm").click()
     expect(page.locator("#ws-status")).to_have_text("submitted")
     expect(page.locator("#q-k")).to_be_disabled()
 
     staff = browser.new_context(base_url=live_server.base_url)
     review = staff.new_page()
-    log_in(review, "instructor", "instructor", then="/worksheets/review")
+    course_id = server_view["course_id"]
+    log_in(review, "instructor", "instructor", then=f"/worksheets/review?course_id={course_id}")
+    review.locator("#team-pick").select_option(label=f"Team 1 · submitted · not graded")
     submission = review.locator(f'article.submission[data-worksheet="{ws_id}"]')
     expect(submission.locator(".status")).to_have_text("submitted")
     k_cell = submission.locator('.review-question[data-key="k"]')
@@ -111,15 +120,14 @@ def test_fill_go_offline_submit_and_grade(
     text_cell.locator('[data-grade="points"]').fill("2")
     text_cell.locator('[data-grade="matched"]').check()
     submission.locator('[data-action="save"]').click()
-    expect(submission.locator(".summary")).to_have_text("Total: 3 / 16")
+    expect(submission.locator(".summary")).to_have_text("Total: 4 / 16")  # + the check's 1
     submission.locator('[data-action="return"]').click()
     expect(submission.locator(".status")).to_have_text("returned")
-    course_id = server_view["course_id"]
     gradebook = f"/api/v1/courses/{course_id}/gradebook.csv?lab=1"
     expect(review.locator("#gradebook")).to_have_attribute("href", gradebook)
     rows = staff.request.get(gradebook).text().splitlines()  # the link, with the staff's cookie
     assert any(
-        r.startswith("Team 1,A,student1 student2,1,returned,") and ",3,16" in r for r in rows
+        r.startswith("Team 1,A,student1 student2,1,returned,") and ",4,16" in r for r in rows
     )
     staff.close()
 
@@ -127,4 +135,71 @@ def test_fill_go_offline_submit_and_grade(
     k_block = page.locator('.question[data-key="k"]')
     expect(k_block.locator(".grade")).to_contain_text("Right: 8.3 against the paper's 8.34")
     expect(k_block.locator(".expected")).to_contain_text("Expected: 8.34")
-    expect(page.locator("#ws-total")).to_have_text("Total: 3 / 16 points")
+    expect(page.locator("#ws-total")).to_have_text("Total: 4 / 16 points")
+
+
+def test_staff_pick_a_team_and_see_its_worksheet_read_only(
+    page: Page, live_server: LiveServer
+) -> None:
+    """An instructor in no team gets a team picker (no error, no Submit), then the chosen
+    team's answers, read-only, under its own name."""
+    course = make_course(live_server)
+    log_in(page, "instructor", "instructor", then="/labs/1/worksheet")
+    expect(page.locator("#save-state")).to_have_attribute("data-state", "pick")
+    expect(page.locator("#staff-note")).to_have_text(
+        "You are not in a team: choose a team to see its worksheet."
+    )
+    expect(page.locator("#ws-error")).to_be_hidden()
+    expect(page.locator("#submit")).to_be_hidden()
+    assert accessibility_problems(page) == []
+
+    page.locator("#ws-team-pick").select_option(label=f"{course.code} · Team 1 (submitted)")
+    expect(page.locator("#worksheet")).to_have_attribute("data-ready", "true")
+    expect(page.locator("#ws-team")).to_have_text("Team 1")  # not "Team Team 1"
+    expect(page.locator("#q-k")).to_have_value("8.3")
+    expect(page.locator("#q-k")).to_be_disabled()
+    expect(page.locator("#save-state")).to_have_attribute("data-state", "readonly")
+    expect(page.locator("#submit")).to_be_hidden()
+    expect(page.locator("#ws-error")).to_be_hidden()
+    assert accessibility_problems(page) == []
+
+
+def test_pickers_offer_the_runs_that_fit_and_submit_asks_first(
+    page: Page, live_server: LiveServer
+) -> None:
+    """The pulse question lists the pulse run in words, not the PID ramp (until asked); Submit
+    lists the unanswered questions and waits for a second click."""
+    course = make_course(live_server, hand_in=False)
+    pulse = course.run("Team 1", PULSE_RUN)
+    ramp = course.run("Team 1", PID_RAMP_RUN)
+    username, password = course.logins["Team 1"]
+    log_in(page, username, password, then="/labs/1/worksheet")
+    expect(page.locator("#worksheet")).to_have_attribute("data-ready", "true")
+    expect(page.locator("#ws-team")).to_have_text("Team 1")
+    picker = page.locator("#q-pulse_run")
+    expect(picker.locator("input")).to_have_count(1)
+    label = picker.locator(f'label[for="q-pulse_run-{pulse}"]')
+    expect(label).to_contain_text("pulse 20 (0.5 s on, period 1 s) · open loop · 1 s at Ts 10 ms")
+    expect(label).to_contain_text(f"run #{pulse}")
+    assert "S" in (label.text_content() or "").split(" · ")[3]  # the station's name
+    expect(page.locator("#q-pulse_plot option")).to_have_count(2)  # "Choose a run…" + the pulse
+    page.locator('.question[data-key="pulse_run"] [data-show-all]').click()
+    expect(picker.locator(f"#q-pulse_run-{ramp}")).to_be_visible()
+    expect(picker.locator(f'label[for="q-pulse_run-{ramp}"]')).to_contain_text("PID kp 0.5")
+    page.locator(f"#q-pulse_run-{pulse}").check()
+    page.locator("#q-k").fill("8.3")
+    _saved(page)
+    assert accessibility_problems(page) == []
+
+    page.locator("#submit").click()
+    dialog = page.locator("#submit-dialog")
+    expect(dialog).to_be_visible()
+    expect(page.locator("#submit-dialog-text")).to_have_text("12 questions are still unanswered:")
+    expect(page.locator("#unanswered li")).to_have_count(12)
+    expect(page.locator("#unanswered")).not_to_contain_text("k from the area method")
+    page.locator("#submit-cancel").click()
+    expect(dialog).to_be_hidden()
+    expect(page.locator("#ws-status")).to_have_text("open")
+    page.locator("#submit").click()
+    page.locator("#submit-confirm").click()
+    expect(page.locator("#ws-status")).to_have_text("submitted")

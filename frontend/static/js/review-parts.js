@@ -57,14 +57,14 @@ export function gradeInputs(ws, q, label, onChange) {
   const points = el("input", { type: "number", step: "0.5", min: 0, max: q.points, id: `${id}-points`,
     "data-grade": "points", inputmode: "decimal", "aria-describedby": `${id}-tag` });
   points.value = grade.points ?? "";
-  const tag = el("span", { className: "suggested-tag", id: `${id}-tag`, text: "suggested by the check", hidden: !grade.suggested });
+  const tag = el("span", { className: "suggested-tag", id: `${id}-tag`, title: "the automatic check's points, until you save", text: "suggested", hidden: !grade.suggested });
   markSuggested(points, tag, grade.suggested);
   points.addEventListener("input", () => {
     edit(ws.id, q.key, { points: points.value === "" ? null : Number(points.value) });
     markSuggested(points, tag, false);
     onChange();
   });
-  const comment = el("textarea", { rows: 1, id: `${id}-comment`, "data-grade": "comment", "aria-label": `Comment on ${label}` });
+  const comment = el("textarea", { rows: 1, id: `${id}-comment`, "data-grade": "comment", "aria-label": `Comment on ${label}`, placeholder: "Comment" });
   comment.value = grade.comment || "";
   comment.addEventListener("input", () => { edit(ws.id, q.key, { comment: comment.value }); onChange(); });
   const matched = el("input", { type: "checkbox", id: `${id}-matched`, "data-grade": "matched" });
@@ -74,6 +74,6 @@ export function gradeInputs(ws, q, label, onChange) {
   for (const input of [points, comment, matched]) input.disabled = disabled;
   return el("div", { className: "grade-inputs", "data-key": q.key },
     el("label", { for: points.id, text: `Points (of ${q.points})` }), points, tag,
-    EVIDENCE.has(q.kind) ? null : el("label", { className: "choice", for: matched.id }, matched, "matches the expected observation"),
+    EVIDENCE.has(q.kind) ? null : el("label", { className: "choice", for: matched.id }, matched, "matches expected"),
     comment);
 }
