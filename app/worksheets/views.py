@@ -15,8 +15,13 @@ from app.runs.models import Run, RunData
 from app.users.models import User
 from app.worksheets import answers, run_labels, truth
 from app.worksheets.models import Worksheet, WorksheetAnswer, WorksheetStatus
-from app.worksheets.questions import ChoiceQuestion, NumberQuestion, Question, parse_sections
-from app.worksheets.questions import questions_of
+from app.worksheets.questions import (
+    ChoiceQuestion,
+    NumberQuestion,
+    Question,
+    parse_sections,
+    questions_of,
+)
 from app.worksheets.schemas import (
     AnswerRead,
     Evidence,

@@ -8,7 +8,7 @@ import csv
 import io
 
 import pytest
-from playwright.sync_api import Browser, Page, expect
+from playwright.sync_api import Browser, Locator, Page, expect
 
 from tests.browser.grading_course import make_assistant, make_course
 from tests.browser.helpers import accessibility_problems, download, log_in
@@ -17,7 +17,7 @@ from tests.support.live import LiveServer
 pytestmark = pytest.mark.browser
 
 
-def _points(page: Page, key: str, team: str | None = None) -> object:
+def _points(page: Page, key: str, team: str | None = None) -> Locator:
     scope = page.locator(f'.team-answer[data-team="{team}"]') if team else page
     return scope.locator(f'.grade-inputs[data-key="{key}"] [data-grade="points"]')
 
@@ -29,7 +29,9 @@ def test_grade_three_teams_with_suggested_points_and_the_keyboard(
     question is graded across the three teams; the gradebook holds every point."""
     course = make_course(live_server)
     page.set_viewport_size({"width": 1400, "height": 900})
-    log_in(page, "instructor", "instructor", then=f"/worksheets/review?course_id={course.course_id}")
+    log_in(
+        page, "instructor", "instructor", then=f"/worksheets/review?course_id={course.course_id}"
+    )
     chosen = page.locator("#course option:checked")
     expect(chosen).to_have_text(f"{course.code} · Grading at speed")
     expect(page.locator("#review-state")).to_have_text("3 of 3 handed in")

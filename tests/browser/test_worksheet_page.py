@@ -103,7 +103,7 @@ def test_fill_go_offline_submit_and_grade(
     review = staff.new_page()
     course_id = server_view["course_id"]
     log_in(review, "instructor", "instructor", then=f"/worksheets/review?course_id={course_id}")
-    review.locator("#team-pick").select_option(label=f"Team 1 · submitted · not graded")
+    review.locator("#team-pick").select_option(label="Team 1 · submitted · not graded")
     submission = review.locator(f'article.submission[data-worksheet="{ws_id}"]')
     expect(submission.locator(".status")).to_have_text("submitted")
     k_cell = submission.locator('.review-question[data-key="k"]')
