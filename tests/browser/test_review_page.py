@@ -73,6 +73,7 @@ def test_grade_three_teams_with_suggested_points_and_the_keyboard(
     _points(page, "why_integrator", "Team 3").fill("0")
     page.locator('[data-action="save-question"]').click()
     expect(page.locator("#review-note")).to_have_text("Saved for 3 teams.")
+    assert accessibility_problems(page) == []
     page.keyboard.press("n")
     expect(page.locator(".by-question h2")).to_contain_text("Why is k/s not good enough")
 
@@ -98,6 +99,7 @@ def test_only_course_staff_get_the_review_page(browser: Browser, live_server: Li
     log_in(student, "student1", "student", then="/worksheets/review")
     expect(student.locator("#forbidden h1")).to_have_text("403 — Forbidden")
     expect(student.locator("#review-filters")).to_have_count(0)
+    assert accessibility_problems(student) == []
     student.context.close()
 
     username, password = make_assistant(live_server, course)

@@ -238,7 +238,9 @@ async function chosenWorksheet() {
   try {
     return await api("/api/v1/worksheets", { method: "POST", json: { lab } });
   } catch (err) {
-    if (!courses.size || !err.fields?.some((f) => f.field === "team_id")) throw err;
+    const noTeam = err.fields?.some((f) => f.field === "team_id");
+    if (noTeam && !courses.size) throw new Error("You are not in a team yet: ask your instructor to put you in one.");
+    if (!noTeam) throw err;
     const count = await showTeamPicker(lab, courses, null);
     $("submit-section").hidden = true;
     $("refresh-evidence").hidden = true;
