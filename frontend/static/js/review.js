@@ -175,6 +175,9 @@ async function start() {
     $("prev-question").addEventListener("click", () => move("question", -1));
     $("next-question").addEventListener("click", () => move("question", 1));
     document.addEventListener("keydown", onKey);
+    window.addEventListener("beforeunload", (event) => {
+      if ([...store.drafts.values()].some((d) => d.size)) event.preventDefault(); // unsaved grades
+    });
     await loadSessions();
     await load();
   } catch (err) {

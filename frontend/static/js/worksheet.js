@@ -245,6 +245,7 @@ async function chosenWorksheet() {
     $("submit-section").hidden = true;
     $("refresh-evidence").hidden = true;
     $("submit-note").textContent = "";
+    for (const id of ["ws-status", "ws-due-line"]) $(id).hidden = true;
     $("staff-note").textContent = count
       ? "You are not in a team: choose a team to see its worksheet."
       : `You are not in a team, and no team has opened its Lab ${lab} worksheet yet.`;
