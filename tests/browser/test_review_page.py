@@ -63,6 +63,8 @@ def test_grade_three_teams_with_suggested_points_and_the_keyboard(
     expect(page.locator('.review-question[data-key="pulse_plot"]')).to_be_focused()
 
     page.locator("#mode-question").check()
+    page.keyboard.press("n")  # from the radio button: the question after the first
+    expect(page.locator(".by-question h2")).to_contain_text("Attach the plot of the angle")
     question = "11. Why does the model of the motor contain an integrator?"
     page.locator("#question-pick").select_option(label=question)
     rows = page.locator(".team-answer")

@@ -78,9 +78,12 @@ function move(what, step) {
   blocks()[0]?.focus();
 }
 
+// Where letters are typed (or pick an option): shortcuts stay out of the way there.
+const TYPING = 'textarea, select, [contenteditable], input:not([type="radio"], [type="checkbox"], [type="button"])';
+
 function onKey(event) {
   if (event.ctrlKey || event.metaKey || event.altKey) return;
-  const field = event.target.closest?.("input, textarea, select, [contenteditable]");
+  const field = event.target.closest?.(TYPING);
   if (field) {
     if (event.key === "Escape") field.closest(".review-question, .team-answer")?.focus();
     if (event.key === "Enter" && field.dataset.grade === "points") {
