@@ -40,6 +40,13 @@ def _worksheet(server: LiveServer, headers: dict[str, str], ws_id: int) -> Any:
     return httpx.get(f"{server.base_url}/api/v1/worksheets/{ws_id}", headers=headers).json()
 
 
+def _console_errors(page: Page) -> list[str]:
+    """The console's errors from now on (a refused request logs one too)."""
+    errors: list[str] = []
+    page.on("console", lambda m: errors.append(m.text) if m.type == "error" else None)
+    return errors
+
+
 def _saved(page: Page) -> None:
     expect(page.locator("#save-state")).to_have_attribute("data-state", "saved", timeout=60_000)
 
@@ -144,7 +151,9 @@ def test_staff_pick_a_team_and_see_its_worksheet_read_only(
     """An instructor in no team gets a team picker (no error, no Submit), then the chosen
     team's answers, read-only, under its own name."""
     course = make_course(live_server)
-    log_in(page, "instructor", "instructor", then="/labs/1/worksheet")
+    log_in(page, "instructor", "instructor", then="/courses")
+    errors = _console_errors(page)
+    page.goto("/labs/1/worksheet")
     expect(page.locator("#save-state")).to_have_attribute("data-state", "pick")
     expect(page.locator("#staff-note")).to_have_text(
         "You are not in a team: choose a team to see its worksheet."
@@ -162,6 +171,7 @@ def test_staff_pick_a_team_and_see_its_worksheet_read_only(
     expect(page.locator("#submit")).to_be_hidden()
     expect(page.locator("#ws-error")).to_be_hidden()
     assert accessibility_problems(page) == []
+    assert errors == []
 
 
 def test_pickers_offer_the_runs_that_fit_and_submit_asks_first(
@@ -173,7 +183,9 @@ def test_pickers_offer_the_runs_that_fit_and_submit_asks_first(
     pulse = course.run("Team 1", PULSE_RUN)
     ramp = course.run("Team 1", PID_RAMP_RUN)
     username, password = course.logins["Team 1"]
-    log_in(page, username, password, then="/labs/1/worksheet")
+    log_in(page, username, password, then="/courses")
+    errors = _console_errors(page)
+    page.goto("/labs/1/worksheet")
     expect(page.locator("#worksheet")).to_have_attribute("data-ready", "true")
     expect(page.locator("#ws-team")).to_have_text("Team 1")
     picker = page.locator("#q-pulse_run")
@@ -190,6 +202,7 @@ def test_pickers_offer_the_runs_that_fit_and_submit_asks_first(
     page.locator("#q-k").fill("8.3")
     _saved(page)
     assert accessibility_problems(page) == []
+    assert errors == []
 
     page.locator("#submit").click()
     dialog = page.locator("#submit-dialog")

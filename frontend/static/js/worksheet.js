@@ -226,32 +226,27 @@ async function refresh() {
 }
 
 /** The worksheet to show: the one in the address (staff), else the caller's team's; null when
- * the caller is staff in no team (the team picker is shown instead). */
+ * the caller is staff in no team (the team picker is shown instead). Asking first whether the
+ * caller has a team keeps a refused request (and its console line) out of a normal load. */
 async function chosenWorksheet() {
   const wanted = new URLSearchParams(location.search).get("worksheet");
-  const courses = await staffCourses().catch(() => new Map());
+  const [courses, me] = await Promise.all([staffCourses().catch(() => new Map()), api("/api/v1/me")]);
   if (wanted) {
     const found = await api(`/api/v1/worksheets/${wanted}`);
     if (courses.has(found.course_id)) await showTeamPicker(lab, courses, found.id);
     return found;
   }
-  try {
-    return await api("/api/v1/worksheets", { method: "POST", json: { lab } });
-  } catch (err) {
-    const noTeam = err.fields?.some((f) => f.field === "team_id");
-    if (noTeam && !courses.size) throw new Error("You are not in a team yet: ask your instructor to put you in one.");
-    if (!noTeam) throw err;
-    const count = await showTeamPicker(lab, courses, null);
-    $("submit-section").hidden = true;
-    $("refresh-evidence").hidden = true;
-    $("submit-note").textContent = "";
-    for (const id of ["ws-status", "ws-due-line"]) $(id).hidden = true;
-    $("staff-note").textContent = count
-      ? "You are not in a team: choose a team to see its worksheet."
-      : `You are not in a team, and no team has opened its Lab ${lab} worksheet yet.`;
-    showState("pick", 0);
-    return null;
-  }
+  if (me.team_ids.length) return api("/api/v1/worksheets", { method: "POST", json: { lab } });
+  if (!courses.size) throw new Error("You are not in a team yet: ask your instructor to put you in one.");
+  const count = await showTeamPicker(lab, courses, null);
+  $("submit-section").hidden = true;
+  $("refresh-evidence").hidden = true;
+  for (const id of ["ws-status", "ws-due-line"]) $(id).hidden = true;
+  $("staff-note").textContent = count
+    ? "You are not in a team: choose a team to see its worksheet."
+    : `You are not in a team, and no team has opened its Lab ${lab} worksheet yet.`;
+  showState("pick", 0);
+  return null;
 }
 
 function startSaving() {
