@@ -58,7 +58,8 @@ export function teamView(ws, done) {
   const changed = () => unsavedNote(note, unsaved(ws));
   const when = ws.submitted_at ? `Submitted ${new Date(ws.submitted_at).toLocaleString()}` : "Not submitted";
   const node = el("article", { className: "card submission", "data-worksheet": ws.id, "data-team": ws.team_name },
-    el("div", { className: "card-head" }, el("h2", { text: teamTitle(ws.team_name) }), status(ws)),
+    el("div", { className: "card-head" }, el("h2", { text: teamTitle(ws.team_name) }),
+      el("a", { href: `/labs/${ws.lab}/worksheet?worksheet=${ws.id}`, className: "team-page", text: "Its worksheet page" }), status(ws)),
     el("p", { className: "hint" }, `${when} · `, el("span", { className: "summary", text: total(ws) })),
     ...ws.sections.flatMap((s) => [el("h3", { text: s.title }), ...s.questions.map((q) => questionRow(ws, q, changed))]),
     teamActions(ws, note, done), note);
