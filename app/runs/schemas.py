@@ -5,7 +5,8 @@ from __future__ import annotations
 from datetime import datetime
 from typing import Annotated, Any, Literal
 
-from pydantic import BaseModel, ConfigDict, Field
+from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_validator
+from pydantic_core import InitErrorDetails, PydanticCustomError
 
 from app.core.inputs import Id, Text
 from app.labs.controller_schemas import PidControllerIn, StateSpaceControllerIn
@@ -118,12 +119,47 @@ class LimitsIn(_Strict):
     max_angle_deg: float = Field(default=100_000.0, gt=0, le=1e7, allow_inf_nan=False)
 
 
+MOTOR_POWER_MAX = 100  # the NXT's motor power range is ±100
+
+
+def _power_levels(
+    ref: StepRef | PulseRef | RampRef | SineRef | ChirpRef, duration_s: float
+) -> list[tuple[str, float]]:
+    """(field to blame, a level the reference reaches within ``duration_s``) pairs: the
+    extremes of r(t) for t in [0, duration_s]."""
+    if isinstance(ref, PulseRef):
+        second = [] if ref.amplitude2 is None else [("amplitude2", ref.offset + ref.amplitude2)]
+        return [("offset", ref.offset), ("amplitude", ref.offset + ref.amplitude), *second]
+    if isinstance(ref, StepRef):
+        return [("offset", ref.offset), ("amplitude", ref.offset + ref.amplitude)]
+    if isinstance(ref, RampRef):
+        end = ref.offset + ref.slope_per_s * max(duration_s - ref.delay_s, 0.0)
+        return [("offset", ref.offset), ("slope_per_s", end)]
+    return [("offset", ref.offset), ("amplitude", abs(ref.offset) + abs(ref.amplitude))]
+
+
+def _power_problem(field: str, level: float) -> InitErrorDetails:
+    message = (
+        "would drive the motor at a power of {level}: in open loop the input u is the "
+        "reference, and the motor's power lies between -{limit} and {limit}"
+    )
+    context = {"level": f"{level:g}", "limit": MOTOR_POWER_MAX}
+    return InitErrorDetails(
+        type=PydanticCustomError("power_out_of_range", message, context),
+        loc=("reference", field),
+        input=level,
+    )
+
+
 class RunCreate(_Strict):
     """An experiment to queue. ``station_id`` null means any idle station.
 
     ``simulate`` runs it on the station's simulated twin instead (its calibrated model on the
     server's simulator; any station's when ``station_id`` is null): it never occupies the
     station, and every export labels it.
+
+    In open loop the reference is the motor power: it must stay within ±100 over the run (a
+    422 names the reference field that leaves it), instead of being clipped without a word.
     """
 
     station_id: Id | None = None
@@ -135,6 +171,17 @@ class RunCreate(_Strict):
     reference: Reference
     controller: Controller
     limits: LimitsIn = Field(default_factory=LimitsIn)
+
+    @model_validator(mode="after")
+    def _open_loop_power_in_range(self) -> RunCreate:
+        if not isinstance(self.controller, OpenLoop):
+            return self
+        levels = _power_levels(self.reference, self.duration_s)
+        problems = {f: lvl for f, lvl in levels if abs(lvl) > MOTOR_POWER_MAX}
+        if problems:
+            details = [_power_problem(f, lvl) for f, lvl in problems.items()]
+            raise ValidationError.from_exception_data(type(self).__name__, details)
+        return self
 
 
 class TwinRead(BaseModel):
