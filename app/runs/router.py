@@ -124,7 +124,10 @@ def read_run_data(
     stem = f"nxtlab-run-{run.id}{'-twin' if run.twin_of_station_id else ''}"
     stem += "-simulated" if run.simulated else ""
     if format == "json":
-        return JSONResponse(export.to_json(run, names, columns, row.complete))
+        return JSONResponse(
+            export.to_json(run, names, columns, row.complete),
+            headers={"Content-Disposition": f'attachment; filename="{stem}.json"'},
+        )
     twin_label = export.twin_label(run)
     if format == "mat":
         return Response(

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 from fastapi import APIRouter, Request, status
+from fastapi.exceptions import RequestValidationError
 from fastapi.responses import JSONResponse
 
 from app.core.deps import CurrentUser, SessionDep, SettingsDep
@@ -114,7 +115,12 @@ def change_password(
     sessions end; this browser continues in a fresh session; API tokens keep working (revoke
     them on /settings)."""
     by_cookie = service.session_user(db, session=request.session) is user
-    service.change_password(db, user=user, current=body.current_password, new=body.new_password)
+    try:
+        service.change_password(db, user=user, current=body.current_password, new=body.new_password)
+    except service.PasswordRefused as err:
+        raise RequestValidationError(
+            [{"loc": ("body", f), "msg": m, "type": err.code} for f, m in err.problems]
+        ) from err
     if by_cookie:
         max_age_s = settings.session_max_age_s
         request.session["sid"] = browser_sessions.start(db, user=user, max_age_s=max_age_s)

@@ -81,17 +81,37 @@ def session_user(db: Session, *, session: Mapping[str, Any]) -> User | None:
     return browser_sessions.user_for(db, session_id=session_id)
 
 
-def change_password(db: Session, *, user: User, current: str, new: str) -> None:
-    """Set the caller's own password; ``InvalidInput`` (field ``current_password`` or
-    ``new_password``) for a wrong current password or a new one under 8 characters or unchanged.
-    Every browser session of the user ends (the caller starts a fresh one for the browser that
-    asked); API tokens stay."""
-    if not verify_password(user.password_hash, current):
-        raise InvalidInput("is not your current password", field="current_password")
+class PasswordRefused(InvalidInput):
+    """A password change refused for one or more reasons; ``problems`` holds every
+    ``(field, reason)`` at once (the first is also the error's own field and message)."""
+
+    def __init__(self, problems: list[tuple[str, str]]) -> None:
+        field, reason = problems[0]
+        super().__init__(reason, field=field)
+        self.problems = problems
+
+
+def password_problems(*, user: User, current: str, new: str) -> list[tuple[str, str]]:
+    """Every reason to refuse changing ``user``'s password from ``current`` to ``new``, as
+    ``(field, reason)``: a wrong current password, a new one under 8 characters or unchanged."""
+    problems = []
+    known = verify_password(user.password_hash, current)
+    if not known:
+        problems.append(("current_password", "is not your current password"))
     if len(new) < MIN_PASSWORD_LENGTH:
-        raise InvalidInput(f"needs at least {MIN_PASSWORD_LENGTH} characters", field="new_password")
-    if new == current:
-        raise InvalidInput("is the same as the current password", field="new_password")
+        problems.append(("new_password", f"needs at least {MIN_PASSWORD_LENGTH} characters"))
+    if known and new == current:
+        problems.append(("new_password", "is the same as the current password"))
+    return problems
+
+
+def change_password(db: Session, *, user: User, current: str, new: str) -> None:
+    """Set the caller's own password; ``PasswordRefused`` naming every problem at once (see
+    :func:`password_problems`). Every browser session of the user ends (the caller starts a
+    fresh one for the browser that asked); API tokens stay."""
+    problems = password_problems(user=user, current=current, new=new)
+    if problems:
+        raise PasswordRefused(problems)
     user.password_hash = hash_password(new)
     browser_sessions.end_all(db, user=user)
 
