@@ -3,17 +3,26 @@
 from __future__ import annotations
 
 import math
+import re
 
 import pytest
 from playwright.sync_api import Page, expect
 
-from tests.browser.helpers import csv_columns, download, last_value, log_in, numbers, png_size
+from tests.browser.helpers import (
+    accessibility_problems,
+    csv_columns,
+    download,
+    last_value,
+    log_in,
+    numbers,
+    png_size,
+)
 
 pytestmark = pytest.mark.browser
 
 # One pulse of the paper's height with rest after it: enough for the area method and the fit.
 SHORT_PULSE = {"amplitude": "20", "width_s": "1.5", "period_s": "3", "duration_s": "3"}
-FIT_PLOT_COLUMNS = ["t_s", "y_deg", "y_integrator_deg", "y_model_deg", "y_trial_deg", "u"]
+FIT_PLOT_COLUMNS = ["t_s", "y_deg", "y_integrator_deg", "y_model_deg", "y_trial_deg"]
 
 
 def _rms(a: list[float | None], b: list[float | None]) -> float:
@@ -21,9 +30,9 @@ def _rms(a: list[float | None], b: list[float | None]) -> float:
     return math.sqrt(sum((x - y) ** 2 for x, y in pairs) / len(pairs))
 
 
-def _run_the_pulse(page: Page) -> str:
-    """Fill the short pulse, start it, wait for the end; the run's id."""
-    for field, value in SHORT_PULSE.items():
+def _run_the_pulse(page: Page, pulse: dict[str, str] = SHORT_PULSE) -> str:
+    """Fill the pulse, start it, wait for the end; the run's id."""
+    for field, value in pulse.items():
         page.locator(f"#{field}").fill(value)
     page.locator("#start").click()
     expect(page.locator("#run-status")).to_have_attribute(
@@ -53,6 +62,8 @@ def test_pulse_fit_trial_and_error_and_save(page: Page) -> None:
 
     expect(page.locator("#fit-section")).to_be_visible()
     expect(page.locator("#fit-run-id")).to_have_text(f"#{run_id}")
+    expect(page.locator("#fit-deadzone")).not_to_be_checked()  # one pulse height: no dead zone
+    expect(page.locator("#fit-deadzone-why")).to_contain_text("this run has one")
     page.locator("#fit").click()
     expect(page.locator("#fit-state")).to_have_text("Fitted", timeout=60_000)
     k, sigma_k = numbers(page.locator("#fit-k").inner_text())
@@ -61,11 +72,21 @@ def test_pulse_fit_trial_and_error_and_save(page: Page) -> None:
     assert 0.4 < numbers(page.locator("#fit-zeta").inner_text())[0] < 1.6
     assert 25 < numbers(page.locator("#fit-wn").inner_text())[0] < 70
     expect(page.locator("#fit-area")).to_contain_text("1 pulse")
-    expect(page.locator('#fit-warnings li[data-code="deadzone_not_identifiable"]')).to_be_visible()
+    expect(page.locator("#fit-deadzone-value")).to_contain_text("not fitted")
+    expect(page.locator('#fit-warnings li[data-code="deadzone_not_identifiable"]')).to_have_count(0)
+    fit_rms = page.locator("#fit-rms").inner_text()
+    assert 0 < numbers(fit_rms)[0] < 3.0
+    expect(page.locator("#fit-curve-rms")).to_have_text(fit_rms)  # one fit error, one number
+    expect(page.locator("#trial-rms")).to_have_text(fit_rms)  # the sliders start at the fit
 
     legend = page.locator("#fit-plot .u-legend")
     for label in ("measured y", "k/s", "fitted eq. 1", "your model"):
         expect(legend).to_contain_text(label)
+    expect(legend).not_to_contain_text("input u")  # u has a plot and an axis of its own
+    expect(page.locator("#fit-input-plot .u-legend")).to_contain_text("input u")
+    inputs = csv_columns(download(page, page.locator('#fit-input-plot [data-export="csv"]')))
+    assert list(inputs) == ["t_s", "u"]
+    assert max(v for v in inputs["u"] if v is not None) == 20
     before = csv_columns(download(page, page.locator('#fit-plot [data-export="csv"]')))
     assert list(before) == FIT_PLOT_COLUMNS
     assert len(before["t_s"]) == 300
@@ -75,6 +96,7 @@ def test_pulse_fit_trial_and_error_and_save(page: Page) -> None:
         before["y_model_deg"], before["y_deg"]
     )  # k/s ignores the motor's lag: eq. 1 does better (Fig. 3)
 
+    assert accessibility_problems(page) == []
     rms_text = page.locator("#trial-rms").inner_text()
     wn_before = page.locator("#trial-wn-value").inner_text()
     page.locator("#trial-wn").focus()
@@ -82,6 +104,7 @@ def test_pulse_fit_trial_and_error_and_save(page: Page) -> None:
         page.keyboard.press("ArrowLeft")  # ωn down by 10 rad/s: a slower model
     expect(page.locator("#trial-wn-value")).not_to_have_text(wn_before)
     expect(page.locator("#trial-rms")).not_to_have_text(rms_text)
+    expect(page.locator("#fit-curve-rms")).to_have_text(fit_rms)  # the fit's error stays
     after = csv_columns(download(page, page.locator('#fit-plot [data-export="csv"]')))
     assert _rms(after["y_trial_deg"], before["y_trial_deg"]) > 0.1  # the model curve moved
     assert after["y_model_deg"] == before["y_model_deg"]  # the fit's curve did not
@@ -92,3 +115,40 @@ def test_pulse_fit_trial_and_error_and_save(page: Page) -> None:
     team_model = page.locator("#team-model")
     expect(team_model).to_contain_text(f"trial and error of run #{run_id}")
     expect(team_model).to_contain_text(f"ωn = {wn_chosen} rad/s")
+
+
+def test_two_pulse_heights_fit_the_dead_zone_by_default(page: Page) -> None:
+    """A run whose every other pulse is 40 has the dead zone ticked, and the fit finds one."""
+    log_in(page, "student2", "student", then="/labs/1")
+    two_heights = {**SHORT_PULSE, "period_s": "1.5", "width_s": "0.5", "amplitude2": "40"}
+    _run_the_pulse(page, two_heights)
+    expect(page.locator("#fit-deadzone")).to_be_checked()
+    expect(page.locator("#fit-deadzone-why")).to_contain_text("two pulse heights")
+    page.locator("#fit").click()
+    expect(page.locator("#fit-state")).to_have_text("Fitted", timeout=60_000)
+    expect(page.locator("#fit-deadzone-value")).not_to_contain_text("not fitted")
+
+
+def test_the_fit_tables_terms_explain_themselves_on_hover_and_focus(page: Page) -> None:
+    """Each term of the fit table has a plain label; its explanation shows on hover and on
+    keyboard focus, is the term's description, and Escape hides it."""
+    log_in(page, "student3", "student", then="/labs/1")
+    page.evaluate("document.getElementById('fit-section').hidden = false")
+    page.evaluate("document.getElementById('fit-results').hidden = false")
+    terms = page.locator("#fit-table .term")
+    expect(terms).to_have_count(7)
+    rms = page.locator("#fit-table .term", has_text="Fit error")
+    tip = page.locator("#tip-rms")
+    expect(tip).to_be_hidden()
+    rms.hover()
+    expect(tip).to_be_visible()
+    expect(tip).to_contain_text("every sample")
+    page.mouse.move(0, 0)
+    expect(tip).to_be_hidden()
+    rms.focus()
+    expect(tip).to_be_visible()
+    expect(rms).to_have_accessible_description(re.compile("Root mean square"))
+    page.keyboard.press("Escape")
+    expect(tip).to_be_hidden()
+    page.keyboard.press("Tab")
+    expect(page.locator("#tip-area")).to_be_visible()  # the next term, by keyboard alone

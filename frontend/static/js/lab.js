@@ -1,26 +1,18 @@
 // The Lab 1 page's run: station picker, pulse run submission, live plot and wheel, downloads,
-// history. It announces the run it shows on `document` ("lab:run" when it starts watching one,
-// "lab:data" with the stored log) for lab1.js, which fits the model.
+// history (runs-table.js). It announces the run it shows on `document` ("lab:run" when it
+// starts watching one, "lab:data" with the stored log) for lab1.js, which fits the model.
 
 import { api } from "./api.js";
 import { clearErrors, showError } from "./form-errors.js";
 import { LivePlot } from "./live-plot.js";
 import { exportButtons } from "./plot-export.js";
+import { plainRefusal } from "./refusals.js";
 import { RunStream } from "./run-stream.js";
+import { dataUrl, FINISHED, RunsTable, STATUS_LABEL } from "./runs-table.js";
 import { queueDetail, queueFields } from "./run-watch.js";
 import { loadStations as fillStations, runPlace, twinChoice } from "./stations.js";
 import { lastFinite, Wheel } from "./wheel.js";
 
-const FINISHED = new Set(["completed", "failed", "cancelled", "interrupted"]);
-const STATUS_LABEL = {
-  queued: "Queued",
-  assigned: "Assigned",
-  running: "Running",
-  completed: "Completed",
-  failed: "Failed",
-  interrupted: "Interrupted",
-  cancelled: "Cancelled",
-};
 const $ = (id) => document.getElementById(id);
 
 const form = $("run-form");
@@ -31,11 +23,13 @@ const stations = new Map(); // id → station
 const twin = twinChoice(select);
 let current = null; // the run being watched: {id, status, run, stream, poll}
 
+const runsTable = new RunsTable($("runs"), $("runs-empty"), { stationName, onPick: (run) => watch(run) });
 const wheel = new Wheel($("wheel"));
 const plot = new LivePlot($("plot"), {
   onDraw: (p) => {
     $("sample-count").textContent = String(p.count);
     wheel.set(lastFinite(p.data.y_deg, p.length));
+    if (current && !current.ended) runsTable.setLiveCount(current.id, p.count);
   },
 });
 
@@ -53,33 +47,10 @@ function announce(name, detail) {
   document.dispatchEvent(new CustomEvent(name, { detail }));
 }
 
-function text(tag, content, className) {
-  const el = document.createElement(tag);
-  if (content !== undefined) el.textContent = content;
-  if (className) el.className = className;
-  return el;
-}
-
-function link(href, label, download = false) {
-  const a = text("a", label);
-  a.href = href;
-  if (download) a.setAttribute("download", "");
-  return a;
-}
-
-function localDateTime(iso) {
-  const d = new Date(iso);
-  return Number.isNaN(d.getTime()) ? "" : d.toLocaleString();
-}
-
 function stationName(id) {
   if (id == null) return "";
   const s = stations.get(id);
   return s ? s.name : `station ${id}`;
-}
-
-function dataUrl(runId, format) {
-  return `/api/v1/runs/${runId}/data?format=${format}`;
 }
 
 // ---- stations ---------------------------------------------------------------------------------
@@ -103,6 +74,16 @@ function numberOf(id) {
   const raw = $(id).value.trim();
   return raw === "" ? null : Number(raw);
 }
+
+const FIELD_NAMES = {
+  station_id: ["the station"],
+  "reference.amplitude": ["the amplitude", "power units"],
+  "reference.amplitude2": ["the second pulse height", "power units"],
+  "reference.width_s": ["the width", "s"],
+  "reference.period_s": ["the period", "s"],
+  duration_s: ["the duration", "s"],
+  ts_ms: ["the sample period", "ms"],
+};
 
 function requestBody() {
   const reference = {
@@ -132,7 +113,7 @@ form.addEventListener("submit", async (event) => {
     watch(run);
     loadRuns();
   } catch (err) {
-    showError(form, $("form-error"), err);
+    showError(form, $("form-error"), plainRefusal(err, FIELD_NAMES));
     startButton.disabled = false;
   }
 });
@@ -152,6 +133,7 @@ cancelButton.addEventListener("click", async () => {
 // ---- the run being watched --------------------------------------------------------------------
 
 function setStatus(status, detail = "") {
+  if (current) runsTable.setStatus(current.id, status);
   const el = $("run-status");
   el.dataset.status = status;
   el.className = `status status-${status}`;
@@ -210,6 +192,7 @@ function watch(run) {
   stopWatching();
   const watched = { id: run.id, status: run.status, run, ended: false, stream: null, poll: 0 };
   current = watched;
+  runsTable.watch(run.id);
   history.replaceState(null, "", `${location.pathname}?run=${run.id}`);
   announce("lab:run", { run });
   $("run-id").textContent = `#${run.id}`;
@@ -310,48 +293,8 @@ function showDownloads(runId) {
 
 // ---- recent runs ------------------------------------------------------------------------------
 
-async function loadRuns() {
-  let runs;
-  try {
-    runs = await api("/api/v1/runs?limit=10");
-  } catch {
-    return [];
-  }
-  const rows = runs.map((run) => {
-    const tr = document.createElement("tr");
-    tr.dataset.runId = String(run.id);
-    const view = link(`${location.pathname}?run=${run.id}`, `#${run.id}`);
-    view.addEventListener("click", (event) => {
-      event.preventDefault();
-      watch(run);
-    });
-    const cells = [
-      view,
-      text("span", localDateTime(run.created_at)),
-      text("span", stationName(run.station_id ?? run.requested_station_id) || "any"),
-      text("span", STATUS_LABEL[run.status] || run.status, `status status-${run.status}`),
-      text("span", String(run.n_samples ?? 0)),
-    ];
-    const data = document.createElement("span");
-    if (FINISHED.has(run.status) && run.n_samples > 0) {
-      data.append(link(dataUrl(run.id, "csv"), "CSV", true), " · ",
-        link(dataUrl(run.id, "json"), "JSON", true), " · ",
-        link(dataUrl(run.id, "mat"), ".mat", true));
-    } else {
-      data.textContent = "–";
-    }
-    cells.push(data);
-    cells.forEach((content, i) => {
-      const td = document.createElement("td");
-      if (i === 4) td.className = "num";
-      td.append(content);
-      tr.append(td);
-    });
-    return tr;
-  });
-  $("runs").tBodies[0].replaceChildren(...rows);
-  $("runs-empty").hidden = runs.length > 0;
-  return runs;
+function loadRuns() {
+  return runsTable.load();
 }
 
 $("refresh-runs").addEventListener("click", () => loadRuns());

@@ -1,6 +1,12 @@
 // Lab 1 after the run: fit k, ζ, ωn and the dead zone (POST /api/v1/fits), overlay the
-// measurement with k/s and the third-order model (Fig. 3), let the student match ζ and ωn by
-// hand with sliders (simulated here, on the measured input), and save the team's model.
+// measurement with k/s and the third-order model (Fig. 3, the input u on its own plot below),
+// let the student match ζ and ωn by hand with sliders (simulated here, on the measured input),
+// and save the team's model.
+//
+// One fit error, one definition (the server's residual_rms_deg): the RMS of model − measured
+// angle over every sample, the measured angle corrected as the fit uses it (readings + 0.5°
+// after the first motion: the encoder truncates), the model with the fit's angle offset. The
+// sliders' error is computed the same way, so at the fit it is the table's number.
 
 import { api } from "./api.js";
 import { Chart } from "./chart.js";
@@ -15,14 +21,16 @@ const SERIES = [
   { key: "y_integrator_deg", label: "k/s [°]", stroke: "#15803d", dash: [2, 4], width: 2 },
   { key: "y_model_deg", label: "fitted eq. 1 [°]", stroke: "#1f5fbf", dash: [8, 4], width: 2 },
   { key: "y_trial_deg", label: "your model [°]", stroke: "#c2410c", width: 1.5 },
-  { key: "u", label: "input u", stroke: "#a3a3a3", width: 1, scale: "y2" },
 ];
+const INPUT_SERIES = [{ key: "u", label: "input u [power]", stroke: "#d9480f", width: 1.5, step: true }];
 
 let shown = null; // {run, data}: the run lab.js shows
 let fit = null; // the FitOut being explored
 let trial = null; // the slider model: the fit's plant, with what the student moved
 let touched = false; // a slider moved since the fit
+let measured = null; // the full-rate measured angle as the fit compares it (see the top)
 let chart = null;
+let inputChart = null;
 let raf = 0;
 
 function setState(state, text) {
@@ -37,9 +45,32 @@ document.addEventListener("lab:run", () => {
   $("fit-section").hidden = true;
 });
 
+/** The number of different non-zero pulse heights |u| in a run's input. */
+function pulseHeights(u) {
+  return new Set(u.filter((v) => v !== 0 && Number.isFinite(v)).map(Math.abs)).size;
+}
+
+/** Fit the dead zone by default only when the run can tell it from k (two pulse heights). */
+function chooseDeadzone(u) {
+  const two = pulseHeights(u) >= 2;
+  $("fit-deadzone").checked = two;
+  $("fit-deadzone-why").textContent = two
+    ? "(this run has two pulse heights)"
+    : "(needs two pulse heights: this run has one)";
+}
+
+/** The measured angle as the fit compares it: relative to the first sample, + 0.5° after the
+ * first non-zero input (app/labs/run_data.py, LabRun.corrected_angle). */
+function correctedAngle(y, u) {
+  const first = u.findIndex((v) => v !== 0);
+  return Float64Array.from(y, (v, i) => v - y[0] + (first >= 0 && i > first ? 0.5 : 0));
+}
+
 document.addEventListener("lab:data", (event) => {
   shown = event.detail;
-  const ok = shown.run.status === "completed" && (shown.data.data.u || []).length > 0;
+  const u = shown.data.data.u || [];
+  const ok = shown.run.status === "completed" && u.length > 0;
+  if (ok) chooseDeadzone(u);
   $("fit-section").hidden = !ok;
   $("fit-results").hidden = true;
   $("fit-error").hidden = true;
@@ -98,6 +129,7 @@ function showFit(result) {
     ? pm(fit.deadzone, fit.sigma.deadzone)
     : `${num(fit.deadzone)} (not fitted)`;
   $("fit-rms").textContent = num(fit.residual_rms_deg, 3);
+  $("fit-curve-rms").textContent = num(fit.residual_rms_deg, 3);
   $("fit-area").textContent = fit.area ? areaText(fit.area) : fit.area_error || "–";
   const an = fit.analytic;
   $("fit-analytic").textContent = an
@@ -106,7 +138,7 @@ function showFit(result) {
   showWarnings($("fit-warnings"), fit.warnings);
   trial = { ...fit.plant };
   setSliders(trial);
-  $("fit-curve-rms").textContent = num(rms(fit.series.y_model_deg, fit.series.y_deg), 3);
+  measured = correctedAngle(shown.data.data.y_deg, shown.data.data.u);
   $("fit-results").hidden = false;
   drawFit();
 }
@@ -124,25 +156,33 @@ function drawFit() {
       title: "Fig. 3: measured angle, k/s and the third-order model",
       name: `lab1-run${shown.run.id}-fig3`,
       series: SERIES,
-      y2Label: "power u",
-      height: 340,
+      height: 300,
+    });
+    inputChart = new Chart($("fit-input-plot"), {
+      title: "Fig. 3a: the input u, the motor power",
+      name: `lab1-run${shown.run.id}-input`,
+      series: INPUT_SERIES,
+      yLabel: "power u",
+      height: 150,
     });
   }
   chart.opts.name = `lab1-run${shown.run.id}-fig3`;
-  chart.setData(s.t_s, { y_deg: s.y_deg, y_integrator_deg: s.y_integrator_deg, y_model_deg: s.y_model_deg, u: s.u });
+  inputChart.opts.name = `lab1-run${shown.run.id}-input`;
+  chart.setData(s.t_s, { y_deg: s.y_deg, y_integrator_deg: s.y_integrator_deg, y_model_deg: s.y_model_deg });
+  inputChart.setData(s.t_s, { u: s.u });
   zoom(false);
   updateTrial();
 }
 
-/** Simulate the slider model at full rate on the run's input; plot every stride-th sample and
- * compare it with the measurement where the fitted model is compared too (the plotted points). */
+/** Simulate the slider model at full rate on the run's input, with the fit's angle offset;
+ * its error is the fit's (see the top), and every stride-th sample is plotted. */
 function updateTrial() {
   raf = 0;
   for (const [name, id] of Object.entries(SLIDERS)) $(`${id}-value`).textContent = num(trial[name], 4);
   const y = simulate(shown.data.data.u, trial, fit.ts_s, fit.offset_deg);
-  const { stride, t_s: t, y_deg: measured } = fit.series;
+  const { stride, t_s: t } = fit.series;
   const shownY = stride === 1 ? y : Float64Array.from(t, (_, i) => y[i * stride]);
-  $("trial-rms").textContent = num(rms(shownY, measured), 3);
+  $("trial-rms").textContent = num(rms(y, measured), 3);
   chart.setColumn("y_trial_deg", shownY);
 }
 
@@ -163,17 +203,23 @@ $("trial-reset").addEventListener("click", () => {
   updateTrial();
 });
 
-function zoom(rise) {
-  $("zoom-all").setAttribute("aria-pressed", String(!rise));
-  $("zoom-rise").setAttribute("aria-pressed", String(rise));
-  if (!rise) return chart.zoomX(null);
+/** The time window of Fig. 3b (the first pulse's ramp: [0.5, 3] s in the paper), or null. */
+function riseWindow() {
   const { t_s: t, u } = fit.series;
   const on = u.findIndex((v) => v !== 0);
-  if (on < 0) return chart.zoomX(null);
+  if (on < 0) return null;
   const off = u.findIndex((v, i) => i > on && v !== u[on]);
   const tOn = t[on];
   const tOff = off > 0 ? t[off] : t.at(-1);
-  return chart.zoomX([tOn + 0.2 * (tOff - tOn), Math.min(tOff + 0.5, t.at(-1))]); // Fig. 3b: [0.5, 3] s
+  return [tOn + 0.2 * (tOff - tOn), Math.min(tOff + 0.5, t.at(-1))];
+}
+
+function zoom(rise) {
+  $("zoom-all").setAttribute("aria-pressed", String(!rise));
+  $("zoom-rise").setAttribute("aria-pressed", String(rise));
+  const range = rise ? riseWindow() : null;
+  chart.zoomX(range);
+  inputChart.zoomX(range);
 }
 
 $("zoom-all").addEventListener("click", () => fit && zoom(false));
@@ -217,6 +263,21 @@ function showTeamModel(model) {
   el.dataset.modelId = model ? String(model.id) : "";
 }
 
-fetchTeamModel().then(showTeamModel, (err) => {
+/** The team's model; without a team (an instructor) there is none to ask for: asking would be
+ * refused (422), an error in the browser's console on every visit. */
+async function loadTeamModel() {
+  const me = await api("/api/v1/me");
+  return me.team_ids.length ? fetchTeamModel() : undefined;
+}
+
+loadTeamModel().then(showTeamModel, (err) => {
   $("team-model").textContent = `Cannot read it: ${err.message}`;
 });
+
+// The fit table's terms explain themselves on hover and on focus; Escape hides the explanation.
+for (const term of document.querySelectorAll("#fit-table .term")) {
+  term.addEventListener("keydown", (event) => {
+    if (event.key === "Escape") term.dataset.dismissed = "true";
+  });
+  term.addEventListener("blur", () => delete term.dataset.dismissed);
+}
