@@ -59,6 +59,10 @@ def test_student_runs_the_pulse_live_and_downloads_the_csv(page: Page) -> None:
     page.wait_for_function(LIVE_SAMPLES, timeout=60_000)  # the plot fills while running
     live_count = int(page.locator("#sample-count").inner_text())
     expect(page.locator("#plot canvas")).to_have_count(1)
+    run_id = page.locator("#run-id").inner_text().lstrip("#")
+    row = page.locator(f'#runs tr[data-run-id="{run_id}"]')
+    expect(row).to_contain_text("Running")  # the runs table follows the watched run
+    expect(row.locator("td.num")).to_have_text(re.compile(r"^([1-9]\d*|running)$"))  # not 0
 
     expect(status).to_have_attribute("data-status", "completed", timeout=60_000)
     expect(page.locator("#sample-count")).to_have_text("1000")
@@ -75,9 +79,15 @@ def test_student_runs_the_pulse_live_and_downloads_the_csv(page: Page) -> None:
     assert len(rows) == 1000
     final_y = float(rows[-1].split(",")[2])
     assert final_y > 700, f"final angle {final_y}° (the simulated motor gives about 836°)"
+    stem = info.value.suggested_filename.removesuffix(".csv")
+    assert stem.startswith(f"nxtlab-run-{run_id}"), stem
+    for link, extension in (("#download-json", "json"), ("#download-mat", "mat")):
+        with page.expect_download() as other:
+            page.locator(link).click()
+        assert other.value.suggested_filename == f"{stem}.{extension}"
 
-    run_id = page.locator("#run-id").inner_text().lstrip("#")
-    expect(page.locator(f'#runs tr[data-run-id="{run_id}"]')).to_contain_text("Completed")
+    expect(row).to_contain_text("Completed")
+    expect(row.locator("td.num")).to_have_text("1000")
     page.screenshot(path=str(SCREENSHOT), full_page=True)
 
 
@@ -103,14 +113,33 @@ def test_a_run_waiting_for_a_busy_station_shows_its_place_and_start(
 
 
 def test_bad_input_is_shown_next_to_its_field(page: Page) -> None:
+    """In words a student understands, not the validator's ("Input should be …")."""
     log_in(page, "student2", "student", expect_path="/lab")
     page.get_by_label(re.compile("^Sample period")).fill("0")
+    page.get_by_label(re.compile("^Width")).fill("")
     page.locator("#start").click()
     error = page.locator('[id="ts_ms-error"]')
-    expect(error).to_be_visible()
-    expect(error).not_to_be_empty()
+    expect(error).to_have_text("The sample period must be at least 1 ms.")
     expect(page.locator("#ts_ms")).to_have_attribute("aria-invalid", "true")
+    expect(page.locator('[id="reference.width_s-error"]')).to_have_text(
+        "Enter a number for the width."
+    )
+    expect(page.locator("#form-error")).to_have_text("Please correct the marked fields.")
     expect(page.locator("#run-status")).to_have_attribute("data-status", "none")
+
+
+def test_an_open_loop_amplitude_beyond_100_is_refused_beside_its_field(page: Page) -> None:
+    """An amplitude of 1000 would be clipped to 100 without a word: it is refused, at the
+    amplitude, saying the motor's power range, and no run starts."""
+    log_in(page, "student2", "student", expect_path="/lab")
+    page.get_by_label("Amplitude").fill("1000")
+    page.locator("#start").click()
+    error = page.locator('[id="reference.amplitude-error"]')
+    expect(error).to_contain_text("between -100 and 100")
+    expect(error).to_contain_text("1000")
+    expect(page.get_by_label("Amplitude")).to_have_attribute("aria-invalid", "true")
+    expect(page.locator("#run-status")).to_have_attribute("data-status", "none")
+    expect(page.locator("#start")).to_be_enabled()
 
 
 def test_wrong_password_shows_an_error(page: Page) -> None:
