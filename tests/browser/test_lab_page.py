@@ -35,6 +35,11 @@ PICK_STATION = """() => {
   const s01 = idle.find((o) => o.dataset.name === 'S01');
   return (s01 || idle[0] || options[0]).value;
 }"""
+ROW_COUNTS_WHILE_RUNNING = """(runId) => {
+  const row = document.querySelector(`#runs tr[data-run-id="${runId}"]`);
+  return Boolean(row) && row.cells[3].textContent === 'Running'
+    && /^([1-9]\\d*|running)$/.test(row.cells[4].textContent);
+}"""
 LIVE_SAMPLES = """() => Number(document.getElementById('sample-count').textContent) > 0
   && document.getElementById('run-status').dataset.status === 'running'"""
 
@@ -61,8 +66,7 @@ def test_student_runs_the_pulse_live_and_downloads_the_csv(page: Page) -> None:
     expect(page.locator("#plot canvas")).to_have_count(1)
     run_id = page.locator("#run-id").inner_text().lstrip("#")
     row = page.locator(f'#runs tr[data-run-id="{run_id}"]')
-    expect(row).to_contain_text("Running")  # the runs table follows the watched run
-    expect(row.locator("td.num")).to_have_text(re.compile(r"^([1-9]\d*|running)$"))  # not 0
+    page.wait_for_function(ROW_COUNTS_WHILE_RUNNING, arg=run_id)  # not "0 samples" while running
 
     expect(status).to_have_attribute("data-status", "completed", timeout=60_000)
     expect(page.locator("#sample-count")).to_have_text("1000")
