@@ -72,7 +72,9 @@ PAGES = ["/labs/1", "/settings"]
 @pytest.mark.parametrize(
     ("username", "password"), [("student3", "student"), ("instructor", "instructor")]
 )
-def test_the_pages_pass_axe(page: Page, path: str, width: int, username: str, password: str) -> None:
+def test_the_pages_pass_axe(
+    page: Page, path: str, width: int, username: str, password: str
+) -> None:
     """No serious or critical axe-core violation, menu closed and (on a phone) open."""
     page.set_viewport_size({"width": width, "height": 900})
     log_in(page, username, password, then=path)
