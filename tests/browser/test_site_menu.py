@@ -95,8 +95,12 @@ def test_the_lab1_page_loads_without_console_errors_for_an_instructor(page: Page
     assert errors == []
 
 
-def test_the_login_page_passes_axe(page: Page) -> None:
-    """The login page, logged out, at phone width."""
+def test_the_login_and_forbidden_pages_pass_axe(page: Page) -> None:
+    """The login page, logged out, and the 403 page a student gets, at phone width."""
     page.set_viewport_size({"width": 390, "height": 800})
     page.goto("/login")
     assert accessibility_problems(page) == []
+    log_in(page, "student3", "student", then="/instructor")
+    expect(page.locator("#forbidden h1")).to_contain_text("403")
+    assert accessibility_problems(page) == []
+    assert page.evaluate("document.documentElement.scrollWidth") <= 390
