@@ -63,7 +63,8 @@ function chooseDeadzone(u) {
  * first non-zero input (app/labs/run_data.py, LabRun.corrected_angle). */
 function correctedAngle(y, u) {
   const first = u.findIndex((v) => v !== 0);
-  return Float64Array.from(y, (v, i) => v - y[0] + (first >= 0 && i > first ? 0.5 : 0));
+  const shift = (i) => (first >= 0 && i > first ? 0.5 : 0);
+  return Float64Array.from(y, (v, i) => (v == null ? NaN : v - y[0] + shift(i))); // null: a gap
 }
 
 document.addEventListener("lab:data", (event) => {
