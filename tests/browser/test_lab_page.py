@@ -103,7 +103,8 @@ def test_a_run_waiting_for_a_busy_station_shows_its_place_and_start(
     staff = bearer(live_server.base_url, "instructor", "instructor")
     found = httpx.get(f"{live_server.base_url}/api/v1/stations", headers=staff).json()
     s15 = next(s["id"] for s in found if s["name"] == "S15")
-    body = {**PULSE_RUN, "duration_s": 4.0, "station_id": s15}
+    # Long enough to still hold S15 after a login and a page load on a loaded machine.
+    body = {**PULSE_RUN, "duration_s": 10.0, "station_id": s15}
     busy = httpx.post(f"{live_server.base_url}/api/v1/runs", json=body, headers=staff).json()
     wait_for_run(live_server.base_url, staff, busy["id"], {"running"}, 10)
     log_in(page, "student4", "student", expect_path="/lab")
