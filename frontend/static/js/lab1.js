@@ -164,7 +164,7 @@ function drawFit() {
       name: `lab1-run${shown.run.id}-input`,
       series: INPUT_SERIES,
       yLabel: "power u",
-      height: 150,
+      height: 180,
     });
   }
   chart.opts.name = `lab1-run${shown.run.id}-fig3`;
