@@ -62,6 +62,12 @@ def test_pulse_fit_trial_and_error_and_save(page: Page) -> None:
 
     expect(page.locator("#fit-section")).to_be_visible()
     expect(page.locator("#fit-run-id")).to_have_text(f"#{run_id}")
+    # A motor run is fitted with friction by default: the linear model's options do not apply.
+    expect(page.locator("#fit-model")).to_have_value("friction")
+    expect(page.locator("#fit-deadzone")).to_be_disabled()
+    expect(page.locator("#fit-fixed-zeta")).to_be_disabled()
+    page.locator("#fit-model").select_option("linear")  # the paper's eq. 1, from here on
+    expect(page.locator("#fit-deadzone")).to_be_enabled()
     expect(page.locator("#fit-deadzone")).not_to_be_checked()  # one pulse height: no dead zone
     expect(page.locator("#fit-deadzone-why")).to_contain_text("this run has one")
     page.locator("#fit").click()
@@ -122,6 +128,7 @@ def test_two_pulse_heights_fit_the_dead_zone_by_default(page: Page) -> None:
     log_in(page, "student2", "student", then="/labs/1")
     two_heights = {**SHORT_PULSE, "period_s": "1.5", "width_s": "0.5", "amplitude2": "40"}
     _run_the_pulse(page, two_heights)
+    page.locator("#fit-model").select_option("linear")
     expect(page.locator("#fit-deadzone")).to_be_checked()
     expect(page.locator("#fit-deadzone-why")).to_contain_text("two pulse heights")
     page.locator("#fit").click()

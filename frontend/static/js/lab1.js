@@ -80,11 +80,23 @@ document.addEventListener("lab:data", (event) => {
   setState("none", "Not fitted");
 });
 
+/** The friction model fits its own dead zone (the Coulomb level) with ζ held at 1: the linear
+ * model's options do not apply to it. */
+function showModelOptions() {
+  const linear = $("fit-model").value === "linear";
+  $("fit-deadzone").disabled = !linear;
+  $("fit-fixed-zeta").disabled = !linear;
+}
+$("fit-model").addEventListener("change", showModelOptions);
+showModelOptions();
+
 function fitBody(extra = {}) {
+  const linear = $("fit-model").value === "linear";
   return {
     run_id: shown.run.id,
-    fit_deadzone: $("fit-deadzone").checked,
-    fixed_zeta: $("fit-fixed-zeta").checked ? 1 : null,
+    model: $("fit-model").value,
+    fit_deadzone: linear && $("fit-deadzone").checked,
+    fixed_zeta: linear && $("fit-fixed-zeta").checked ? 1 : null,
     ...extra,
   };
 }
