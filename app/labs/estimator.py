@@ -71,20 +71,31 @@ def design_estimator(
     if abs(np.linalg.det(phi)) < 1e-300:
         raise LabInputError("ts_ms", "Φ is singular: the current estimator is undefined")
     lc = validate.floats(np.linalg.solve(phi, lp))
-    return Estimator(form, speed_up, s_poles, z_poles, lp, lc, aliasing_advice(s_poles, plant.ts_s))
+    advice = aliasing_advice(s_poles, plant.ts_s, gamma=speed_up)
+    return Estimator(form, speed_up, s_poles, z_poles, lp, lc, advice)
 
 
-def aliasing_advice(s_poles: ComplexArray, ts_s: float) -> tuple[LabWarning, ...]:
-    """A warning when a pole's |Im s| exceeds π/Ts: it aliases, the z-pole is nearly deadbeat."""
+def aliasing_advice(s_poles: ComplexArray, ts_s: float, *, gamma: float) -> tuple[LabWarning, ...]:
+    """A warning when a pole's |Im s| exceeds π/Ts: it aliases, the z-pole is nearly deadbeat.
+
+    The sentence says why it is expected: the estimator poles are the controller's times
+    ``gamma``, as in the paper's experiment (a) (γ = 10 at Ts = 10 ms).
+    """
     nyquist = math.pi / ts_s
     fastest = float(np.max(np.abs(s_poles.imag)))
     if fastest <= nyquist:
         return ()
+    why = (
+        f" Expected with a fast estimator: its poles are the controller's times γ = {gamma:.4g}, "
+        "and the paper's experiment (a) uses exactly this (γ = 10 at Ts = 10 ms) to show what "
+        "it does."
+    )
     return (
         LabWarning(
             "estimator_beyond_nyquist",
             f"The estimator poles have |Im s| = {fastest:.0f} rad/s > π/Ts = {nyquist:.0f} "
-            f"rad/s: beyond Nyquist. The z-poles are valid but nearly deadbeat, and the 1° "
-            f"encoder steps will make u chatter. Lower γ or the sample period.",
+            f"rad/s: beyond Nyquist.{why} The z-poles are valid but nearly deadbeat, and the 1° "
+            "encoder steps will make u chatter. For a quieter u, lower γ (experiment (b): "
+            "0.84) or the sample period.",
         ),
     )

@@ -107,6 +107,16 @@ class TeamModelOut(BaseModel):
     created_at: datetime
 
 
+class TeamModelCurrentOut(BaseModel):
+    """Whether a team has a saved model yet, as a plain answer (no 404 for "none yet")."""
+
+    team_id: int | None = Field(
+        description="the team asked about; null when the caller names none and has none "
+        "(an instructor, a student in no team yet)"
+    )
+    model: TeamModelOut | None = Field(description="its current model; null when none yet")
+
+
 class TeamModelPut(Strict):
     """Save a model by hand as the team's (e.g. the paper's trial-and-error ζ and ωn)."""
 

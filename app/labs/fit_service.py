@@ -24,6 +24,7 @@ from app.labs.fit_schemas import (
     FitSeriesOut,
     PlantValues,
     SigmaOut,
+    TeamModelCurrentOut,
     TeamModelOut,
     TeamModelPut,
 )
@@ -37,6 +38,14 @@ from app.runs.models import RunData
 from app.users.models import User
 
 DATA_FIELDS = {"u", "y_deg", "t_s", "ts_ms"}
+
+
+def team_model_current(db: Session, *, user: User, team_id: int | None) -> TeamModelCurrentOut:
+    """The caller's (or the named) team and its current model, either None when absent;
+    ``Forbidden`` for a student naming another team, ``InvalidInput`` for an unknown team."""
+    team = team_models.own_team(db, user=user, team_id=team_id)
+    row = None if team is None else team_models.current(db, team_id=team)
+    return TeamModelCurrentOut(team_id=team, model=None if row is None else team_model_out(row))
 
 
 def team_model_out(row: TeamModel) -> TeamModelOut:

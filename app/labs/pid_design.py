@@ -73,7 +73,7 @@ def _stability(
 
 def _verdict(stable: bool, discrete: bool, slowest: complex, kp_crit: float | None) -> str:
     if stable:
-        return f"stable: the slowest closed-loop pole is at s = {slowest:.4g} rad/s"
+        return f"stable: the slowest closed-loop pole is at s = {wire.pole_text(slowest)} rad/s"
     where = "on or outside the unit circle" if discrete else "on the imaginary axis or right of it"
     limit = f" (kp_critical = {kp_crit:.5g})" if kp_crit is not None else ""
     return (

@@ -10,7 +10,14 @@ from app.core.deps import CurrentUser, SessionDep, SettingsDep
 from app.core.inputs import Id, Limit
 from app.core.openapi_errors import errors
 from app.labs import fit_csv, fit_service, pid_design, service, ss_design, team_models
-from app.labs.fit_schemas import FitCsvQuery, FitIn, FitOut, TeamModelOut, TeamModelPut
+from app.labs.fit_schemas import (
+    FitCsvQuery,
+    FitIn,
+    FitOut,
+    TeamModelCurrentOut,
+    TeamModelOut,
+    TeamModelPut,
+)
 from app.labs.schemas import (
     PidDesignIn,
     PidDesignOut,
@@ -76,6 +83,15 @@ def create_fit_from_csv(
 def read_team_model(db: SessionDep, user: CurrentUser, team_id: Id | None = None) -> TeamModelOut:
     """The team's current model (the caller's first team by default); 404 when none."""
     return fit_service.team_model_out(team_models.get_current(db, user=user, team_id=team_id))
+
+
+@router.get("/models/team/current", response_model=TeamModelCurrentOut, responses=errors(403))
+def read_team_model_current(
+    db: SessionDep, user: CurrentUser, team_id: Id | None = None
+) -> TeamModelCurrentOut:
+    """The team (the caller's first by default) and its current model, ``null`` when it has
+    none yet: what a page asks, where "no model yet" is an ordinary answer, not a 404."""
+    return fit_service.team_model_current(db, user=user, team_id=team_id)
 
 
 @router.put("/models/team", response_model=TeamModelOut, responses=errors(404))

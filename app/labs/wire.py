@@ -41,6 +41,17 @@ def pair(value: complex) -> Pair:
     return [num(z.real), num(z.imag)]
 
 
+def pole_text(value: complex, sig: int = 4) -> str:
+    """A pole for people: "-5.183", or "-1.2 ± 3.4j" for one of a conjugate pair (never
+    Python's "-5.183+0j"); "-inf" for the s-plane image of a deadbeat pole (z = 0)."""
+    z = complex(value)
+    if not math.isfinite(z.real):
+        return "-inf (z = 0: deadbeat)"
+    if abs(z.imag) <= 1e-12 * max(1.0, abs(z.real)):
+        return f"{z.real:.{sig}g}"
+    return f"{z.real:.{sig}g} ± {abs(z.imag):.{sig}g}j"
+
+
 def pairs(values: Iterable[complex]) -> list[Pair]:
     """Complex numbers as pairs, in order."""
     return [pair(v) for v in np.asarray(list(values), dtype=np.complex128).ravel()]

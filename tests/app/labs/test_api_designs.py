@@ -27,6 +27,7 @@ BETA_REF = [-2.0890040073, 1.5155955412, -0.3678794412]
 K_REF = [0.2397950815, -0.3133073426, 0.0735122611]
 KP_REF = 6.477037748
 README = Path(__file__).resolve().parents[3] / "README.md"
+PAPER = {"k": 8.34, "zeta": 1.0, "wn_rad_s": 40.0}
 
 
 def _post(client: TestClient, path: str, headers: dict[str, str], **body: Any) -> Any:
@@ -379,3 +380,15 @@ def test_readme_design_example_prints_what_it_says(live_server: LiveServer) -> N
     promised = re.search(r"\n# (True .*)\n", code)
     assert promised is not None
     assert out.getvalue().split() == promised.group(1).split()
+
+
+def test_the_verdict_writes_the_slowest_pole_for_people(labs_api: LabsApi) -> None:
+    """A real slowest pole reads "-5.183", a complex one "-1.2 ± 3.4j": never "-5.183+0j"."""
+    real = _post(labs_api.client, PID, labs_api.alice, kp=0.5, ts_ms=10, plant=PAPER)
+    assert real["verdict"].startswith("stable: the slowest closed-loop pole is at s = -5.917 ")
+    assert "j" not in real["verdict"]
+    pair = _post(labs_api.client, PID, labs_api.alice, kp=0.5, ki=5.0, ts_ms=None, plant=PAPER)
+    slowest = complex(*pair["slowest_pole_s"])
+    assert abs(slowest.imag) > 0.01
+    assert f"s = {slowest.real:.4g} ± {abs(slowest.imag):.4g}j rad/s" in pair["verdict"]
+    assert "+0j" not in pair["verdict"] and "(" not in pair["verdict"]
