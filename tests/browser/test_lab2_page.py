@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import re
+
 import pytest
 from playwright.sync_api import Page, expect
 
@@ -95,6 +97,7 @@ def test_run_on_the_motor_over_the_prediction_and_download(page: Page) -> None:
     legend = panel.locator(".u-legend")
     expect(legend).to_contain_text("predicted y")
     expect(legend).to_contain_text("measured y")
+    expect(panel.locator('[data-role="station"]')).to_have_text(re.compile(r"^on S\d\d$"))
 
     data = csv_columns(download(page, panel.locator('[data-export="csv"]')))
     assert list(data) == MOTOR_COLUMNS
@@ -108,3 +111,97 @@ def test_run_on_the_motor_over_the_prediction_and_download(page: Page) -> None:
 
     width, height = png_size(download(page, panel.locator('[data-export="png"]')))
     assert width >= 280 and height > 320  # the canvas with its axes, plus title and legend
+
+
+def test_the_kp_facts_say_at_which_ki_kd_and_the_verdict_reads_plainly(page: Page) -> None:
+    """The critical kp is labelled for the design's ki and kd, the stable kp range shows its lower
+    bound once ki > 0 (0.28504 < kp < 6.72 at ki = 5), and the verdict writes s = -5.917."""
+    log_in(page, "student3", "student", then="/labs/2")
+    use_the_papers_plant(page)
+    _predict(page, kp="0.5", ki="0", kd="0", ts_ms="10")
+    verdict = page.locator("#verdict")
+    expect(verdict).to_contain_text("slowest closed-loop pole is at s = -5.917 rad/s")
+    expect(verdict).not_to_contain_text("j")
+    label = page.locator("#facts tbody th").filter(has_text="kp critical")
+    expect(label).to_have_text("kp critical at this ki, kd")
+    expect(page.locator("#fact-kp_range-main")).to_have_text("0 < kp < 6.964")
+    expect(page.locator("#fact-kp_range-cont")).to_have_text("0 < kp < 9.5923")
+
+    _predict(page, ki="5")
+    expect(label).to_have_text("kp critical at this ki, kd")
+    expect(page.locator("#fact-kp_critical-main")).to_contain_text("6.72")
+    expect(page.locator("#fact-kp_range-main")).to_have_text("0.28504 < kp < 6.72")
+    expect(verdict).to_contain_text(re.compile(r"s = -\d+(\.\d+)? ± \d+(\.\d+)?j rad/s"))
+    expect(verdict).not_to_contain_text("+0j")
+
+
+def test_a_refused_input_marks_what_is_shown_as_out_of_date(page: Page) -> None:
+    """Ts = 0 after a stable prediction: no "Stable" verdict stays up, the facts and plots are
+    marked as the last design's, the field says why in plain words; a good Ts clears it all."""
+    log_in(page, "student3", "student", then="/labs/2")
+    use_the_papers_plant(page)
+    _predict(page, kp="0.5", ki="0", ts_ms="10")
+    verdict = page.locator("#verdict")
+    expect(verdict).to_have_attribute("data-stable", "true")
+
+    page.locator("#ts_ms").fill("0")
+    page.locator("#kp").fill("")
+    page.locator("#predict").click()
+    expect(page.locator("#design-form")).to_have_attribute("data-state", "error")
+    expect(verdict).not_to_contain_text("Stable")
+    expect(verdict).not_to_have_attribute("data-stable", "true")
+    expect(verdict).to_contain_text("Not predicted")
+    expect(page.locator("#ts_ms-error")).to_have_text("must be 1 or more")
+    expect(page.locator("#kp-error")).to_have_text("enter a number")
+    for card in ("#facts-card", "#fig5-card", "#ts-card"):
+        expect(page.locator(card)).to_have_attribute("data-stale", "true")
+    note = page.locator("#fig5-card .stale-note")
+    expect(note).to_be_visible()
+    expect(note).to_contain_text("Out of date")
+    expect(note).to_contain_text("kp 0.5, ki 0, kd 0")
+    opacity = page.locator("#fig5-plot").evaluate("el => getComputedStyle(el).opacity")
+    assert float(opacity) < 1
+
+    _predict(page, kp="0.5", ts_ms="10")
+    expect(verdict).to_have_attribute("data-stable", "true")
+    expect(page.locator("#fig5-card")).to_have_attribute("data-stale", "false")
+    expect(note).to_be_hidden()
+    expect(page.locator("#ts_ms-error")).to_be_hidden()
+
+
+OVERFLOW = """(selector) => {
+  const el = document.querySelector(selector);
+  const card = el.closest('.card').getBoundingClientRect();
+  const box = el.getBoundingClientRect();
+  const inner = [...el.querySelectorAll('*')].map((c) => c.getBoundingClientRect().right);
+  return Math.max(box.right, ...inner) - card.right;
+}"""
+
+
+@pytest.mark.parametrize("width", [1400, 390])
+def test_the_fig5_box_stays_inside_its_card(page: Page, width: int) -> None:
+    """The "Also predict (Fig. 5)" fieldset and its gain-set table fit the design card."""
+    page.set_viewport_size({"width": width, "height": 900})
+    log_in(page, "student3", "student", then="/labs/2")
+    expect(page.locator("#gain-sets tbody tr")).to_have_count(2)
+    fieldset = "#design-form fieldset:has(#gain-sets)"
+    assert page.evaluate(OVERFLOW, fieldset) <= 0
+    assert page.evaluate(OVERFLOW, "#gain-sets") <= 0
+
+
+def test_the_other_plant_inputs_only_while_other_is_chosen(page: Page) -> None:
+    """The typed-in plant is disabled (and looks it) unless "Other" is picked."""
+    log_in(page, "student3", "student", then="/labs/2")
+    inputs = [page.locator(f"#plant-{name}") for name in ("k", "zeta", "wn", "deadzone")]
+    expect(page.get_by_role("radio", name=re.compile("^Our team's model"))).to_be_checked()
+    for field in inputs:
+        expect(field).to_be_disabled()
+    background = "el => getComputedStyle(el).backgroundColor"
+    looks_disabled = inputs[0].evaluate(background)
+    page.get_by_role("radio", name="Other:").check()
+    for field in inputs:
+        expect(field).to_be_enabled()
+    assert inputs[0].evaluate(background) != looks_disabled
+    use_the_papers_plant(page)
+    for field in inputs:
+        expect(field).to_be_disabled()

@@ -2,10 +2,13 @@
 
 from __future__ import annotations
 
+import re
+
 import pytest
-from playwright.sync_api import Page, expect
+from playwright.sync_api import Page, Request, expect
 
 from tests.browser.helpers import (
+    accessibility_problems,
     csv_columns,
     download,
     last_value,
@@ -49,6 +52,8 @@ def test_the_papers_design_and_one_experiment(page: Page) -> None:
     aliasing = page.locator('#design-warnings li[data-code="estimator_beyond_nyquist"]')
     expect(aliasing).to_be_visible()
     expect(aliasing).to_contain_text("Nyquist")
+    expect(aliasing).to_contain_text("Expected with a fast estimator")  # and why:
+    expect(aliasing).to_contain_text("the paper's experiment (a) uses exactly this")
 
     continuous = page.locator("#continuous-matrices")
     expect(continuous.locator("figcaption")).to_have_text(["F", "G", "H"])
@@ -82,6 +87,7 @@ def test_the_papers_design_and_one_experiment(page: Page) -> None:
         "data-angle-deg", f"{last_value(data['y_meas']):g}"
     )
     expect(panel.locator(".u-legend")).to_contain_text("measured y")
+    expect(panel.locator('[data-role="station"]')).to_have_text(re.compile(r"^on S\d\d$"))
 
 
 def test_instructors_open_every_lab_page(page: Page) -> None:
@@ -101,3 +107,127 @@ def test_instructors_open_every_lab_page(page: Page) -> None:
             expect(page.locator("#plant-used")).to_contain_text("the paper's model")
     response = page.goto("/labs/4")
     assert response is not None and response.status == 404
+
+
+def _is_run_post(request: Request) -> bool:
+    return request.method == "POST" and request.url.endswith("/api/v1/runs")
+
+
+def test_experiment_b_runs_the_gamma_typed_when_run_is_clicked_at_once(page: Page) -> None:
+    """γ = 2 typed into (b) and Run clicked straight away: the run carries γ = 2 (not 0.84), and
+    (b)'s summary shows γ = 2's design."""
+    log_in(page, "student4", "student", then="/labs/3")
+    use_the_papers_plant(page)
+    _compute(page, **PAPER_DESIGN, duration_s="2")
+    summary_b = page.locator('#exp-b [data-role="summary"]')
+    expect(summary_b).to_contain_text("gain margin 2.303")
+    page.locator("#exp-b-gamma").fill("2")
+    panel = page.locator("#motor-b")
+    with page.expect_request(_is_run_post) as posted:
+        panel.locator('[data-role="run"]').click()
+    sent = posted.value.post_data_json
+    assert sent["controller"]["gamma"] == 2 and sent["label"] == "Lab 3 (b): γ = 2"
+    expect(summary_b).not_to_contain_text("gain margin 2.303")
+    status = panel.locator('[data-role="status"]')
+    expect(status).to_have_attribute("data-status", re.compile("queued|assigned|running|completed"))
+    expect(panel.locator('[data-role="run-id"]')).to_have_text(re.compile(r"#\d+"))
+    expect(status).to_have_attribute("data-status", "completed", timeout=60_000)
+
+
+def test_a_refused_gamma_of_b_shows_beside_b_and_runs_nothing(page: Page) -> None:
+    """γ = 0 in (b): the reason shows beside (b)'s own field in plain words (the main γ stays
+    clean), (b)'s prediction is marked out of date, and its Run submits nothing."""
+    log_in(page, "student4", "student", then="/labs/3")
+    use_the_papers_plant(page)
+    _compute(page, **PAPER_DESIGN, duration_s="2")
+    posts: list[Request] = []
+    page.on("request", lambda request: posts.append(request) if _is_run_post(request) else None)
+    page.locator("#exp-b-gamma").fill("0")
+    page.locator("#exp-b-gamma").press("Tab")
+    own = page.locator("#exp-b-gamma-error")
+    expect(own).to_be_visible()
+    expect(own).to_have_text("must be more than 0")
+    expect(page.locator("#exp-b-gamma")).to_have_attribute("aria-invalid", "true")
+    expect(page.locator("#gamma-error")).to_be_hidden()
+    expect(page.locator("#gamma")).not_to_have_attribute("aria-invalid", "true")
+    expect(page.locator("#form-error")).to_be_hidden()
+    expect(page.locator("#exp-b")).to_have_attribute("data-stale", "true")
+    expect(page.locator("#exp-b .stale-note")).to_contain_text("γ = 0.84")
+
+    panel = page.locator("#motor-b")
+    panel.locator('[data-role="run"]').click()
+    error = panel.locator('[data-role="error"]')
+    expect(error).to_contain_text("Not run: the γ of experiment (b) was refused")
+    expect(panel.locator('[data-role="run"]')).to_be_enabled()
+    assert posts == []
+
+    page.locator("#exp-b-gamma").fill("0.84")
+    page.locator("#exp-b-gamma").press("Tab")
+    expect(own).to_be_hidden()
+    expect(page.locator("#exp-b")).to_have_attribute("data-stale", "false")
+
+
+def test_a_refused_design_marks_what_is_shown_as_out_of_date(page: Page) -> None:
+    """ζ̄ = 2 after a stable design: the "Stable" verdict goes, the design, the prediction and
+    the experiments are marked as the last design's; ζ̄ says why in plain words."""
+    log_in(page, "student4", "student", then="/labs/3")
+    use_the_papers_plant(page)
+    _compute(page, **PAPER_DESIGN)
+    verdict = page.locator("#verdict")
+    expect(verdict).to_have_attribute("data-stable", "true")
+    page.locator("#zeta_cl").fill("2")
+    page.locator("#compute").click()
+    expect(page.locator("#design-form")).to_have_attribute("data-state", "error")
+    expect(verdict).not_to_contain_text("Stable")
+    expect(verdict).to_contain_text("Not computed")
+    expect(page.locator("#zeta_cl-error")).to_have_text("must be 1 or less")
+    for card in ("#design-card", "#pred-card", "#exp-a", "#exp-b", "#exp-c"):
+        expect(page.locator(card)).to_have_attribute("data-stale", "true")
+    expect(page.locator("#pred-card .stale-note")).to_contain_text("ζ̄ = 0.5")
+    _compute(page, zeta_cl="0.5")
+    expect(page.locator("#pred-card")).to_have_attribute("data-stale", "false")
+    expect(page.locator("#pred-card .stale-note")).to_be_hidden()
+
+
+SELECT_FITS = """() => {
+  const select = document.getElementById('estimator');
+  const style = getComputedStyle(select);
+  const probe = document.createElement('span');
+  probe.style.font = style.font;
+  probe.style.whiteSpace = 'pre';
+  document.body.append(probe);
+  const widest = Math.max(...[...select.options].map((o) => {
+    probe.textContent = o.text;
+    return probe.getBoundingClientRect().width;
+  }));
+  probe.remove();
+  const room = select.clientWidth - parseFloat(style.paddingLeft) - parseFloat(style.paddingRight);
+  return room - 20 - widest;  // 20 px: the drop-down arrow
+}"""
+
+
+@pytest.mark.parametrize("width", [1400, 390])
+def test_the_estimator_select_shows_its_whole_choice(page: Page, width: int) -> None:
+    """ "prediction (Lp)" and "current (Lc)" fit their select, wide and narrow."""
+    page.set_viewport_size({"width": width, "height": 900})
+    log_in(page, "student4", "student", then="/labs/3")
+    assert page.evaluate(SELECT_FITS) >= 0
+
+
+@pytest.mark.parametrize("path", ["/labs/2", "/labs/3"])
+@pytest.mark.parametrize(
+    ("who", "password"), [("student2", "student"), ("instructor", "instructor")]
+)
+def test_a_normal_load_is_quiet_and_accessible(
+    page: Page, path: str, who: str, password: str
+) -> None:
+    """No console error (no 404 for "no team model yet", no 422 for an instructor without a
+    team) and no serious axe-core violation, as a student and as an instructor."""
+    problems: list[str] = []
+    page.on("console", lambda m: problems.append(m.text) if m.type == "error" else None)
+    page.on("pageerror", lambda err: problems.append(str(err)))
+    log_in(page, who, password, then=path)
+    expect(page.locator("#design-form")).to_have_attribute("data-state", "ready")
+    expect(page.locator("#team-model-text")).not_to_have_text("(loading…)")
+    assert problems == []
+    assert accessibility_problems(page) == []

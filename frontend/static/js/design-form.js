@@ -79,3 +79,26 @@ export function plantUsed(plant, chosen) {
   const source = plant.source === "request" && chosen === "paper" ? "paper" : plant.source;
   return `Plant: ${plantText(plant)} (${PLANT_SOURCE[source]}).`;
 }
+
+/**
+ * Mark result `cards` out of date with `note` (an input was refused: CSS dims their
+ * `[data-results]` parts and each card's `.stale-note` says why), or fresh when `note` is null.
+ */
+export function markStale(cards, note) {
+  for (const card of cards) {
+    card.dataset.stale = String(note != null);
+    const el = card.querySelector(":scope > .stale-note");
+    if (el) {
+      el.hidden = note == null;
+      el.textContent = note ?? "";
+    }
+  }
+}
+
+/** The name of station `id` as the picker `select` lists it ("S03"). */
+export function stationNamer(select) {
+  return (id) => {
+    const option = [...select.options].find((o) => o.value === String(id));
+    return option?.dataset.name || `station #${id}`;
+  };
+}

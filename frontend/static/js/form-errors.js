@@ -1,5 +1,7 @@
 // A 422's per-field problems shown next to their inputs (inputs carry data-field="a.b" and an
-// element id="a.b-error"); anything without a field goes in the form's alert box.
+// error slot: the .field-error their aria-describedby names, else id="a.b-error"); anything
+// without a field goes in the form's alert box. With `plain`, the validator's wording ("Input
+// should be greater than 0") becomes words a student reads at a glance ("must be more than 0").
 
 import { ApiError } from "./api.js";
 
@@ -25,18 +27,78 @@ function inputFor(form, field) {
   return null;
 }
 
-export function showError(form, box, err) {
+/** The error slot of `input`: the .field-error its aria-describedby names, else "<field>-error". */
+function slotFor(input) {
+  for (const id of (input.getAttribute("aria-describedby") || "").split(/\s+/)) {
+    const el = id ? document.getElementById(id) : null;
+    if (el && el.classList.contains("field-error")) return el;
+  }
+  return document.getElementById(`${input.dataset.field}-error`);
+}
+
+/** A limit of the validator's `ctx` ("1000.0" → "1000"). */
+function bound(ctx, key) {
+  const value = Number(ctx?.[key]);
+  return Number.isFinite(value) ? String(value) : String(ctx?.[key] ?? "?");
+}
+
+/** Pydantic's error types in words (the server's own sentences are kept as they are). */
+const WORDS = {
+  missing: () => "enter a value",
+  float_type: () => "enter a number",
+  float_parsing: () => "enter a number",
+  int_type: () => "enter a whole number",
+  int_parsing: () => "enter a whole number",
+  int_from_float: () => "enter a whole number (no decimals)",
+  finite_number: () => "enter an ordinary number (not infinite)",
+  greater_than: (ctx) => `must be more than ${bound(ctx, "gt")}`,
+  greater_than_equal: (ctx) => `must be ${bound(ctx, "ge")} or more`,
+  less_than: (ctx) => `must be less than ${bound(ctx, "lt")}`,
+  less_than_equal: (ctx) => `must be ${bound(ctx, "le")} or less`,
+  too_long: (ctx) => `at most ${ctx?.max_length ?? "a few"} entries`,
+  literal_error: () => "choose one of the offered values",
+};
+
+/** One problem `{msg, type, ctx}` of a 422 in words. */
+export function plainProblem({ msg, type, ctx }) {
+  const words = WORDS[type];
+  return words ? words(ctx) : msg;
+}
+
+/** The problems of a 422 as `{field, msg}`, plain when asked (the raw ones otherwise). */
+function problems(err, plain) {
+  const raw = Array.isArray(err.body?.detail) ? err.body.detail : null;
+  if (!plain || !raw || raw.length !== err.fields.length) return err.fields;
+  return err.fields.map(({ field }, i) => ({ field, msg: plainProblem(raw[i]) }));
+}
+
+/** The label a person reads for `field` on this page ("Ts [ms]"), else the field's name. */
+function labelOf(form, field) {
+  const input = field ? inputFor(form, field) : null;
+  const label = input ? input.labels?.[0]?.textContent || input.getAttribute("aria-label") : null;
+  return (label || field).trim();
+}
+
+/** `err` as one sentence for a message box: "Ts [ms]: must be 1 or more". */
+export function plainMessage(err, form = document) {
+  if (!(err instanceof ApiError) || !err.fields.length) return err instanceof Error ? err.message : String(err);
+  return problems(err, true)
+    .map(({ field, msg }) => (field ? `${labelOf(form, field)}: ${msg}` : msg))
+    .join("; ");
+}
+
+export function showError(form, box, err, { plain = false } = {}) {
   const loose = [];
   if (err instanceof ApiError && err.fields.length) {
-    for (const { field, msg } of err.fields) {
+    for (const { field, msg } of problems(err, plain)) {
       const input = field ? inputFor(form, field) : null;
-      const slot = input ? document.getElementById(`${input.dataset.field}-error`) : null;
+      const slot = input ? slotFor(input) : null;
       if (slot) {
         slot.textContent = slot.textContent ? `${slot.textContent}; ${msg}` : msg;
         slot.hidden = false;
         input.setAttribute("aria-invalid", "true");
       } else {
-        loose.push(field ? `${field}: ${msg}` : msg);
+        loose.push(field ? `${plain ? labelOf(form, field) : field}: ${msg}` : msg);
       }
     }
     box.textContent = loose.length ? loose.join("; ") : "Please correct the marked fields.";

@@ -4,7 +4,15 @@
 
 import { api } from "./api.js";
 import { Chart, PALETTE, resampleHeld } from "./chart.js";
-import { linkContinuous, numberOf, PlantPicker, plantUsed, sampleTime } from "./design-form.js";
+import {
+  linkContinuous,
+  markStale,
+  numberOf,
+  PlantPicker,
+  plantUsed,
+  sampleTime,
+  stationNamer,
+} from "./design-form.js";
 import { clearErrors, showError } from "./form-errors.js";
 import { complex, num, poles, showWarnings } from "./format.js";
 import { GainSets, PRESETS } from "./gain-sets.js";
@@ -15,6 +23,7 @@ const $ = (id) => document.getElementById(id);
 const form = $("design-form");
 const picker = new PlantPicker($("plant-picker"));
 const gainSets = new GainSets($("gain-sets").tBodies[0], $("add-gains"));
+const resultCards = [$("facts-card"), $("fig5-card"), $("ts-card")];
 let last = null; // {body, design}: the last prediction
 
 linkContinuous($("ts_ms"), $("ts-continuous"));
@@ -50,11 +59,21 @@ async function predict() {
     show(design, body);
     form.dataset.state = "ready";
   } catch (err) {
-    showError(form, $("form-error"), err);
+    showError(form, $("form-error"), err, { plain: true });
+    refused();
     form.dataset.state = "error";
   } finally {
     $("predict").disabled = false;
   }
+}
+
+/** A refused input: the verdict says so, and what is still shown is marked as the last design's. */
+function refused() {
+  const verdict = $("verdict");
+  verdict.dataset.stable = "";
+  const what = last ? ` What is shown is still ${gainsText(last.design)}, the last design predicted.` : "";
+  verdict.textContent = `Not predicted: correct the marked input and predict again.${what}`;
+  if (last) markStale(resultCards, `Out of date: the prediction of ${gainsText(last.design)}, not of the refused input.`);
 }
 
 form.addEventListener("submit", (event) => {
@@ -95,16 +114,28 @@ function rampError(f, slope) {
   return `${num(e)} s (${num(e * slope, 4)}° behind ${num(slope)}°/s)`;
 }
 
+/** The kp interval of a stable loop at the design's ki and kd: "0 < kp < 6.964". */
+function kpRange(f) {
+  const lower = f.kp_stable_min;
+  const upper = f.kp_critical;
+  if (upper != null) return `${lower != null ? num(lower) : "0"} < kp < ${num(upper)}`;
+  if (lower != null) return `kp > ${num(lower)}`;
+  return f.kp_critical_reason === "unstable for every gain" ? "none: unstable for every kp" : "every kp > 0";
+}
+
+const FACT_ROWS = ["poles", "slowest", "kp_critical", "kp_range", "ki_critical", "gm", "pm", "ramp"];
+
 function fillFacts(suffix, f, slope) {
   const set = (row, text) => {
     $(`fact-${row}-${suffix}`).textContent = text;
   };
   set("stable", f ? (f.stable ? "stable" : "unstable") : "–");
-  if (!f) return ["poles", "slowest", "kp_critical", "ki_critical", "gm", "pm", "ramp"].forEach((r) => set(r, "–"));
+  if (!f) return FACT_ROWS.forEach((r) => set(r, "–"));
   $(`fact-stable-${suffix}`).dataset.stable = String(f.stable);
   set("poles", `${poles(f.closed_loop_poles, 4)} (${f.pole_plane}-plane)`);
   set("slowest", complex(f.slowest_pole_s, 4));
   set("kp_critical", critical(f.kp_critical, f.kp_critical_omega_rad_s, f.kp_critical_reason));
+  set("kp_range", kpRange(f));
   set("ki_critical", critical(f.ki_critical, f.ki_critical_omega_rad_s, f.ki_critical_reason));
   set("gm", gainMargin(f));
   set("pm", phaseMargin(f));
@@ -126,6 +157,7 @@ function showCompare(design, slope) {
 }
 
 function show(design, body) {
+  markStale(resultCards, null);
   const slope = body.reference.slope_per_s;
   const verdict = $("verdict");
   verdict.textContent = design.verdict.charAt(0).toUpperCase() + design.verdict.slice(1);
@@ -240,6 +272,7 @@ const motor = new MotorPanel($("motor"), {
   title: "Measured and predicted ramp response (Fig. 7)",
   body: runBody,
   label: () => (last ? gainsText(last.design) : ""),
+  stationName: stationNamer($("station")),
 });
 
 const twin = twinChoice($("station"));

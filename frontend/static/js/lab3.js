@@ -2,9 +2,17 @@
 // gains and warnings, and the three experiments of Fig. 11 (γ = 10, γ = 0.84, K = 0), each
 // predicted and run on a motor with the measurement over the prediction.
 
-import { api } from "./api.js";
+import { api, ApiError } from "./api.js";
 import { Chart, PALETTE } from "./chart.js";
-import { linkContinuous, numberOf, PlantPicker, plantUsed, sampleTime } from "./design-form.js";
+import {
+  linkContinuous,
+  markStale,
+  numberOf,
+  PlantPicker,
+  plantUsed,
+  sampleTime,
+  stationNamer,
+} from "./design-form.js";
 import { clearErrors, showError } from "./form-errors.js";
 import { matrixTable, num, poles, showWarnings, vector } from "./format.js";
 import { MotorPanel } from "./motor-panel.js";
@@ -13,6 +21,8 @@ import { chosenStation, keepStationsFresh, twinChoice } from "./stations.js";
 const $ = (id) => document.getElementById(id);
 const form = $("design-form");
 const picker = new PlantPicker($("plant-picker"));
+const SS = "/api/v1/designs/state-space";
+const LETTERS = ["a", "b", "c"];
 let last = null; // {body, design}: the last computed design (experiment (a))
 
 linkContinuous($("ts_ms"), $("ts-continuous"));
@@ -42,17 +52,33 @@ async function compute() {
   $("compute").disabled = true;
   const body = designBody();
   try {
-    const design = await api("/api/v1/designs/state-space", { method: "POST", json: body });
+    const design = await api(SS, { method: "POST", json: body });
     last = { body, design };
     show(design);
     await experiments(body, design);
     form.dataset.state = "ready";
   } catch (err) {
-    showError(form, $("form-error"), err);
+    showError(form, $("form-error"), err, { plain: true });
+    refused();
     form.dataset.state = "error";
   } finally {
     $("compute").disabled = false;
   }
+}
+
+function poleText(body) {
+  return `ζ̄ = ${num(body.zeta_cl)}, ω̄n = ${num(body.wn_cl_rad_s)}, p = ${num(body.p)}, γ = ${num(body.gamma)}`;
+}
+
+/** A refused input: the verdict says so, and what is still shown is marked as the last design's. */
+function refused() {
+  const verdict = $("verdict");
+  verdict.dataset.stable = "";
+  const what = last ? ` What is shown is still the last design computed (${poleText(last.body)}).` : "";
+  verdict.textContent = `Not computed: correct the marked input and compute again.${what}`;
+  if (!last) return;
+  const cards = [$("design-card"), $("pred-card"), ...LETTERS.map((l) => $(`exp-${l}`))];
+  markStale(cards, `Out of date: from the last design computed (${poleText(last.body)}), not from the refused input.`);
 }
 
 form.addEventListener("submit", (event) => {
@@ -84,6 +110,7 @@ function margins(d) {
 }
 
 function show(d) {
+  markStale([$("design-card"), $("pred-card")], null);
   const verdict = $("verdict");
   verdict.textContent = d.verdict.charAt(0).toUpperCase() + d.verdict.slice(1);
   verdict.dataset.stable = String(d.stable);
@@ -148,25 +175,64 @@ function summary(d) {
   return `K = ${vector(d.K, 4)}, kp = ${num(d.kp, 5)}; ${verdict}; ${margins(d)}.`;
 }
 
+/** Show experiment `letter`'s design `d` (for request `body`) and make it the one it runs. */
+function setPlan(letter, body, d) {
+  plans[letter] = { body, design: d };
+  const section = $(`exp-${letter}`);
+  markStale([section], null);
+  section.querySelector('[data-role="summary"]').textContent = summary(d);
+  const label = `predicted y [°] (${d.stable ? "stable" : "unstable"})`;
+  panels[letter].setPrediction(d.ts_ms != null ? d.prediction : null, label);
+}
+
 async function experiments(body, design) {
   $("exp-a-gamma").textContent = num(body.gamma);
   const discrete = design.ts_ms != null;
   $("exp-hint").textContent = discrete
     ? `Each run follows the pulse reference for ${num(body.duration_s)} s at Ts = ${design.ts_ms} ms.`
     : "A continuous design cannot run on a motor: choose a sample period and compute again.";
-  const designs = await Promise.all(
-    ["a", "b", "c"].map(async (letter) => {
-      if (letter === "a") return design;
-      return api("/api/v1/designs/state-space", { method: "POST", json: variant(body, letter) });
-    }),
+  setPlan("a", variant(body, "a"), design);
+  const c = variant(body, "c");
+  const [designC] = await Promise.all([
+    api(SS, { method: "POST", json: c }),
+    designB().catch(() => null), // a refused γ of (b) is shown beside (b)'s own field
+  ]);
+  setPlan("c", c, designC);
+}
+
+let pendingB = null; // {key, promise}: experiment (b)'s design for the γ typed last
+
+/**
+ * Experiment (b)'s design for the γ in its field now, asked once per γ and design. Refused:
+ * the reason shows beside (b)'s own γ field, (b)'s last prediction is marked out of date, and
+ * the promise rejects with a sentence for the motor panel.
+ */
+function designB() {
+  if (!last) return Promise.reject(new Error("Compute a discrete design first."));
+  const body = variant(last.body, "b");
+  const key = JSON.stringify(body);
+  if (pendingB && pendingB.key === key) return pendingB.promise;
+  clearErrors($("exp-b"), $("exp-b-error"));
+  const promise = api(SS, { method: "POST", json: body }).then(
+    (d) => {
+      if (pendingB?.promise === promise) setPlan("b", body, d);
+      return d;
+    },
+    (err) => {
+      if (pendingB?.promise === promise) refusedB(err);
+      if (!(err instanceof ApiError && err.status === 422)) throw err;
+      throw new Error("Not run: the γ of experiment (b) was refused (see beside it).");
+    },
   );
-  ["a", "b", "c"].forEach((letter, i) => {
-    const d = designs[i];
-    plans[letter] = { body: variant(body, letter), design: d };
-    $(`exp-${letter}`).querySelector('[data-role="summary"]').textContent = summary(d);
-    const label = `predicted y [°] (${d.stable ? "stable" : "unstable"})`;
-    panels[letter].setPrediction(discrete ? d.prediction : null, label);
-  });
+  pendingB = { key, promise };
+  return promise;
+}
+
+function refusedB(err) {
+  showError($("exp-b"), $("exp-b-error"), err, { plain: true });
+  if (!$("exp-b-gamma-error").hidden) $("exp-b-error").hidden = true; // the field says it all
+  const shown = plans.b ? `γ = ${num(plans.b.body.gamma)}` : null;
+  markStale([$("exp-b")], shown ? `Out of date: the prediction of ${shown}, not of the refused γ.` : null);
 }
 
 function runBody(letter) {
@@ -194,11 +260,13 @@ function runBody(letter) {
   };
 }
 
-for (const letter of ["a", "b", "c"]) {
+for (const letter of LETTERS) {
   panels[letter] = new MotorPanel($(`motor-${letter}`), {
     name: `lab3-fig11${letter}`,
     title: `Fig. 11(${letter}): measured and predicted`,
-    body: () => runBody(letter),
+    // (b) runs the γ typed in its field even when Run is clicked before that γ's design is back.
+    body: letter === "b" ? () => designB().then(() => runBody("b")) : () => runBody(letter),
+    stationName: stationNamer($("station")),
     label: () => {
       const b = plans[letter]?.body;
       return b ? (b.output_feedback_only ? "K = 0" : `γ = ${b.gamma}`) : "";
@@ -206,17 +274,12 @@ for (const letter of ["a", "b", "c"]) {
   });
 }
 
-$("exp-b-gamma").addEventListener("change", async () => {
-  if (!last) return;
-  try {
-    await experiments(last.body, last.design);
-  } catch (err) {
-    showError(form, $("form-error"), err);
-  }
+$("exp-b-gamma").addEventListener("change", () => {
+  if (last) designB().catch(() => {}); // a refusal is shown beside the field
 });
 
 $("run-all").addEventListener("click", () => {
-  for (const letter of ["a", "b", "c"]) panels[letter].run();
+  for (const letter of LETTERS) panels[letter].run();
 });
 
 const twin = twinChoice($("station"));

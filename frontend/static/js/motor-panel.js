@@ -3,6 +3,7 @@
 // measured curves for comparison. Markup: the motor_panel macro of templates/_lab_macros.html.
 
 import { Chart, PALETTE, resample } from "./chart.js";
+import { plainMessage } from "./form-errors.js";
 import { lastFinite, Wheel } from "./wheel.js";
 import { RunWatch, STATUS_LABEL, statusDetail } from "./run-watch.js";
 
@@ -22,15 +23,18 @@ export class MotorPanel {
   /**
    * @param {HTMLElement} root the panel (data-role children: run, cancel, status, meta, note,
    *   error, plot, wheel)
-   * @param {{name: string, title: string, body: () => object, label?: () => string}} options
-   *   body(): the POST /api/v1/runs body (throw an Error with a message to refuse);
-   *   label(): how this run is named on the plot once superseded ("kp 0.5, ki 5").
+   * @param {{name: string, title: string, body: () => object | Promise<object>,
+   *          label?: () => string, stationName?: (id: number) => string}} options
+   *   body(): the POST /api/v1/runs body, or a promise of it (throw an Error with a message to
+   *   refuse); label(): how this run is named on the plot once superseded ("kp 0.5, ki 5");
+   *   stationName(id): the station's name for "on S03".
    */
-  constructor(root, { name, title, body, label = () => "" }) {
+  constructor(root, { name, title, body, label = () => "", stationName = (id) => `station #${id}` }) {
     this.root = root;
     this.name = name;
     this.body = body;
     this.label = label;
+    this.stationName = stationName;
     this.el = (role) => root.querySelector(`[data-role="${role}"]`);
     this.predictionLabel = "predicted y [°]";
     this.history = []; // [{key, label, t, y}]
@@ -97,26 +101,29 @@ export class MotorPanel {
 
   async run() {
     const error = this.el("error");
+    const button = this.el("run");
+    if (button.disabled) return; // a click while the body is still being prepared
     error.hidden = true;
-    let body;
+    button.disabled = true;
     try {
-      body = this.body();
-    } catch (err) {
-      error.textContent = err.message;
-      error.hidden = false;
-      return;
-    }
-    this.el("run").disabled = true;
-    this.root.dataset.complete = "false";
-    this.keepPrevious();
-    try {
+      const body = await this.body();
+      this.root.dataset.complete = "false";
+      this.keepPrevious();
       const run = await this.watch.submit(body);
       this.startGrid(run);
     } catch (err) {
-      error.textContent = err.message;
+      error.textContent = plainMessage(err);
       error.hidden = false;
-      this.el("run").disabled = false;
+      button.disabled = this.watch.active;
     }
+  }
+
+  /** "on S03", "on the simulated twin of S03", "for S03" (queued for it), or "". */
+  where(run) {
+    if (run.twin_of_station_id != null) return `on the simulated twin of ${this.stationName(run.twin_of_station_id)}`;
+    if (run.station_id != null) return `on ${this.stationName(run.station_id)}`;
+    if (run.requested_station_id != null) return `for ${this.stationName(run.requested_station_id)}`;
+    return "";
   }
 
   keepPrevious() {
@@ -181,6 +188,7 @@ export class MotorPanel {
     status.className = `status status-${run.status}`;
     status.textContent = detail ? `${label} — ${detail}` : label;
     this.el("run-id").textContent = `#${run.id}`;
+    this.el("station").textContent = this.where(run);
     const active = this.watch.active;
     this.el("run").disabled = active;
     this.el("cancel").hidden = !active;

@@ -1,20 +1,17 @@
-// The team's saved model (GET /api/v1/models/team), described for the lab pages.
+// The team's saved model (GET /api/v1/models/team/current), described for the lab pages.
+// "None saved yet" and "no team" are ordinary answers there (200 with nulls), so a normal page
+// load logs no failed request.
 
-import { api, ApiError } from "./api.js";
+import { api } from "./api.js";
 import { plantText } from "./format.js";
 
 const SOURCE = { fit: "a fit", manual: "trial and error" };
 
-/** The current model; null when the team has none (404), undefined without a team (422: an
- * instructor, who must name the team). */
+/** The current model; null when the team has none, undefined without a team (an instructor,
+ * who would name the team, or a student in no team yet). */
 export async function fetchTeamModel() {
-  try {
-    return await api("/api/v1/models/team");
-  } catch (err) {
-    if (err instanceof ApiError && err.status === 404) return null;
-    if (err instanceof ApiError && err.status === 422) return undefined;
-    throw err;
-  }
+  const { team_id: team, model } = await api("/api/v1/models/team/current");
+  return team == null ? undefined : model;
 }
 
 /** "k = 8.3, ζ = 1, ωn = 40 rad/s — model #3, from a fit of run #12, 10:02:11". */
