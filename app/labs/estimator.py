@@ -65,7 +65,10 @@ def design_estimator(
     try:
         lp = acker(plant.Phi.T, plant.H.T, z_poles).T
     except LabInputError as err:
-        reason = "cannot be placed: the model is not observable from y (singular matrix)"
+        reason = (
+            "cannot be placed at this sample period: the model is not observable from y there "
+            "(singular matrix); choose a shorter Ts"
+        )
         raise LabInputError("poles", reason) from err
     phi = plant.Phi
     if abs(np.linalg.det(phi)) < 1e-300:

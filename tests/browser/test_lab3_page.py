@@ -184,7 +184,13 @@ def test_a_refused_design_marks_what_is_shown_as_out_of_date(page: Page) -> None
     for card in ("#design-card", "#pred-card", "#exp-a", "#exp-b", "#exp-c"):
         expect(page.locator(card)).to_have_attribute("data-stale", "true")
     expect(page.locator("#pred-card .stale-note")).to_contain_text("ζ̄ = 0.5")
-    _compute(page, zeta_cl="0.5")
+    page.locator("#zeta_cl").fill("0.5")
+    page.locator("#width_s").fill("5")
+    page.locator("#compute").click()
+    width_error = page.locator('[id="reference.width_s-error"]')
+    expect(width_error).to_have_text("must not exceed “Period [s]”")  # not "period_s"
+    expect(page.locator("#zeta_cl-error")).to_be_hidden()
+    _compute(page, width_s="1.5")
     expect(page.locator("#pred-card")).to_have_attribute("data-stale", "false")
     expect(page.locator("#pred-card .stale-note")).to_be_hidden()
 

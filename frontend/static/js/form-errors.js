@@ -65,24 +65,33 @@ export function plainProblem({ msg, type, ctx }) {
   return words ? words(ctx) : msg;
 }
 
-/** The problems of a 422 as `{field, msg}`, plain when asked (the raw ones otherwise). */
-function problems(err, plain) {
-  const raw = Array.isArray(err.body?.detail) ? err.body.detail : null;
-  if (!plain || !raw || raw.length !== err.fields.length) return err.fields;
-  return err.fields.map(({ field }, i) => ({ field, msg: plainProblem(raw[i]) }));
-}
-
 /** The label a person reads for `field` on this page ("Ts [ms]"), else the field's name. */
 function labelOf(form, field) {
-  const input = field ? inputFor(form, field) : null;
+  const last = (el) => el.dataset.field.split(".").at(-1) === field.split(".").at(-1);
+  const input = field ? inputFor(form, field) || [...form.querySelectorAll("[data-field]")].find(last) : null;
   const label = input ? input.labels?.[0]?.textContent || input.getAttribute("aria-label") : null;
   return (label || field).trim();
+}
+
+/** `msg` with the API's field names in it ("must not exceed period_s") read as their labels. */
+function withLabels(form, msg) {
+  return msg.replace(/\b[a-z]+(?:_[a-z]+)+\b/g, (name) => {
+    const label = labelOf(form, name);
+    return label === name ? name : `“${label}”`;
+  });
+}
+
+/** The problems of a 422 as `{field, msg}`, plain when asked (the raw ones otherwise). */
+function problems(err, plain, form) {
+  const raw = Array.isArray(err.body?.detail) ? err.body.detail : null;
+  if (!plain || !raw || raw.length !== err.fields.length) return err.fields;
+  return err.fields.map(({ field }, i) => ({ field, msg: withLabels(form, plainProblem(raw[i])) }));
 }
 
 /** `err` as one sentence for a message box: "Ts [ms]: must be 1 or more". */
 export function plainMessage(err, form = document) {
   if (!(err instanceof ApiError) || !err.fields.length) return err instanceof Error ? err.message : String(err);
-  return problems(err, true)
+  return problems(err, true, form)
     .map(({ field, msg }) => (field ? `${labelOf(form, field)}: ${msg}` : msg))
     .join("; ");
 }
@@ -90,7 +99,7 @@ export function plainMessage(err, form = document) {
 export function showError(form, box, err, { plain = false } = {}) {
   const loose = [];
   if (err instanceof ApiError && err.fields.length) {
-    for (const { field, msg } of problems(err, plain)) {
+    for (const { field, msg } of problems(err, plain, form)) {
       const input = field ? inputFor(form, field) : null;
       const slot = input ? slotFor(input) : null;
       if (slot) {
