@@ -126,6 +126,7 @@ def test_experiment_b_runs_the_gamma_typed_when_run_is_clicked_at_once(page: Pag
     with page.expect_request(_is_run_post) as posted:
         panel.locator('[data-role="run"]').click()
     sent = posted.value.post_data_json
+    assert sent is not None
     assert sent["controller"]["gamma"] == 2 and sent["label"] == "Lab 3 (b): γ = 2"
     expect(summary_b).not_to_contain_text("gain margin 2.303")
     status = panel.locator('[data-role="status"]')
