@@ -215,21 +215,28 @@ SELECT_FITS = """() => {
 
 @pytest.mark.parametrize("width", [1400, 390])
 def test_the_estimator_select_shows_its_whole_choice(page: Page, width: int) -> None:
-    """ "prediction (Lp)" and "current (Lc)" fit their select, wide and narrow."""
+    """The estimator's choices, "prediction (Lp)" and "current (Lc)", fit their select, wide
+    and narrow."""
     page.set_viewport_size({"width": width, "height": 900})
     log_in(page, "student4", "student", then="/labs/3")
     assert page.evaluate(SELECT_FITS) >= 0
+
+
+# The compressed bytes of the page and of everything it fetched (a cached file counts in full).
+TRANSFER = """() => [...performance.getEntriesByType('navigation'),
+  ...performance.getEntriesByType('resource')].reduce((sum, e) => sum + e.encodedBodySize, 0)"""
 
 
 @pytest.mark.parametrize("path", ["/labs/2", "/labs/3"])
 @pytest.mark.parametrize(
     ("who", "password"), [("student2", "student"), ("instructor", "instructor")]
 )
-def test_a_normal_load_is_quiet_and_accessible(
+def test_a_normal_load_is_quiet_small_and_accessible(
     page: Page, path: str, who: str, password: str
 ) -> None:
     """No console error (no 404 for "no team model yet", no 422 for an instructor without a
-    team) and no serious axe-core violation, as a student and as an instructor."""
+    team), at most 150 kB transferred, and no serious axe-core violation, as a student and as
+    an instructor."""
     problems: list[str] = []
     page.on("console", lambda m: problems.append(m.text) if m.type == "error" else None)
     page.on("pageerror", lambda err: problems.append(str(err)))
@@ -237,4 +244,5 @@ def test_a_normal_load_is_quiet_and_accessible(
     expect(page.locator("#design-form")).to_have_attribute("data-state", "ready")
     expect(page.locator("#team-model-text")).not_to_have_text("(loading…)")
     assert problems == []
+    assert page.evaluate(TRANSFER) <= 150_000
     assert accessibility_problems(page) == []
