@@ -14,7 +14,7 @@ from app.labs.analysis import RootLocus, bode, margins, root_locus
 from app.labs.compile import compile_pid
 from app.labs.continuous import is_proper, respond
 from app.labs.controllers import api_fields
-from app.labs.critical import critical_gain, stability
+from app.labs.critical import CriticalGain, critical_gain, stability
 from app.labs.errors import LabWarning
 from app.labs.pid import (
     PidGains,
@@ -52,7 +52,7 @@ def _stability(
     ki_crit = critical_gain(model, vary="ki", gains=gains, ts_ms=ts_ms, plant_method=method)
     out = StabilityOut(
         stable=facts.stable,
-        verdict=_verdict(facts.stable, ts_ms is not None, facts.slowest_s, kp_crit.value),
+        verdict=_verdict(facts.stable, ts_ms is not None, facts.slowest_s, kp_crit),
         closed_loop_poles=wire.pairs(facts.poles),
         pole_plane="z" if ts_ms is not None else "s",
         slowest_pole_s=wire.pair(facts.slowest_s),
@@ -71,15 +71,25 @@ def _stability(
     return out, advice
 
 
-def _verdict(stable: bool, discrete: bool, slowest: complex, kp_crit: float | None) -> str:
+def _verdict(stable: bool, discrete: bool, slowest: complex, kp_crit: CriticalGain) -> str:
     if stable:
         return f"stable: the slowest closed-loop pole is at s = {wire.pole_text(slowest)} rad/s"
     where = "on or outside the unit circle" if discrete else "on the imaginary axis or right of it"
-    limit = f" (kp_critical = {kp_crit:.5g})" if kp_crit is not None else ""
     return (
-        f"unstable: a closed-loop pole lies {where}{limit}. The prediction shows the "
-        "instability; on a station the run's limits contain it."
+        f"unstable: a closed-loop pole lies {where}{_kp_range(kp_crit)}. The prediction shows "
+        "the instability; on a station the run's limits contain it."
     )
+
+
+def _kp_range(kp_crit: CriticalGain) -> str:
+    """Where kp would make the loop stable at its other gains, as a parenthesis for the verdict
+    (stable only for 0.28504 < kp < 6.72 at this ki, kd); empty when no kp would."""
+    lower, upper = kp_crit.lower, kp_crit.value
+    if upper is not None:
+        return f" (stable only for {lower or 0:.5g} < kp < {upper:.5g} at this ki, kd)"
+    if lower is not None:
+        return f" (stable only for kp > {lower:.5g} at this ki, kd)"
+    return ""
 
 
 def _root_locus(

@@ -392,3 +392,15 @@ def test_the_verdict_writes_the_slowest_pole_for_people(labs_api: LabsApi) -> No
     assert abs(slowest.imag) > 0.01
     assert f"s = {slowest.real:.4g} ± {abs(slowest.imag):.4g}j rad/s" in pair["verdict"]
     assert "+0j" not in pair["verdict"] and "(" not in pair["verdict"]
+
+
+def test_an_unstable_verdict_says_where_kp_would_be_stable(labs_api: LabsApi) -> None:
+    """kp = 10 alone: stable only below 9.5923; kp = 0.1 with ki = 5 at 10 ms: too small a kp,
+    stable only between 0.28504 and 6.72 (no raw field names in the sentence)."""
+    alone = _post(labs_api.client, PID, labs_api.alice, kp=10.0, ts_ms=None, plant=PAPER)
+    assert alone["stable"] is False
+    assert "(stable only for 0 < kp < 9.5923 at this ki, kd)" in alone["verdict"]
+    low = _post(labs_api.client, PID, labs_api.alice, kp=0.1, ki=5.0, ts_ms=10, plant=PAPER)
+    assert low["stable"] is False
+    assert "(stable only for 0.28504 < kp < 6.72 at this ki, kd)" in low["verdict"]
+    assert "kp_critical" not in low["verdict"]
