@@ -205,3 +205,25 @@ def test_the_other_plant_inputs_only_while_other_is_chosen(page: Page) -> None:
     use_the_papers_plant(page)
     for field in inputs:
         expect(field).to_be_disabled()
+
+
+ACTIVE = "() => [document.activeElement.id || document.activeElement.getAttribute('aria-label'),"
+ACTIVE += " getComputedStyle(document.activeElement).outlineStyle]"
+
+
+def test_the_design_form_works_from_the_keyboard(page: Page) -> None:
+    """Type a gain and press Enter to predict; Tab moves on with a visible focus ring; removing
+    a gain set with Enter keeps the focus in the table."""
+    log_in(page, "student3", "student", then="/labs/2")
+    expect(page.locator("#design-form")).to_have_attribute("data-state", "ready")
+    page.locator("#kp").focus()
+    page.keyboard.press("Control+A")
+    page.keyboard.type("0.4")
+    page.keyboard.press("Enter")
+    expect(page.locator("#fig5-plot .u-legend")).to_contain_text("kp 0.4, ki 0, kd 0")
+    page.keyboard.press("Tab")
+    assert page.evaluate(ACTIVE) == ["ki", "solid"]
+    page.get_by_role("button", name="Remove gain set 1").focus()
+    page.keyboard.press("Enter")
+    expect(page.locator("#gain-sets tbody tr")).to_have_count(1)
+    assert page.evaluate(ACTIVE) == ["Remove gain set 1", "solid"]  # the row that moved up

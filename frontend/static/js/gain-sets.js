@@ -49,8 +49,11 @@ export class GainSets {
     remove.className = "link-button";
     remove.textContent = "Remove";
     remove.addEventListener("click", () => {
+      const next = tr.nextElementSibling || tr.previousElementSibling;
       tr.remove();
       this.renumber();
+      // Keyboard users keep their place: the next row's Remove, else "Add a gain set".
+      (next ? next.querySelector("button") : this.add).focus();
     });
     td.append(remove);
     tr.append(td);

@@ -2,7 +2,7 @@
 // (Fig. 5), its stability facts next to the continuous loop's, and the design run on a motor
 // with the measurement over the prediction (Fig. 7).
 
-import { api } from "./api.js";
+import { api, ApiError } from "./api.js";
 import { Chart, PALETTE, resampleHeld } from "./chart.js";
 import {
   linkContinuous,
@@ -60,20 +60,22 @@ async function predict() {
     form.dataset.state = "ready";
   } catch (err) {
     showError(form, $("form-error"), err, { plain: true });
-    refused();
+    refused(err);
     form.dataset.state = "error";
   } finally {
     $("predict").disabled = false;
   }
 }
 
-/** A refused input: the verdict says so, and what is still shown is marked as the last design's. */
-function refused() {
+/** A refused input (or no answer): the verdict says so, and what is still shown is marked as
+ * the last design's. */
+function refused(err) {
   const verdict = $("verdict");
   verdict.dataset.stable = "";
   const what = last ? ` What is shown is still ${gainsText(last.design)}, the last design predicted.` : "";
-  verdict.textContent = `Not predicted: correct the marked input and predict again.${what}`;
-  if (last) markStale(resultCards, `Out of date: the prediction of ${gainsText(last.design)}, not of the refused input.`);
+  const why = err instanceof ApiError && err.status === 422 ? "correct the marked input and predict again" : err.message;
+  verdict.textContent = `Not predicted: ${why}.${what}`;
+  if (last) markStale(resultCards, `Out of date: the prediction of ${gainsText(last.design)}, not of the input now in the form.`);
 }
 
 form.addEventListener("submit", (event) => {

@@ -59,7 +59,7 @@ async function compute() {
     form.dataset.state = "ready";
   } catch (err) {
     showError(form, $("form-error"), err, { plain: true });
-    refused();
+    refused(err);
     form.dataset.state = "error";
   } finally {
     $("compute").disabled = false;
@@ -70,15 +70,17 @@ function poleText(body) {
   return `ζ̄ = ${num(body.zeta_cl)}, ω̄n = ${num(body.wn_cl_rad_s)}, p = ${num(body.p)}, γ = ${num(body.gamma)}`;
 }
 
-/** A refused input: the verdict says so, and what is still shown is marked as the last design's. */
-function refused() {
+/** A refused input (or no answer): the verdict says so, and what is still shown is marked as
+ * the last design's. */
+function refused(err) {
   const verdict = $("verdict");
   verdict.dataset.stable = "";
   const what = last ? ` What is shown is still the last design computed (${poleText(last.body)}).` : "";
-  verdict.textContent = `Not computed: correct the marked input and compute again.${what}`;
+  const why = err instanceof ApiError && err.status === 422 ? "correct the marked input and compute again" : err.message;
+  verdict.textContent = `Not computed: ${why}.${what}`;
   if (!last) return;
   const cards = [$("design-card"), $("pred-card"), ...LETTERS.map((l) => $(`exp-${l}`))];
-  markStale(cards, `Out of date: from the last design computed (${poleText(last.body)}), not from the refused input.`);
+  markStale(cards, `Out of date: from the last design computed (${poleText(last.body)}), not from the input now in the form.`);
 }
 
 form.addEventListener("submit", (event) => {
