@@ -191,7 +191,8 @@ def _compare(
         gains = body.compare[index].gains()
     prediction, advice = _response(plant, gains, body)
     continuous = None
-    if body.compare_continuous and body.ts_ms is not None:
+    wanted = body.compare_continuous and "compare.continuous" not in body.omit
+    if wanted and body.ts_ms is not None:
         continuous = _continuous_response(plant.model, gains, body)
     out = CompareOut(
         kp=gains.kp,
@@ -236,8 +237,10 @@ def design_pid(db: Session, *, user: User, body: PidDesignIn, settings: Settings
         kd=gains.kd,
         filter_rad_s=_filter(gains, ts_ms),
         controller=None if ts_ms is None else service.controller_out(compile_pid(gains, ts_ms)),
-        root_locus=_root_locus(model, gains, ts_ms, method, facts.kp_critical or 0.0),
-        bode=_bode(loop),
+        root_locus=_root_locus(model, gains, ts_ms, method, facts.kp_critical or 0.0)
+        if "root_locus" not in body.omit
+        else None,
+        bode=_bode(loop) if "bode" not in body.omit else None,
         prediction=prediction,
         continuous=continuous,
         compare=[c for c, _ in compared],

@@ -17,6 +17,8 @@ from app.labs.controller_schemas import PidGainsIn, PlantIn, PlantSource, PoleCh
 from app.runs.schemas import LimitsIn, Reference, RunCreate
 
 MAX_COMPARE = 10
+PidOmittable = Literal["root_locus", "bode", "compare.continuous"]
+PID_OMITTABLE: tuple[PidOmittable, ...] = ("root_locus", "bode", "compare.continuous")
 Pair = list[float | None]
 """A complex number as ``[re, im]``; ``null`` for a part that is not finite."""
 Matrix = list[list[float]]
@@ -108,7 +110,8 @@ class PidDesignIn(PidGainsIn, _PredictionIn):
 
     ``plant`` null: the team's saved model, else the paper's. Reference default: a ramp of
     90 °/s (Fig. 5). ``compare``: more gains, each predicted the same way (Fig. 5);
-    ``compare_continuous``: the continuous loop's facts and response alongside (effect of Ts).
+    ``compare_continuous``: the continuous loop's facts and response alongside (effect of Ts),
+    for the design and for each compared set (``compare.continuous``) unless ``omit`` names it.
     """
 
     plant: PlantIn | None = None
@@ -119,6 +122,12 @@ class PidDesignIn(PidGainsIn, _PredictionIn):
     )
     compare: list[PidGainsIn] = Field(default_factory=list, max_length=MAX_COMPARE)
     compare_continuous: bool = False
+    omit: list[PidOmittable] = Field(
+        default_factory=list,
+        max_length=len(PID_OMITTABLE),
+        description="parts of the reply a client does not draw, left out (null) and not computed: "
+        "the Lab 2 page omits all three, which keeps its load small",
+    )
 
 
 class StabilityOut(BaseModel):
@@ -175,8 +184,8 @@ class PidDesignOut(StabilityOut, MarginsOut):
     controller: dict[str, Any] | None = Field(
         description='``{"kind": "lti", A, B, C, D, E, x0}``, ready for a run; null if continuous'
     )
-    root_locus: RootLocusOut
-    bode: BodeOut
+    root_locus: RootLocusOut | None = Field(description="null when the request omits it")
+    bode: BodeOut | None = Field(description="null when the request omits it")
     prediction: PredictionOut
     continuous: ContinuousOut | None = None
     compare: list[CompareOut] = Field(default_factory=list)

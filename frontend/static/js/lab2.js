@@ -45,6 +45,7 @@ function designBody() {
     duration_s: numberOf($("duration_s")),
     compare: gainSets.values(),
     compare_continuous: tsMs !== null,
+    omit: ["root_locus", "bode", "compare.continuous"], // not drawn here: a lighter reply
   };
 }
 

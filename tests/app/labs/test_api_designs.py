@@ -404,3 +404,25 @@ def test_an_unstable_verdict_says_where_kp_would_be_stable(labs_api: LabsApi) ->
     assert low["stable"] is False
     assert "(stable only for 0.28504 < kp < 6.72 at this ki, kd)" in low["verdict"]
     assert "kp_critical" not in low["verdict"]
+
+
+def test_omit_leaves_out_what_a_client_does_not_draw(labs_api: LabsApi) -> None:
+    """omit: root locus, Bode and the compared sets' continuous responses come back null (a
+    reply under half the full one); the facts, predictions and continuous loop stay."""
+    body = {"kp": 0.5, "compare": [{"kp": 0.1}, {"kp": 10.0}], "compare_continuous": True}
+    full = labs_api.client.post(PID, json=body, headers=labs_api.alice)
+    omit = ["root_locus", "bode", "compare.continuous"]
+    lean = labs_api.client.post(PID, json={**body, "omit": omit}, headers=labs_api.alice)
+    design = strict_json(lean)
+    assert design["root_locus"] is None and design["bode"] is None
+    assert [c["continuous"] for c in design["compare"]] == [None, None]
+    assert design["continuous"]["prediction"]["model"] == "continuous"
+    kept = strict_json(full)
+    for key in ("verdict", "kp_critical", "prediction", "gain_margin"):
+        assert design[key] == kept[key]
+    assert [c["prediction"] for c in design["compare"]] == [
+        c["prediction"] for c in kept["compare"]
+    ]
+    assert len(lean.content) < len(full.content) / 2
+    bad = labs_api.client.post(PID, json={**body, "omit": ["margins"]}, headers=labs_api.alice)
+    assert error_fields(bad) == ["omit.0"]
