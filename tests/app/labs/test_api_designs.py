@@ -34,6 +34,7 @@ MARGIN_FIELDS = [
     "phase_margin_deg",
     "pm_omega_rad_s",
 ]
+PAPER = {"k": 8.34, "zeta": 1.0, "wn_rad_s": 40.0}
 
 
 def _post(client: TestClient, path: str, headers: dict[str, str], **body: Any) -> Any:
@@ -447,3 +448,49 @@ def test_readme_design_example_prints_what_it_says(live_server: LiveServer) -> N
     promised = re.search(r"\n# (True .*)\n", code)
     assert promised is not None
     assert out.getvalue().split() == promised.group(1).split()
+
+
+def test_the_verdict_writes_the_slowest_pole_for_people(labs_api: LabsApi) -> None:
+    """A real slowest pole reads "-5.183", a complex one "-1.2 ± 3.4j": never "-5.183+0j"."""
+    real = _post(labs_api.client, PID, labs_api.alice, kp=0.5, ts_ms=10, plant=PAPER)
+    assert real["verdict"].startswith("stable: the slowest closed-loop pole is at s = -5.917 ")
+    assert "j" not in real["verdict"]
+    pair = _post(labs_api.client, PID, labs_api.alice, kp=0.5, ki=5.0, ts_ms=None, plant=PAPER)
+    slowest = complex(*pair["slowest_pole_s"])
+    assert abs(slowest.imag) > 0.01
+    assert f"s = {slowest.real:.4g} ± {abs(slowest.imag):.4g}j rad/s" in pair["verdict"]
+    assert "+0j" not in pair["verdict"] and "(" not in pair["verdict"]
+
+
+def test_an_unstable_verdict_says_where_kp_would_be_stable(labs_api: LabsApi) -> None:
+    """kp = 10 alone: stable only below 9.5923; kp = 0.1 with ki = 5 at 10 ms: too small a kp,
+    stable only between 0.28504 and 6.72 (no raw field names in the sentence)."""
+    alone = _post(labs_api.client, PID, labs_api.alice, kp=10.0, ts_ms=None, plant=PAPER)
+    assert alone["stable"] is False
+    assert "(stable only for 0 < kp < 9.5923 at this ki, kd)" in alone["verdict"]
+    low = _post(labs_api.client, PID, labs_api.alice, kp=0.1, ki=5.0, ts_ms=10, plant=PAPER)
+    assert low["stable"] is False
+    assert "(stable only for 0.28504 < kp < 6.72 at this ki, kd)" in low["verdict"]
+    assert "kp_critical" not in low["verdict"]
+
+
+def test_omit_leaves_out_what_a_client_does_not_draw(labs_api: LabsApi) -> None:
+    """omit: root locus, Bode and the compared sets' continuous responses come back null (a
+    reply under half the full one); the facts, predictions and continuous loop stay."""
+    body = {"kp": 0.5, "compare": [{"kp": 0.1}, {"kp": 10.0}], "compare_continuous": True}
+    full = labs_api.client.post(PID, json=body, headers=labs_api.alice)
+    omit = ["root_locus", "bode", "compare.continuous"]
+    lean = labs_api.client.post(PID, json={**body, "omit": omit}, headers=labs_api.alice)
+    design = strict_json(lean)
+    assert design["root_locus"] is None and design["bode"] is None
+    assert [c["continuous"] for c in design["compare"]] == [None, None]
+    assert design["continuous"]["prediction"]["model"] == "continuous"
+    kept = strict_json(full)
+    for key in ("verdict", "kp_critical", "prediction", "gain_margin"):
+        assert design[key] == kept[key]
+    assert [c["prediction"] for c in design["compare"]] == [
+        c["prediction"] for c in kept["compare"]
+    ]
+    assert len(lean.content) < len(full.content) / 2
+    bad = labs_api.client.post(PID, json={**body, "omit": ["margins"]}, headers=labs_api.alice)
+    assert error_fields(bad) == ["omit.0"]
