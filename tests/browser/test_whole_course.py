@@ -149,6 +149,7 @@ def test_2_edit_a_team(walk: Walk) -> None:
     """A15's student joins A14 (the class list's move); A03 is renamed Rotors; a reload keeps
     both."""
     page = walk.page
+    expect(page.locator("#teams .team-tiles").first).to_have_css("display", "grid")  # styled
     move = move_select(page, "wk_a15a")
     move.select_option(label="A14 (A) · 1/2")
     page.get_by_role("button", name="Move wk_a15a", exact=True).click()
@@ -215,15 +216,17 @@ def test_4_a_session_on_now_with_its_stations(walk: Walk) -> None:
     expect(page.locator("#session-status")).to_have_text("Session created.")
     page.locator("#assign-auto").click()
     expect(page.locator("#assign-count")).to_have_text("15 of 15 teams at a station")
-    expect(page.get_by_label("Station of A10").locator("option:checked")).to_have_text("S10")
+    # teams in name order at S01…S15: A03, renamed Rotors, comes last, so A11 is at S10
+    expect(page.get_by_label("Station of A11").locator("option:checked")).to_have_text("S10")
+    expect(page.get_by_label("Station of Rotors").locator("option:checked")).to_have_text("S15")
     shoot(page, "06-calendar-now")
 
 
 def test_5_the_wall_during_the_session(walk: Walk) -> None:
-    """A10's student starts a long run on S10 (their station); the wall shows the session's
+    """A11's student starts a long run on S10 (their station); the wall shows the session's
     line and the run's samples arriving on S10's tile."""
     page = walk.page
-    headers = walk.student("wk_a10a")
+    headers = walk.student("wk_a11a")
     body = {**LONG_RUN, "station_id": walk.stations["S10"]}
     made = httpx.post(f"{walk.server.base_url}/api/v1/runs", json=body, headers=headers)
     assert made.status_code == 201, made.text
@@ -234,10 +237,10 @@ def test_5_the_wall_during_the_session(walk: Walk) -> None:
     line = page.locator("#wall-sessions .wall-session").filter(has_text=f"{CODE} A")
     expect(line).to_contain_text(f"{CODE} A · lab 1")
     expect(line.locator(".wall-team")).to_have_count(15)
-    expect(line.locator(".wall-team").filter(has_text="A10@S10")).to_have_count(1)
+    expect(line.locator(".wall-team").filter(has_text="A11@S10")).to_have_count(1)
     tile = wall_tile(page, "S10")
     expect(tile).to_have_attribute("data-status", "busy", timeout=60_000)
-    expect(tile.locator(".tile-run")).to_contain_text(f"A10 · #{run_id} pulse for the wall")
+    expect(tile.locator(".tile-run")).to_contain_text(f"A11 · #{run_id} pulse for the wall")
     page.wait_for_function(
         "(el) => Number(el.dataset.points) >= 20", arg=tile.element_handle(), timeout=60_000
     )
@@ -300,7 +303,7 @@ def test_7_grade_three_teams_and_download_the_gradebook(walk: Walk) -> None:
     given = {"A01": "2", "A02": "1.5", "Rotors": "0"}
     for n, (team, mark) in enumerate(given.items()):
         sheet = page.locator("article.submission")
-        expect(sheet.locator("h2")).to_have_text(team)
+        expect(sheet.locator("h2")).to_have_text(f"Team {team}")  # named as people do
         if n == 0:
             k = sheet.locator('.grade-inputs[data-key="k"]')
             expect(k.locator('[data-grade="points"]')).to_have_value("1")
@@ -311,7 +314,7 @@ def test_7_grade_three_teams_and_download_the_gradebook(walk: Walk) -> None:
         expect(page.locator("#review-note")).to_have_text("Grades saved.")
         page.keyboard.press("Escape")
         page.keyboard.press("j")
-    expect(page.locator("article.submission h2")).to_have_text("Rotors")  # the last one
+    expect(page.locator("article.submission h2")).to_have_text("Team Rotors")  # the last one
 
     data = download(page, page.get_by_role("link", name="Download the gradebook (CSV)"))
     rows = {r["team"]: r for r in csv.DictReader(io.StringIO(data.decode()))}
