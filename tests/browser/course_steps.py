@@ -9,6 +9,7 @@ import csv
 import io
 import os
 import re
+from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
 
@@ -16,6 +17,7 @@ import httpx
 from playwright.sync_api import FilePayload, Locator, Page, expect
 
 from tests.browser.helpers import download
+from tests.support.api import bearer
 from tests.support.live import LiveServer
 
 SHOT_WIDTHS = (1400, 390)
@@ -36,10 +38,19 @@ def shoot(page: Page, name: str) -> None:
     page.set_viewport_size(before)
 
 
+PAGE_WEIGHT = """() => performance.getEntriesByType("navigation")
+    .concat(performance.getEntriesByType("resource"))
+    .reduce((sum, e) => sum + (e.encodedBodySize || 0), 0)"""
+
+
+def page_weight_kb(page: Page) -> float:
+    """What the page has fetched since it was loaded (the document, its files and its API
+    calls, as sent: compressed, cached or not), in kB."""
+    return float(page.evaluate(PAGE_WEIGHT)) / 1000
+
+
 def station_ids(server: LiveServer) -> dict[str, int]:
     """The demo stations' ids by name (read as the instructor)."""
-    from tests.support.api import bearer
-
     headers = bearer(server.base_url, "instructor", "instructor")
     listed = httpx.get(f"{server.base_url}/api/v1/stations", headers=headers).json()
     return {s["name"]: s["id"] for s in listed}
@@ -135,7 +146,7 @@ def queued_run(row: Locator, what: str) -> int:
 # -- worksheets and grading ------------------------------------------------------------------
 
 
-def hand_in_lab1(base_url: str, headers: dict[str, str], answers: dict[str, Any]) -> int:
+def hand_in_lab1(base_url: str, headers: dict[str, str], answers: Mapping[str, object]) -> int:
     """As a student (``headers``): open the team's Lab 1 worksheet, save ``answers`` and hand it
     in, through the REST API; returns the worksheet's id."""
 

@@ -9,6 +9,7 @@ from typing import Any
 
 import httpx
 
+from tests.browser.course_steps import hand_in_lab1
 from tests.support.api import bearer, wait_for_run
 from tests.support.live import LiveServer
 
@@ -27,7 +28,7 @@ PID_RAMP_RUN = {
     "label": "a PID ramp",
 }
 # Team 1 right, Team 2 wrong on k; Team 3 leaves k out. Free text for the grader everywhere.
-ANSWERS = {
+ANSWERS: dict[str, dict[str, object]] = {
     "Team 1": {"k": 8.3, "output_shape": "ramp", "why_integrator": "the angle integrates speed"},
     "Team 2": {"k": 5.0, "output_shape": "ramp", "why_integrator": "a ramp follows a step"},
     "Team 3": {"output_shape": "settles", "why_integrator": "no idea"},
@@ -91,12 +92,7 @@ def make_course(server: LiveServer, *, hand_in: bool = True) -> GradingCourse:
         course.logins[f"Team {n}"] = (username, passwords[username])
         course.students[f"Team {n}"] = bearer(server.base_url, username, passwords[username])
     for team, answers in ANSWERS.items() if hand_in else []:
-        headers = course.students[team]
-        ws = course.api("POST", "/api/v1/worksheets", headers, json={"lab": 1})
-        save = {"base_revision": ws["revision"], "answers": answers}
-        course.api("PUT", f"/api/v1/worksheets/{ws['id']}/answers", headers, json=save)
-        course.api("POST", f"/api/v1/worksheets/{ws['id']}/submit", headers)
-        course.worksheets[team] = int(ws["id"])
+        course.worksheets[team] = hand_in_lab1(server.base_url, course.students[team], answers)
     return course
 
 

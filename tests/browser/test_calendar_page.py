@@ -9,8 +9,9 @@ from __future__ import annotations
 
 import httpx
 import pytest
-from playwright.sync_api import Locator, Page, expect
+from playwright.sync_api import Page, expect
 
+from tests.browser.course_steps import plan_the_papers_term, session_block
 from tests.browser.helpers import accessibility_problems, log_in
 from tests.support.api import bearer
 from tests.support.live import LiveServer
@@ -35,10 +36,6 @@ def _paper_course(server: LiveServer) -> int:
     return course_id
 
 
-def _session(page: Page, group: str) -> Locator:
-    return page.locator(f'.cal-session[data-group="{group}"]')
-
-
 def test_an_instructor_plans_the_papers_term_and_edits_its_sessions(
     page: Page, live_server: LiveServer
 ) -> None:
@@ -61,15 +58,10 @@ def test_an_instructor_plans_the_papers_term_and_edits_its_sessions(
     expect(error).to_have_text("60 min is shorter than a session (90 min)")
     expect(page.locator("#plan-result")).to_be_hidden()
 
-    page.get_by_label("Window 1 Minutes").fill("180")
-    page.locator("#plan-run").click()
-    expect(page.locator("#plan-hours")).to_have_text("18 h")
-    expect(page.locator("#plan-weeks")).to_have_text("6 weeks")
-    expect(page.locator("#plan-bound")).to_have_text("6 weeks")
+    plan_the_papers_term(page, TERM_START)
     expect(page.locator("#plan-shortest")).to_have_text("as short as possible")
     expect(error).to_be_hidden()
     timetable = page.locator("#plan-timetable tbody tr")
-    expect(timetable).to_have_count(12)
     expect(timetable.first).to_contain_text("Tue 2 Sept 2031")
     expect(timetable.first).to_contain_text("14:00–15:30")
 
@@ -77,14 +69,14 @@ def test_an_instructor_plans_the_papers_term_and_edits_its_sessions(
     expect(page.locator("#import-status")).to_contain_text("Imported 12 sessions")
     expect(page.locator("#week-title")).to_contain_text("Week of Mon 1 Sept")
     expect(page.locator(".cal-session")).to_have_count(2)
-    expect(_session(page, "A")).to_contain_text("14:00–15:30")
-    expect(_session(page, "A")).to_contain_text("15 stations assigned")
+    expect(session_block(page, "A")).to_contain_text("14:00–15:30")
+    expect(session_block(page, "A")).to_contain_text("15 stations assigned")
     page.locator("#week-next").click()
     expect(page.locator(".cal-session")).to_have_count(2)
-    expect(_session(page, "C")).to_be_visible()
+    expect(session_block(page, "C")).to_be_visible()
     page.locator("#week-prev").click()
 
-    _session(page, "B").click()
+    session_block(page, "B").click()
     expect(page.locator("#session-title")).to_contain_text("Lab 1 · Group B")
     expect(page.locator("#session-start")).to_have_value("15:30")
     page.locator("#session-start").fill("14:00")
@@ -100,7 +92,7 @@ def test_an_instructor_plans_the_papers_term_and_edits_its_sessions(
     expect(clash).to_be_hidden()
     expect(page.locator('.cal-day[data-day="2031-09-03"] .cal-session')).to_contain_text("Group B")
 
-    _session(page, "A").click()
+    session_block(page, "A").click()
     page.once("dialog", lambda dialog: dialog.accept())
     page.locator("#session-delete").click()
     expect(page.locator("#session-card")).to_be_hidden()
@@ -121,12 +113,12 @@ def test_an_instructor_plans_the_papers_term_and_edits_its_sessions(
     expect(thursday).to_contain_text("09:00–10:30")
     expect(thursday).to_contain_text("no stations yet")
 
-    _session(page, "B").focus()  # by keyboard: Enter opens it, Close returns to it
+    session_block(page, "B").focus()  # by keyboard: Enter opens it, Close returns to it
     page.keyboard.press("Enter")
     expect(page.locator("#session-title")).to_be_focused()
     expect(page.locator("#session-title")).to_contain_text("Group B")
     page.locator("#session-close").press("Enter")
-    expect(_session(page, "B")).to_be_focused()
+    expect(session_block(page, "B")).to_be_focused()
     page.keyboard.press("Enter")
     rows = page.locator("#assignments li")
     expect(rows).to_have_count(15)
@@ -146,7 +138,7 @@ def test_an_instructor_plans_the_papers_term_and_edits_its_sessions(
     first.select_option(label="— no station —")
     expect(page.locator("#assign-status")).to_have_text("B01 has no station now.")
     expect(page.locator("#assign-count")).to_have_text("14 of 15 teams at a station")
-    expect(_session(page, "B")).to_contain_text("14 stations assigned")
+    expect(session_block(page, "B")).to_contain_text("14 stations assigned")
     page.get_by_label("Station of B01").select_option(label="S01")
     expect(page.locator("#assign-status")).to_have_text("B01 is at S01.")
     assert accessibility_problems(page) == []

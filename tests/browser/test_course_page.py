@@ -2,14 +2,12 @@
 
 from __future__ import annotations
 
-import csv
-import io
-
 import httpx
 import pytest
-from playwright.sync_api import FilePayload, Page, expect
+from playwright.sync_api import Page, expect
 
-from tests.browser.helpers import download, log_in
+from tests.browser.course_steps import check_class_list, download_passwords
+from tests.browser.helpers import log_in
 from tests.support.live import LiveServer
 
 pytestmark = pytest.mark.browser
@@ -18,10 +16,6 @@ pp_anna;Anna Page;anna@uni.example;C;Team 7
 pp_bert;Bert Page;;C;Team 7
 pp_cleo;Cleo Page;;D;
 """
-
-
-def _file(data: bytes) -> FilePayload:
-    return {"name": "class.csv", "mimeType": "text/csv", "buffer": data}
 
 
 def _token_status(base_url: str, username: str, password: str) -> int:
@@ -38,8 +32,7 @@ def test_an_instructor_imports_a_class_list_and_resets_a_password(
     page.get_by_role("link", name="CTRL3 · Control Engineering 3 (demo)").click()
     expect(page.locator("#students tbody tr")).to_have_count(4)
 
-    page.set_input_files("#import-file", _file(CLASS + b"student1;;;A;Team 7\npp_bad name;;;C;\n"))
-    page.locator("#import-check").click()
+    check_class_list(page, CLASS + b"student1;;;A;Team 7\npp_bad name;;;C;\n")
     errors = page.locator("#import-errors tbody tr")
     expect(errors).to_have_count(2)
     expect(errors.nth(0).locator("td").nth(0)).to_have_text("5")
@@ -48,8 +41,7 @@ def test_an_instructor_imports_a_class_list_and_resets_a_password(
     expect(errors.nth(1).locator("td").nth(1)).to_have_text("username")
     expect(page.locator("#import-confirm")).to_be_hidden()
 
-    page.set_input_files("#import-file", _file(CLASS))
-    page.locator("#import-check").click()
+    check_class_list(page, CLASS)
     expect(page.locator('#import-preview tr[data-action="create"]')).to_have_count(3)
     expect(page.locator("#import-summary")).to_contain_text("Would create 3 account(s)")
     expect(page.locator("#students tbody tr")).to_have_count(4)  # a dry run changes nothing
@@ -60,8 +52,7 @@ def test_an_instructor_imports_a_class_list_and_resets_a_password(
         "Anna Page (pp_anna)"
     )
 
-    saved = download(page, page.locator("#import-download")).decode()
-    passwords = {r["username"]: r["initial_password"] for r in csv.DictReader(io.StringIO(saved))}
+    passwords = download_passwords(page)
     assert sorted(passwords) == ["pp_anna", "pp_bert", "pp_cleo"]
     assert _token_status(live_server.base_url, "pp_anna", passwords["pp_anna"]) == 201
 

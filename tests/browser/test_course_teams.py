@@ -9,8 +9,9 @@ from typing import Any
 
 import httpx
 import pytest
-from playwright.sync_api import Locator, Page, expect
+from playwright.sync_api import Page, expect
 
+from tests.browser.course_steps import group_section, open_editor, team_tile
 from tests.browser.helpers import accessibility_problems, log_in
 from tests.support.api import bearer
 from tests.support.live import LiveServer
@@ -46,23 +47,6 @@ def _get(base_url: str, headers: dict[str, str], path: str) -> Any:
     return reply.json()
 
 
-def _tile(page: Page, name: str) -> Locator:
-    return page.locator(f'#teams .team-tile[data-team="{name}"]')
-
-
-def _section(page: Page, title: str) -> Locator:
-    return page.locator("#teams .team-group").filter(has=page.get_by_role("heading", name=title))
-
-
-def _edit(page: Page, summary: str) -> Locator:
-    """Open the editor whose summary reads ``summary`` (an open one stays open); returns it."""
-    editor = page.locator("details.editor").filter(has=page.locator("summary", has_text=summary))
-    if editor.get_attribute("open") is None:
-        editor.locator("summary").click()
-    expect(editor).to_have_attribute("open", "")
-    return editor
-
-
 def _add_group(page: Page, name: str) -> None:
     page.locator("#group-name").fill(name)
     page.locator("#group-add").click()
@@ -73,7 +57,7 @@ def _add_team(page: Page, name: str, group: str, members: str) -> None:
     page.locator("#team-group").select_option(label=group)
     page.locator("#team-members").fill(members)
     page.locator("#team-add").click()
-    expect(_tile(page, name)).to_be_visible()
+    expect(team_tile(page, name)).to_be_visible()
 
 
 def _make_groups(page: Page) -> None:
@@ -91,7 +75,7 @@ def _make_groups(page: Page) -> None:
     _add_group(page, "A")
     expect(page.locator("#group-name-error")).to_contain_text("already has a group 'A'")
 
-    editor = _edit(page, "Edit group B")
+    editor = open_editor(page, "Edit group B")
     editor.get_by_label("Name").fill("C")
     editor.get_by_role("button", name="Rename").click()
     expect(page.locator("#teams-status")).to_have_text("Group B is now called C.")
@@ -115,22 +99,22 @@ def _make_teams(page: Page) -> None:
     expect(page.locator("#team-members")).to_have_attribute("aria-invalid", "true")
     expect(page.locator("#team-form-error")).to_be_hidden()
     _add_team(page, "Team 3", "C", "")
-    expect(_tile(page, "Team 1")).to_contain_text("Ann Teams (tu_ann)")
-    expect(_tile(page, "Team 1").locator(".badge")).to_have_text("2/2")
-    expect(_section(page, "Group A").locator(".team-tile")).to_have_count(2)
-    expect(_section(page, "Group C").locator(".team-tile")).to_have_count(1)
+    expect(team_tile(page, "Team 1")).to_contain_text("Ann Teams (tu_ann)")
+    expect(team_tile(page, "Team 1").locator(".badge")).to_have_text("2/2")
+    expect(group_section(page, "Group A").locator(".team-tile")).to_have_count(2)
+    expect(group_section(page, "Group C").locator(".team-tile")).to_have_count(1)
 
 
 def _delete_groups(page: Page) -> None:
     """A group with teams is refused (the reason beside its button); an empty one goes."""
     page.on("dialog", lambda dialog: dialog.accept())
-    editor = _edit(page, "Edit group A")
+    editor = open_editor(page, "Edit group A")
     editor.get_by_role("button", name="Delete group").click()
     expect(editor.locator(".field-error").last).to_have_text(
         "group A has 2 team(s): move or delete them first"
     )
-    expect(_section(page, "Group A")).to_be_visible()
-    _edit(page, "Edit group X").get_by_role("button", name="Delete group").click()
+    expect(group_section(page, "Group A")).to_be_visible()
+    open_editor(page, "Edit group X").get_by_role("button", name="Delete group").click()
     expect(page.locator("#teams-status")).to_have_text("Group X deleted.")
     expect(page.get_by_role("heading", name="Group X")).to_have_count(0)
 
@@ -146,8 +130,8 @@ def _move_students(page: Page) -> None:
     expect(page.get_by_role("button", name="Move tu_ann", exact=True)).to_be_focused()
     page.keyboard.press("Enter")
     expect(page.locator("#students-status")).to_have_text("tu_ann is now in Team 2.")
-    expect(_tile(page, "Team 2")).to_contain_text("Ann Teams (tu_ann)")
-    expect(_tile(page, "Team 1")).not_to_contain_text("tu_ann")
+    expect(team_tile(page, "Team 2")).to_contain_text("Ann Teams (tu_ann)")
+    expect(team_tile(page, "Team 1")).not_to_contain_text("tu_ann")
     expect(page.get_by_role("button", name="Move tu_ann", exact=True)).to_be_focused()
     expect(page.locator('#students tr[data-username="tu_ann"]')).to_contain_text("A")
 
@@ -159,8 +143,8 @@ def _move_students(page: Page) -> None:
     expect(ben).to_have_attribute("aria-invalid", "true")
     expect(ben.locator("option:checked")).to_have_text("Team 1 (A) · 1/2")
 
-    tile = _tile(page, "Team 2")
-    _edit(page, "Edit Team 2")
+    tile = team_tile(page, "Team 2")
+    open_editor(page, "Edit Team 2")
     tile.get_by_label("Add a student").fill("tu_ben")
     tile.get_by_role("button", name="Add to Team 2").click()
     expect(tile.get_by_role("alert").filter(has_text="already")).to_have_text(
@@ -168,14 +152,14 @@ def _move_students(page: Page) -> None:
     )
     tile.get_by_role("button", name="Remove tu_cid from Team 2").click()
     expect(page.locator("#teams-status")).to_have_text("tu_cid is no longer in Team 2.")
-    expect(_tile(page, "Team 2").get_by_role("heading", name="Team 2")).to_be_focused()
-    expect(_tile(page, "Team 2").locator("details.editor")).to_have_attribute("open", "")
+    expect(team_tile(page, "Team 2").get_by_role("heading", name="Team 2")).to_be_focused()
+    expect(team_tile(page, "Team 2").locator("details.editor")).to_have_attribute("open", "")
 
 
 def _edit_teams(page: Page) -> None:
     """Team 3 renamed Team 9 (a taken name is refused beside the name field), then moved from
     group C to group A."""
-    editor = _edit(page, "Edit Team 3")
+    editor = open_editor(page, "Edit Team 3")
     editor.get_by_label("Name").fill("Team 1")
     editor.get_by_role("button", name="Rename").click()
     expect(editor.get_by_role("alert").first).to_have_text(
@@ -184,13 +168,13 @@ def _edit_teams(page: Page) -> None:
     editor.get_by_label("Name").fill("Team 9")
     editor.get_by_role("button", name="Rename").click()
     expect(page.locator("#teams-status")).to_have_text("Team 3 is now called Team 9.")
-    expect(_tile(page, "Team 9")).to_be_visible()
-    editor = _edit(page, "Edit Team 9")
+    expect(team_tile(page, "Team 9")).to_be_visible()
+    editor = open_editor(page, "Edit Team 9")
     editor.get_by_label("Group", exact=True).select_option(label="A")
     editor.get_by_role("button", name="Move Team 9 to this group").click()
     expect(page.locator("#teams-status")).to_have_text("Team 9 is now in group A.")
-    expect(_section(page, "Group A").locator(".team-tile")).to_have_count(3)
-    expect(_section(page, "Group C")).to_contain_text("No teams in this group yet.")
+    expect(group_section(page, "Group A").locator(".team-tile")).to_have_count(3)
+    expect(group_section(page, "Group C")).to_contain_text("No teams in this group yet.")
 
 
 def _student_id(page: Page, username: str) -> str:
@@ -223,11 +207,15 @@ def test_an_instructor_edits_groups_and_teams_in_the_browser(
     errors.clear()  # the refusals above were logged as failed requests; a plain load has none
     page.reload()
     expect(page.locator("#teams-count")).to_have_text("2 groups · 3 teams")
-    expect(_section(page, "Group A").locator(".team-tile")).to_have_count(3)
-    expect(_tile(page, "Team 1").locator(".members li span")).to_have_text(["Ben Teams (tu_ben)"])
-    expect(_tile(page, "Team 2").locator(".members li span")).to_have_text(["Ann Teams (tu_ann)"])
-    expect(_section(page, "Group C").locator(".team-tile")).to_have_count(0)
-    expect(_tile(page, "Team 9")).to_contain_text("no members yet")
+    expect(group_section(page, "Group A").locator(".team-tile")).to_have_count(3)
+    expect(team_tile(page, "Team 1").locator(".members li span")).to_have_text(
+        ["Ben Teams (tu_ben)"]
+    )
+    expect(team_tile(page, "Team 2").locator(".members li span")).to_have_text(
+        ["Ann Teams (tu_ann)"]
+    )
+    expect(group_section(page, "Group C").locator(".team-tile")).to_have_count(0)
+    expect(team_tile(page, "Team 9")).to_contain_text("no members yet")
     assert accessibility_problems(page) == []
     assert errors == []
 
@@ -260,11 +248,11 @@ def test_teams_are_found_by_group_or_name(page: Page, live_server: LiveServer) -
     expect(page.locator("#teams .team-tile")).to_have_count(2)
     page.get_by_label("Show").select_option(label="Group B")
     expect(page.locator("#teams .team-tile:visible")).to_have_count(1)
-    expect(_tile(page, "Team B")).to_be_visible()
+    expect(team_tile(page, "Team B")).to_be_visible()
     page.get_by_label("Show").select_option(label="All groups")
     page.get_by_label("Find a team or student").fill("ann teams")
     expect(page.locator("#teams .team-tile:visible")).to_have_count(1)
-    expect(_tile(page, "Team A")).to_be_visible()
+    expect(team_tile(page, "Team A")).to_be_visible()
     page.get_by_label("Only students without a team").check()
     expect(page.locator("#students tbody tr:visible")).to_have_count(2)
     expect(page.locator("#students-count")).to_have_text("2 of 4 students")
@@ -277,7 +265,7 @@ def test_an_assistant_sees_the_teams_but_cannot_edit_them(page: Page) -> None:
     """The demo course as its assistant: tiles and the class list, no editor, form or select."""
     log_in(page, "assistant", "assistant", then="/courses")
     page.get_by_role("link", name="CTRL3 · Control Engineering 3 (demo)").click()
-    expect(_tile(page, "Team 1")).to_contain_text("student1")
+    expect(team_tile(page, "Team 1")).to_contain_text("student1")
     expect(page.locator("#students tbody tr").first).to_be_visible()
     expect(page.locator("#team-forms")).to_be_hidden()
     expect(page.locator("#teams details.editor")).to_have_count(0)
@@ -291,7 +279,7 @@ def test_a_student_sees_their_team_alone(page: Page) -> None:
     log_in(page, "student1", "student", then="/courses")
     page.get_by_role("link", name="CTRL3 · Control Engineering 3 (demo)").click()
     expect(page.get_by_role("heading", name="Your team")).to_be_visible()
-    expect(_tile(page, "Team 1")).to_contain_text("student2")
+    expect(team_tile(page, "Team 1")).to_contain_text("student2")
     expect(page.locator("#teams-filter")).to_be_hidden()
     expect(page.locator("#teams-count")).to_be_hidden()
     expect(page.locator("#teams details.editor")).to_have_count(0)

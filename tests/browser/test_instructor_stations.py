@@ -12,8 +12,9 @@ from collections.abc import Iterator
 
 import httpx
 import pytest
-from playwright.sync_api import Browser, Locator, Page, Request, expect
+from playwright.sync_api import Browser, Page, Request, expect
 
+from tests.browser.course_steps import queued_run, station_ids, station_row
 from tests.browser.helpers import accessibility_problems, log_in
 from tests.support.api import bearer, read_run, wait_for_run
 from tests.support.live import LiveServer
@@ -28,16 +29,6 @@ LONG_RUN = {
 }
 
 
-def _station_ids(server: LiveServer) -> dict[str, int]:
-    headers = bearer(server.base_url, "instructor", "instructor")
-    listed = httpx.get(f"{server.base_url}/api/v1/stations", headers=headers).json()
-    return {s["name"]: s["id"] for s in listed}
-
-
-def _row(page: Page, name: str) -> Locator:
-    return page.locator(f'#stations tbody tr[data-name="{name}"]')
-
-
 def _open_stations(page: Page) -> None:
     log_in(page, "instructor", "instructor", then="/instructor")
     expect(page.locator("#ws-state")).to_have_attribute("data-state", "live")
@@ -47,7 +38,7 @@ def _open_stations(page: Page) -> None:
 @pytest.fixture
 def in_service(live_server: LiveServer) -> Iterator[dict[str, int]]:
     """The station ids by name; afterwards S12 and S13 are back in service, whatever failed."""
-    ids = _station_ids(live_server)
+    ids = station_ids(live_server)
     yield ids
     headers = bearer(live_server.base_url, "instructor", "instructor")
     for name in ("S12", "S13"):
@@ -72,7 +63,7 @@ def test_maintenance_reaches_the_page_and_a_students_picker_without_a_poll(
     student.on("request", listed)
 
     _open_stations(page)
-    row = _row(page, "S12")
+    row = station_row(page, "S12")
     expect(row).to_have_attribute("data-status", "idle")
     assert accessibility_problems(page) == []
     row.get_by_role("button", name="Maintenance…").click()
@@ -106,10 +97,10 @@ def test_identify_beeps_and_a_refusal_shows_beside_the_station(
     """Identify says the brick beeped; a health check of an uncalibrated station is refused
     with the API's reason, written beside that station only."""
     _open_stations(page)
-    row = _row(page, "S12")
+    row = station_row(page, "S12")
     row.get_by_role("button", name="Identify").click()
     expect(row.locator(".station-note")).to_have_text("S12 beeped")
-    other = _row(page, "S13")
+    other = station_row(page, "S13")
     other.get_by_role("button", name="Health check").click()
     note = other.locator(".station-note")
     expect(note).to_have_text("Health check: station S13 has no baseline yet: calibrate it first")
@@ -131,7 +122,7 @@ def test_abort_asks_first_then_stops_the_students_run(
     assert created.status_code == 201, created.text
     run_id = created.json()["id"]
     _open_stations(page)
-    row = _row(page, "S12")
+    row = station_row(page, "S12")
     expect(row).to_have_attribute("data-status", "busy", timeout=60_000)
     expect(row.locator(".col-run")).to_have_text(f"#{run_id}")
     row.get_by_role("button", name="Abort run").click()
@@ -157,13 +148,13 @@ def test_calibrate_then_a_health_check_and_the_history_plots_the_fit(
     history lists both verdicts and plots the measured run against the fitted model."""
     teacher = bearer(live_server.base_url, "instructor", "instructor")
     _open_stations(page)
-    row = _row(page, "S13")
+    row = station_row(page, "S13")
     row.get_by_role("button", name="Calibrate").click()
-    calibration = _queued_run(row, "Calibration")
+    calibration = queued_run(row, "Calibration")
     wait_for_run(live_server.base_url, teacher, calibration, {"completed"}, 60)
     expect(row.locator(".col-baseline")).to_contain_text("k 8.")
     row.get_by_role("button", name="Health check").click()
-    check = _queued_run(row, "Health check")
+    check = queued_run(row, "Health check")
     wait_for_run(live_server.base_url, teacher, check, {"completed"}, 60)
     expect(row.locator(".col-health")).to_contain_text("passed")
 
@@ -184,11 +175,3 @@ def test_calibrate_then_a_health_check_and_the_history_plots_the_fit(
     assert accessibility_problems(page) == []
     page.keyboard.press("Escape")
     expect(dialog).to_be_hidden()
-
-
-def _queued_run(row: Locator, what: str) -> int:
-    note = row.locator(".station-note")
-    expect(note).to_contain_text(f"{what} queued as run #")
-    found = re.search(r"#(\d+)", note.text_content() or "")
-    assert found is not None
-    return int(found.group(1))

@@ -8,18 +8,14 @@ import csv
 import io
 
 import pytest
-from playwright.sync_api import Browser, Locator, Page, expect
+from playwright.sync_api import Browser, Page, expect
 
+from tests.browser.course_steps import points_field
 from tests.browser.grading_course import make_assistant, make_course
 from tests.browser.helpers import accessibility_problems, download, log_in
 from tests.support.live import LiveServer
 
 pytestmark = pytest.mark.browser
-
-
-def _points(page: Page, key: str, team: str | None = None) -> Locator:
-    scope = page.locator(f'.team-answer[data-team="{team}"]') if team else page
-    return scope.locator(f'.grade-inputs[data-key="{key}"] [data-grade="points"]')
 
 
 def test_grade_three_teams_with_suggested_points_and_the_keyboard(
@@ -58,7 +54,7 @@ def test_grade_three_teams_with_suggested_points_and_the_keyboard(
     page.keyboard.press("Escape")
     page.keyboard.press("j")  # the next team
     expect(page.locator("article.submission h2")).to_have_text("Team 2")
-    expect(_points(page, "k")).to_have_value("0")  # 5.0 is wrong
+    expect(points_field(page, "k")).to_have_value("0")  # 5.0 is wrong
     page.keyboard.press("n")  # the next question gets the focus
     expect(page.locator('.review-question[data-key="pulse_plot"]')).to_be_focused()
 
@@ -70,9 +66,9 @@ def test_grade_three_teams_with_suggested_points_and_the_keyboard(
     rows = page.locator(".team-answer")
     expect(rows).to_have_count(3)
     expect(rows.nth(2)).to_contain_text("no idea")
-    expect(_points(page, "why_integrator", "Team 1")).to_have_value("2")  # saved before
-    _points(page, "why_integrator", "Team 2").fill("1.5")
-    _points(page, "why_integrator", "Team 3").fill("0")
+    expect(points_field(page, "why_integrator", "Team 1")).to_have_value("2")  # saved before
+    points_field(page, "why_integrator", "Team 2").fill("1.5")
+    points_field(page, "why_integrator", "Team 3").fill("0")
     page.locator('[data-action="save-question"]').click()
     expect(page.locator("#review-note")).to_have_text("Saved for 3 teams.")
     assert accessibility_problems(page) == []

@@ -10,6 +10,7 @@ import pytest
 from playwright.sync_api import Page, expect
 
 from app.core.db import make_engine, make_sessionmaker
+from tests.browser.course_steps import wall_tile
 from tests.browser.helpers import log_in
 from tests.support.api import bearer
 from tests.support.factories import make_lab
@@ -36,7 +37,7 @@ def test_the_wall_shows_a_run_live_on_its_station(page: Page, live_server: LiveS
     expect(tiles.first.locator(".tile-name")).to_have_text("S01")
     expect(page.locator("#ws-state")).to_have_attribute("data-state", "live")
     expect(page.locator("#tiles .tile canvas")).to_have_count(15)
-    tile = page.locator('#tiles .tile:has(.tile-name:text-is("S14"))')
+    tile = wall_tile(page, "S14")
     expect(tile).to_have_attribute("data-status", "idle")
 
     headers = bearer(live_server.base_url, "instructor", "instructor")
@@ -121,7 +122,7 @@ def test_a_tile_names_the_team_and_acts_on_its_station(page: Page, live_server: 
     stations = httpx.get(f"{live_server.base_url}/api/v1/stations", headers=headers).json()
     s13 = next(s["id"] for s in stations if s["name"] == "S13")
     log_in(page, "instructor", "instructor", then="/lab/wall")
-    tile = page.locator('#tiles .tile:has(.tile-name:text-is("S13"))')
+    tile = wall_tile(page, "S13")
     expect(tile).to_have_attribute("data-status", "idle")
     created = httpx.post(
         f"{live_server.base_url}/api/v1/runs",

@@ -31,6 +31,7 @@ from tests.browser.course_steps import (
     hand_in_lab1,
     move_select,
     open_editor,
+    page_weight_kb,
     plan_the_papers_term,
     points_field,
     queued_run,
@@ -58,6 +59,8 @@ LONG_RUN = {
     "reference": {"kind": "pulse", "amplitude": 20, "width_s": 2.0, "period_s": 4.0},
     "controller": {"kind": "open_loop"},
 }
+MAX_PAGE_KB = 150
+FITS_ITS_FORM = "(el) => el.getBoundingClientRect().right <= el.form.getBoundingClientRect().right"
 GRADED = {"A01": "Team 1", "A02": "Team 2", "Rotors": "Team 3"}  # team → its answers' author
 
 
@@ -71,6 +74,12 @@ def _class_list() -> bytes:
                 user = f"wk_{team.lower()}{who}"
                 rows.append(f"{user},Walker {team}{who.upper()},,{group},{team}")
     return ("\n".join(rows) + "\n").encode()
+
+
+def _look(page: Page, name: str) -> None:
+    """The page as it is now: within the transfer budget, and its screenshots when asked for."""
+    assert page_weight_kb(page) <= MAX_PAGE_KB, f"{name}: {page_weight_kb(page):.0f} kB"
+    shoot(page, name)
 
 
 def _noon_zone() -> tuple[str, ZoneInfo]:
@@ -130,7 +139,7 @@ def test_1_create_the_course_and_import_the_class_list(walk: Walk) -> None:
     log_in(page, "instructor", "instructor", then="/courses")
     page.locator("#course-code").fill(CODE)
     page.locator("#course-title").fill(TITLE)
-    shoot(page, "01-courses")
+    _look(page, "01-courses")
     page.locator("#course-create").click()
     expect(page.locator("#course-title")).to_contain_text(CODE)
     walk.course_id = int(page.url.rstrip("/").rsplit("/", 1)[-1])
@@ -142,7 +151,7 @@ def test_1_create_the_course_and_import_the_class_list(walk: Walk) -> None:
     expect(page.locator("#teams-count")).to_have_text("4 groups · 60 teams")
     walk.passwords = download_passwords(page)
     assert len(walk.passwords) == 118
-    shoot(page, "02-course-imported")
+    _look(page, "02-course-imported")
 
 
 def test_2_edit_a_team(walk: Walk) -> None:
@@ -164,7 +173,7 @@ def test_2_edit_a_team(walk: Walk) -> None:
     expect(team_tile(page, "A14")).to_contain_text("Walker A15A (wk_a15a)")
     expect(team_tile(page, "A15")).to_contain_text("no members yet")
     expect(group_section(page, "Group A").locator(".team-tile")).to_have_count(15)
-    shoot(page, "03-course-edited")
+    _look(page, "03-course-edited")
 
 
 def test_3_plan_the_term_import_it_and_assign_stations(walk: Walk) -> None:
@@ -176,7 +185,7 @@ def test_3_plan_the_term_import_it_and_assign_stations(walk: Walk) -> None:
     expect(page.locator("#plan-groups .plan-row")).to_have_count(4)
     expect(page.locator("#plan-stations")).to_have_value("15")
     plan_the_papers_term(page, TERM_START)
-    shoot(page, "04-calendar-plan")
+    _look(page, "04-calendar-plan")
     page.locator("#plan-import").click()
     expect(page.locator("#import-status")).to_contain_text("Imported 12 sessions")
     expect(page.locator("#week-title")).to_contain_text("Week of Mon 5 Sept")
@@ -192,7 +201,7 @@ def test_3_plan_the_term_import_it_and_assign_stations(walk: Walk) -> None:
     expect(page.locator("#assign-status")).to_have_text("A15 has no station now.")
     expect(page.locator("#assign-count")).to_have_text("14 of 15 teams at a station")
     expect(session_block(page, "A")).to_contain_text("14 stations assigned")
-    shoot(page, "05-calendar-session")
+    _look(page, "05-calendar-session")
 
 
 def test_4_a_session_on_now_with_its_stations(walk: Walk) -> None:
@@ -219,7 +228,7 @@ def test_4_a_session_on_now_with_its_stations(walk: Walk) -> None:
     # teams in name order at S01…S15: A03, renamed Rotors, comes last, so A11 is at S10
     expect(page.get_by_label("Station of A11").locator("option:checked")).to_have_text("S10")
     expect(page.get_by_label("Station of Rotors").locator("option:checked")).to_have_text("S15")
-    shoot(page, "06-calendar-now")
+    _look(page, "06-calendar-now")
 
 
 def test_5_the_wall_during_the_session(walk: Walk) -> None:
@@ -245,7 +254,7 @@ def test_5_the_wall_during_the_session(walk: Walk) -> None:
         "(el) => Number(el.dataset.points) >= 20", arg=tile.element_handle(), timeout=60_000
     )
     expect(line).to_contain_text("ran 1/15")
-    shoot(page, "07-wall")
+    _look(page, "07-wall")
 
 
 def test_6_the_stations_page(walk: Walk) -> None:
@@ -273,7 +282,7 @@ def test_6_the_stations_page(walk: Walk) -> None:
     page.locator("#maintenance-submit").click()
     expect(row).to_have_attribute("data-status", "maintenance")
     expect(row.locator(".station-note")).to_have_text("Out of service: gear wheel worn")
-    shoot(page, "08-stations-maintenance")
+    _look(page, "08-stations-maintenance")
     row.get_by_role("button", name="Return to service").click()
     expect(row).to_have_attribute("data-status", "idle")
     row.get_by_role("button", name="Identify").click()
@@ -285,7 +294,7 @@ def test_6_the_stations_page(walk: Walk) -> None:
     row.get_by_role("button", name="Health check").click()
     wait_for_run(base, staff, queued_run(row, "Health check"), {"completed"}, 60)
     expect(row.locator(".col-health")).to_contain_text("passed")
-    shoot(page, "09-stations")
+    _look(page, "09-stations")
 
 
 def test_7_grade_three_teams_and_download_the_gradebook(walk: Walk) -> None:
@@ -300,6 +309,9 @@ def test_7_grade_three_teams_and_download_the_gradebook(walk: Walk) -> None:
     page.locator("#nav-review").click()
     page.locator("#course").select_option(label=f"{CODE} · {TITLE}")
     expect(page.locator("#review-state")).to_have_text("3 of 3 handed in")
+    page.set_viewport_size({"width": 390, "height": 900})  # the long title fits a phone too
+    assert page.locator("#course").evaluate(FITS_ITS_FORM), "the course picker overflows"
+    page.set_viewport_size({"width": 1400, "height": 900})
     given = {"A01": "2", "A02": "1.5", "Rotors": "0"}
     for n, (team, mark) in enumerate(given.items()):
         sheet = page.locator("article.submission")
@@ -308,7 +320,7 @@ def test_7_grade_three_teams_and_download_the_gradebook(walk: Walk) -> None:
             k = sheet.locator('.grade-inputs[data-key="k"]')
             expect(k.locator('[data-grade="points"]')).to_have_value("1")
             expect(k.locator(".suggested-tag")).to_be_visible()
-            shoot(page, "10-review")
+            _look(page, "10-review")
         points_field(page, "why_integrator").fill(mark)
         sheet.locator('[data-action="save"]').click()
         expect(page.locator("#review-note")).to_have_text("Grades saved.")
