@@ -77,8 +77,10 @@ def _class_list() -> bytes:
 
 
 def _look(page: Page, name: str) -> None:
-    """The page as it is now: within the transfer budget, and its screenshots when asked for."""
+    """The page as it is now: within the transfer budget, no serious accessibility problem, and
+    its screenshots when asked for."""
     assert page_weight_kb(page) <= MAX_PAGE_KB, f"{name}: {page_weight_kb(page):.0f} kB"
+    assert accessibility_problems(page) == [], name
     shoot(page, name)
 
 
@@ -98,6 +100,7 @@ class Walk:
     server: LiveServer
     page: Page
     zone: ZoneInfo
+    console_errors: list[str] = field(default_factory=list)
     course_id: int = 0
     passwords: dict[str, str] = field(default_factory=dict)
     session_id: int = 0
@@ -121,6 +124,7 @@ def walk(browser: Browser, live_server: LiveServer) -> Iterator[Walk]:
     )
     page = context.new_page()
     state = Walk(live_server, page, zone, stations=station_ids(live_server))
+    page.on("console", lambda m: state.console_errors.append(m.text) if m.type == "error" else None)
     yield state
     context.close()
     staff = bearer(live_server.base_url, "instructor", "instructor")
@@ -334,4 +338,4 @@ def test_7_grade_three_teams_and_download_the_gradebook(walk: Walk) -> None:
     assert rows["A01"]["total"] == "4"  # k 1 + the output's shape 1 + the free text 2
     assert rows["A02"]["k"] == "0" and rows["A02"]["total"] == "2.5"
     assert rows["Rotors"]["total"] == "0" and rows["Rotors"]["k"] == "0"
-    assert accessibility_problems(page) == []
+    assert walk.console_errors == []  # on none of the pages the walk went through
