@@ -278,6 +278,7 @@ def test_6_the_stations_page(walk: Walk) -> None:
     page.get_by_role("button", name="Abort the run").click()
     wait_for_run(base, staff, run_id, {"cancelled"}, 30)
     expect(busy).to_have_attribute("data-status", "idle")
+    expect(busy.locator(".station-note")).to_have_text(f"Run #{run_id}: stopped")  # not "stopping…"
     assert read_run(base, staff, run_id)["status"] == "cancelled"
 
     row = station_row(page, "S11")

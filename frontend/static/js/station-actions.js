@@ -68,6 +68,10 @@ export class StationActions {
     this.buttons.back.hidden = status !== "maintenance" && status !== "faulted";
     this.buttons.abort.disabled = runId == null;
     this.buttons.abort.title = runId == null ? "No run is going on" : `Stop run #${runId} now (its samples so far are kept)`;
+    if (this.stopping != null && runId !== this.stopping) { // the aborted run has ended
+      this.say(`Run #${this.stopping}: stopped`);
+      this.stopping = null;
+    }
   }
 
   say(text, failed = false) {
@@ -113,6 +117,7 @@ export class StationActions {
     });
     if (!yes) return "";
     const aborted = await this.post("abort");
+    if (aborted.status !== "cancelled") this.stopping = aborted.run_id;
     return `Run #${aborted.run_id}: ${aborted.status === "cancelled" ? "cancelled" : "stopping…"}`;
   }
 
