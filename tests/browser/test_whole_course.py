@@ -7,8 +7,9 @@ gradebook.
 
 Only the students' own work goes through the REST API as those students (a run, their
 worksheets). The course (WALK14, a term in 2033) and its 118 students are the walk's own; of the
-shared demo stations only S10 and S11 change state, and the session on now, which reserves every
-station while the walk watches the wall, is deleted at the end whatever happens. Set
+shared demo stations only S10 and S11 change state (S11 keeps the baseline its calibration
+stores), and the session on now, which reserves every station while the walk watches the wall,
+is deleted at the end whatever happens. Set
 ``NXTLAB_SHOTS`` to a folder to save each page at 1400 and 390 px wide."""
 
 from __future__ import annotations
@@ -94,8 +95,8 @@ def _noon_zone() -> tuple[str, ZoneInfo]:
 
 @dataclass
 class Walk:
-    """What the walk learns as it goes: the course's id, the students' passwords, the session
-    on now and the run aborted on the wall's station."""
+    """The instructor's page and what the walk learns as it goes: the course's id, the
+    students' passwords, the session on now, the stations' ids and the console's errors."""
 
     server: LiveServer
     page: Page
@@ -114,7 +115,7 @@ class Walk:
 @pytest.fixture(scope="module")
 def walk(browser: Browser, live_server: LiveServer) -> Iterator[Walk]:
     """The instructor's own browser (in the noon time zone, 1400 px wide); afterwards the session
-    on now is gone and S10 and S11 are in service, whatever failed."""
+    on now is gone, S10 runs nothing and S10 and S11 are in service, whatever failed."""
     name, zone = _noon_zone()
     context = browser.new_context(
         base_url=live_server.base_url,
@@ -130,10 +131,11 @@ def walk(browser: Browser, live_server: LiveServer) -> Iterator[Walk]:
     staff = bearer(live_server.base_url, "instructor", "instructor")
     if state.session_id:
         url = f"{live_server.base_url}/api/v1/sessions/{state.session_id}"
-        httpx.delete(url, headers=staff)
+        assert httpx.delete(url, headers=staff).status_code == 200, "the session on now stays"
+    stations = f"{live_server.base_url}/api/v1/stations"
+    httpx.post(f"{stations}/{state.stations['S10']}/abort", headers=staff)  # if still running
     for station in ("S10", "S11"):
-        url = f"{live_server.base_url}/api/v1/stations/{state.stations[station]}/return"
-        httpx.post(url, headers=staff)
+        httpx.post(f"{stations}/{state.stations[station]}/return", headers=staff)
 
 
 def test_1_create_the_course_and_import_the_class_list(walk: Walk) -> None:
