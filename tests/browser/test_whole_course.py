@@ -61,6 +61,7 @@ LONG_RUN = {
     "controller": {"kind": "open_loop"},
 }
 MAX_PAGE_KB = 150
+INSIDE_ITS_WRAP = "(el) => el.scrollWidth <= el.parentElement.clientWidth"
 FITS_ITS_FORM = "(el) => el.getBoundingClientRect().right <= el.form.getBoundingClientRect().right"
 GRADED = {"A01": "Team 1", "A02": "Team 2", "Rotors": "Team 3"}  # team → its answers' author
 
@@ -301,6 +302,7 @@ def test_6_the_stations_page(walk: Walk) -> None:
     row.get_by_role("button", name="Health check").click()
     wait_for_run(base, staff, queued_run(row, "Health check"), {"completed"}, 60)
     expect(row.locator(".col-health")).to_contain_text("passed")
+    assert page.locator("#stations").evaluate(INSIDE_ITS_WRAP), "the table overflows its card"
     _look(page, "09-stations")
 
 
