@@ -139,7 +139,7 @@ def walk(browser: Browser, live_server: LiveServer) -> Iterator[Walk]:
         httpx.post(f"{stations}/{state.stations[station]}/return", headers=staff)
 
 
-def test_1_create_the_course_and_import_the_class_list(walk: Walk) -> None:
+def _step_1_create_the_course_and_import_the_class_list(walk: Walk) -> None:
     """The Courses page makes the course; the course page imports 118 students in 60 teams and
     hands out their passwords."""
     page = walk.page
@@ -161,7 +161,7 @@ def test_1_create_the_course_and_import_the_class_list(walk: Walk) -> None:
     _look(page, "02-course-imported")
 
 
-def test_2_edit_a_team(walk: Walk) -> None:
+def _step_2_edit_a_team(walk: Walk) -> None:
     """A15's student joins A14 (the class list's move); A03 is renamed Rotors; a reload keeps
     both."""
     page = walk.page
@@ -183,7 +183,7 @@ def test_2_edit_a_team(walk: Walk) -> None:
     _look(page, "03-course-edited")
 
 
-def test_3_plan_the_term_import_it_and_assign_stations(walk: Walk) -> None:
+def _step_3_plan_the_term_import_it_and_assign_stations(walk: Walk) -> None:
     """The paper's case on the Calendar page: 18 h over 6 weeks, imported in one click; the
     first session's stations auto-assigned, and the empty team's taken back by hand."""
     page = walk.page
@@ -211,7 +211,7 @@ def test_3_plan_the_term_import_it_and_assign_stations(walk: Walk) -> None:
     _look(page, "05-calendar-session")
 
 
-def test_4_a_session_on_now_with_its_stations(walk: Walk) -> None:
+def _step_4_a_session_on_now_with_its_stations(walk: Walk) -> None:
     """Back to this week: a new Lab 1 session for group A that started ten minutes ago, its
     stations auto-assigned."""
     page = walk.page
@@ -238,7 +238,7 @@ def test_4_a_session_on_now_with_its_stations(walk: Walk) -> None:
     _look(page, "06-calendar-now")
 
 
-def test_5_the_wall_during_the_session(walk: Walk) -> None:
+def _step_5_the_wall_during_the_session(walk: Walk) -> None:
     """A11's student starts a long run on S10 (their station); the wall shows the session's
     line and the run's samples arriving on S10's tile."""
     page = walk.page
@@ -264,7 +264,7 @@ def test_5_the_wall_during_the_session(walk: Walk) -> None:
     _look(page, "07-wall")
 
 
-def test_6_the_stations_page(walk: Walk) -> None:
+def _step_6_the_stations_page(walk: Walk) -> None:
     """The run on S10 aborted after a yes; S11 taken out of service with a reason and back,
     identified, calibrated and its health checked."""
     page, base = walk.page, walk.server.base_url
@@ -306,7 +306,7 @@ def test_6_the_stations_page(walk: Walk) -> None:
     _look(page, "09-stations")
 
 
-def test_7_grade_three_teams_and_download_the_gradebook(walk: Walk) -> None:
+def _step_7_grade_three_teams_and_download_the_gradebook(walk: Walk) -> None:
     """Three teams hand in Lab 1 (as their students); the instructor grades them one after the
     other with the suggested points and a mark for the free text, then downloads the
     gradebook."""
@@ -344,3 +344,15 @@ def test_7_grade_three_teams_and_download_the_gradebook(walk: Walk) -> None:
     assert rows["A02"]["k"] == "0" and rows["A02"]["total"] == "2.5"
     assert rows["Rotors"]["total"] == "0" and rows["Rotors"]["k"] == "0"
     assert walk.console_errors == []  # on none of the pages the walk went through
+
+
+def test_an_instructor_runs_a_whole_course_in_the_browser(walk: Walk) -> None:
+    """The steps in order, as one test: each needs what the ones before it made (pytest-xdist
+    would otherwise hand them to different workers, each with its own live server)."""
+    _step_1_create_the_course_and_import_the_class_list(walk)
+    _step_2_edit_a_team(walk)
+    _step_3_plan_the_term_import_it_and_assign_stations(walk)
+    _step_4_a_session_on_now_with_its_stations(walk)
+    _step_5_the_wall_during_the_session(walk)
+    _step_6_the_stations_page(walk)
+    _step_7_grade_three_teams_and_download_the_gradebook(walk)
