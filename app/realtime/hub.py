@@ -168,7 +168,6 @@ class Hub:
     def __init__(self, *, max_frames: int = 256) -> None:
         self.max_frames = max_frames
         self._runs: dict[int, RunChannel] = {}
-        self._station_viewers: set[Viewer] = set()
         self.station_listeners: list[Callable[[], None]] = []
         """Called on every ``stations_changed`` (the lab wall refreshes its snapshot)."""
 
@@ -241,19 +240,7 @@ class Hub:
         chan = self._runs.get(run_id)
         return list(chan.frames) if chan else []
 
-    def subscribe_stations(self, send: Sender) -> Viewer:
-        """A viewer of station status changes."""
-        viewer = Viewer(send, max_frames=self.max_frames)
-        self._station_viewers.add(viewer)
-        return viewer
-
-    def unsubscribe_stations(self, viewer: Viewer) -> None:
-        """Remove a station-status viewer."""
-        self._station_viewers.discard(viewer)
-        viewer.cancel()
-
-    def stations_changed(self, message: str) -> None:
-        """Broadcast a station status message."""
-        self._fan_out(self._station_viewers, message)
+    def stations_changed(self) -> None:
+        """Some station changed: tell the listeners (the ``/ws/stations`` feed, the wall)."""
         for listener in self.station_listeners:
             listener()

@@ -35,7 +35,6 @@ log = logging.getLogger(__name__)
 RUN_TTL_S = 120.0
 """How long an ended run's stream stays readable (a viewer whose page loads just after the end
 reads the stored run instead)."""
-STATIONS_CHANGED = messages.encode({"type": "stations.changed"})
 INTERRUPTED = messages.encode({"type": "live", "state": "interrupted"})
 RESUMED = messages.encode({"type": "live", "state": "resumed"})
 FRAME, TEXT, END = b"F", b"T", b"E"  # the first byte of a run stream's entry
@@ -104,9 +103,7 @@ class LiveRuns:
             return
         self._task = asyncio.create_task(self._send_outbox(), name="live-outbox")
         self._unsubscribe = [
-            await self.bus.subscribe(
-                "stations", lambda _m: self.hub.stations_changed(STATIONS_CHANGED)
-            ),
+            await self.bus.subscribe("stations", lambda _m: self.hub.stations_changed()),
             await self.bus.subscribe("queue", self._on_queue),
         ]
         self.bus.on_connection(self._connection)
@@ -163,7 +160,7 @@ class LiveRuns:
         if self.shared:
             self._send(self.bus.publish, "stations", b"")
         else:
-            self.hub.stations_changed(STATIONS_CHANGED)
+            self.hub.stations_changed()
 
     def forecast(self, forecast: Forecast) -> None:
         """The leader's queue forecast of this pass, for every process."""
