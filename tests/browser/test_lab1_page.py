@@ -86,7 +86,7 @@ def test_pulse_fit_trial_and_error_and_save(page: Page) -> None:
     expect(page.locator("#trial-rms")).to_have_text(fit_rms)  # the sliders start at the fit
 
     legend = page.locator("#fit-plot .u-legend")
-    for label in ("measured y", "k/s", "fitted eq. 1", "your model"):
+    for label in ("measured y", "k/s", "fitted model", "your model"):
         expect(legend).to_contain_text(label)
     expect(legend).not_to_contain_text("input u")  # u has a plot and an axis of its own
     expect(page.locator("#fit-input-plot .u-legend")).to_contain_text("input u")

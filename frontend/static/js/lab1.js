@@ -19,7 +19,7 @@ const SLIDERS = { k: "trial-k", zeta: "trial-zeta", wn_rad_s: "trial-wn", deadzo
 const SERIES = [
   { key: "y_deg", label: "measured y [°]", stroke: "#1c2430", width: 2 },
   { key: "y_integrator_deg", label: "k/s [°]", stroke: "#15803d", dash: [2, 4], width: 2 },
-  { key: "y_model_deg", label: "fitted eq. 1 [°]", stroke: "#1f5fbf", dash: [8, 4], width: 2 },
+  { key: "y_model_deg", label: "fitted model [°]", stroke: "#1f5fbf", dash: [8, 4], width: 2 },
   { key: "y_trial_deg", label: "your model [°]", stroke: "#c2410c", width: 1.5 },
 ];
 const INPUT_SERIES = [{ key: "u", label: "input u [power]", stroke: "#d9480f", width: 1.5, step: true }];
