@@ -11,8 +11,7 @@ from fastapi import APIRouter, Request
 from fastapi.responses import HTMLResponse, Response
 
 from app.core.deps import SessionDep
-from app.courses import access
-from app.web.router import page, session_user, to_login
+from app.web.people_pages import course_staff_page
 
 router = APIRouter(include_in_schema=False)
 
@@ -21,11 +20,4 @@ router = APIRouter(include_in_schema=False)
 def calendar_page(request: Request, db: SessionDep, course_id: int) -> Response:
     """The course's calendar: plan the term and import it, a week of sessions to create, edit,
     move and delete, and each session's stations (the course's staff; others get the 403 page)."""
-    user = session_user(request, db)
-    if user is None:
-        return to_login(request)
-    if access.staff_role(db, user=user, course_id=course_id) is None:
-        response = page(request, "forbidden.html", user)
-        response.status_code = 403
-        return response
-    return page(request, "calendar.html", user, course_id=course_id, active="courses")
+    return course_staff_page(request, db, course_id, "calendar.html", active="courses")

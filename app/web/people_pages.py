@@ -11,7 +11,7 @@ from fastapi.responses import HTMLResponse, Response
 
 from app.core.deps import SessionDep
 from app.courses import access
-from app.web.router import page, session_user, to_login
+from app.web.router import forbidden, page, session_user, to_login
 
 router = APIRouter(include_in_schema=False)
 
@@ -44,11 +44,16 @@ def course_page(request: Request, db: SessionDep, course_id: int) -> Response:
 def templates_page(request: Request, db: SessionDep, course_id: int) -> Response:
     """The course's three lab forms, edited by its instructors (its assistants may look; others
     get the 403 page)."""
+    return course_staff_page(request, db, course_id, "worksheet-templates.html", active="review")
+
+
+def course_staff_page(
+    request: Request, db: SessionDep, course_id: int, template: str, *, active: str
+) -> Response:
+    """``template`` for the course's staff; the login page for nobody, the 403 page for others."""
     user = session_user(request, db)
     if user is None:
         return to_login(request)
     if access.staff_role(db, user=user, course_id=course_id) is None:
-        response = page(request, "forbidden.html", user)
-        response.status_code = 403
-        return response
-    return page(request, "worksheet-templates.html", user, course_id=course_id, active="review")
+        return forbidden(request, user)
+    return page(request, template, user, course_id=course_id, active=active)

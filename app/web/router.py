@@ -202,4 +202,4 @@ def review_page(request: Request, db: SessionDep) -> Response:
 
 
 # The page helpers, for the other page modules (app/web/people_pages.py).
-page, session_user, to_login = _page, _session_user, _to_login
+page, session_user, to_login, forbidden = _page, _session_user, _to_login, _forbidden

@@ -4,17 +4,9 @@
 // stored, so a running run would otherwise show 0).
 
 import { api } from "./api.js";
+import { FINISHED, STATUS_LABEL } from "./run-watch.js";
 
-export const FINISHED = new Set(["completed", "failed", "cancelled", "interrupted"]);
-export const STATUS_LABEL = {
-  queued: "Queued",
-  assigned: "Assigned",
-  running: "Running",
-  completed: "Completed",
-  failed: "Failed",
-  interrupted: "Interrupted",
-  cancelled: "Cancelled",
-};
+export { FINISHED, STATUS_LABEL };
 const SAMPLES = 4; // the column of the sample count
 
 /** The stored log of run `runId` as csv, json or mat. */
