@@ -72,10 +72,15 @@ LAB1: dict[str, Any] = {
                 ),
                 num(
                     "pulse_angle",
-                    "Angle gained during the first pulse (at t ≈ 2.5 s)",
+                    "Angle gained during the first pulse (read at t = 2.5 s)",
                     "°",
-                    417.0,
+                    410.0,
                     0.15,
+                    truth="plant.pulse_angle_deg",
+                    help="Checked against your station's calibrated motor. The paper's 417° is "
+                    "the pulse's total gain once the motor has stopped; at t = 2.5 s the motor "
+                    "is still turning and has gained about 2ζ/ωn · k · 20 less (≈ 410° for the "
+                    "paper's motor).",
                 ),
                 num(
                     "k",
@@ -84,7 +89,8 @@ LAB1: dict[str, Any] = {
                     8.34,
                     0.15,
                     truth="plant.k",
-                    help="k = angle / (area of the pulse) = angle / (2.5 · 20)",
+                    help="k = angle / (area of the pulse) = angle / (2.5 · 20); the Lab 1 page "
+                    "shows it under the area method. Checked against your station's calibration.",
                 ),
                 choice(
                     "integrator_match",
@@ -98,19 +104,26 @@ LAB1: dict[str, Any] = {
                 num("zeta", "The damping ratio ζ you chose", "", 1.0, 0.35, truth="plant.zeta"),
                 num(
                     "wn",
-                    "The natural frequency ωn that matches the measurement",
+                    "The natural frequency ωn that matches the measurement (with your ζ = 1)",
                     "rad/s",
                     40.0,
                     0.25,
-                    truth="plant.wn_rad_s",
+                    truth="plant.wn_at_zeta_1_rad_s",
+                    help="Checked against the ωn a ζ = 1 model needs to match your station's "
+                    "calibrated lag 2ζ/ωn: a fit that frees ζ trades ζ against ωn on a motor "
+                    "with friction, so its ωn alone is not comparable.",
                 ),
                 num(
                     "lag",
-                    "The time τ by which the angle's ramp asymptote lags the input (2ζ/ωn)",
+                    "The lag 2ζ/ωn of your model: the time by which its ramp asymptote lags "
+                    "the input",
                     "s",
                     0.05,
                     0.3,
                     truth="plant.lag_s",
+                    help="Compute it from your model's ζ and ωn. The hand estimate of the Lab 1 "
+                    "page reads the measured ramp, which on a motor with friction also lags by "
+                    "the time the motor takes to break away: it comes out longer.",
                 ),
                 {
                     "kind": "model",
@@ -145,7 +158,8 @@ LAB1: dict[str, Any] = {
                         (
                             "no",
                             "No: they hold for underdamped responses; at ζ = 1 they "
-                            "give ωn ≈ 27.7 rad/s instead of 40",
+                            "give an ωn about 30 % too low (27.7 instead of 40 rad/s for the "
+                            "paper's motor)",
                         ),
                     ),
                     "no",
@@ -177,7 +191,8 @@ LAB2: dict[str, Any] = {
                 "Simulate kp = 0.5 with ki = 0, 5 and 10 (Fig. 5(b)).",
                 "Compare the discrete loop (Ts = 10 ms, Tustin controller) with the continuous "
                 "one, and try a smaller Ts.",
-                "Run the discrete PI controller on the motor for three values of ki (Fig. 7) and "
+                "Run the discrete PI controller (kp = 0.5, Ts = 10 ms) on the motor for three "
+                "values of ki that keep the loop stable, e.g. ki = 0, 2 and 5 (Fig. 7), and "
                 "compare each measurement with its prediction.",
             ],
             "questions": [
@@ -220,7 +235,9 @@ LAB2: dict[str, Any] = {
                     "s",
                     1.19904,
                     0.1,
-                    help="e_ss / R for r = R·t",
+                    truth="model.ramp_error_kp_0.1_s",
+                    help="e_ss / R for r = R·t, for your team's model (the paper's 1.199 s is "
+                    "for its k = 8.34)",
                 ),
                 num(
                     "ramp_error_05",
@@ -228,13 +245,35 @@ LAB2: dict[str, Any] = {
                     "s",
                     0.23981,
                     0.1,
+                    truth="model.ramp_error_kp_0.5_s",
+                    help="for your team's model (the paper's 0.240 s is for its k = 8.34)",
                 ),
                 choice("kp10", "With kp = 10 the closed loop is…", STABLE, "unstable"),
-                num("kp_critical", "Critical kp of the continuous loop", "", 9.5923, 0.05),
                 num(
-                    "kp_critical_discrete", "Critical kp at Ts = 10 ms (zoh plant)", "", 6.964, 0.05
+                    "kp_critical",
+                    "Critical kp of the continuous loop",
+                    "",
+                    9.5923,
+                    0.05,
+                    truth="model.kp_critical",
+                    help="for your team's model (the paper's 9.59 is for its motor)",
                 ),
-                choice("ki10", "With kp = 0.5 and ki = 10 the closed loop is…", STABLE, "unstable"),
+                num(
+                    "kp_critical_discrete",
+                    "Critical kp at Ts = 10 ms (zoh plant)",
+                    "",
+                    6.964,
+                    0.05,
+                    truth="model.kp_critical_10ms",
+                    help="for your team's model (the paper's 6.96 is for its motor)",
+                ),
+                choice(
+                    "ki10",
+                    "With kp = 0.5 and ki = 10 the closed loop at Ts = 10 ms (what the motor "
+                    "runs) is…",
+                    STABLE,
+                    "unstable",
+                ),
                 choice(
                     "ki_error",
                     "With kp = 0.5 and ki = 5 the steady-state ramp error is…",
@@ -267,13 +306,13 @@ LAB2: dict[str, Any] = {
                     "What does a larger kp do?",
                     "It reduces the steady-state ramp error (e_ss/R = 1/(k·kp)), but too large a "
                     "kp makes the loop unstable: with kp = 10 the loop is unstable (critical kp "
-                    "9.59 continuous, 6.96 at Ts = 10 ms).",
+                    "9.59 continuous, 6.96 at Ts = 10 ms for the paper's motor).",
                 ),
                 text(
                     "effect_ki",
                     "What does a nonzero ki do?",
                     "It gives perfect steady-state tracking (no ramp error), but too large a ki "
-                    "makes the loop unstable (ki = 10 at kp = 0.5).",
+                    "makes the loop unstable (ki = 10 at kp = 0.5 and Ts = 10 ms).",
                 ),
                 text(
                     "effect_kd",

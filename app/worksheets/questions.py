@@ -31,7 +31,9 @@ class SectionKind(StrEnum):
 
 
 class TruthSource(StrEnum):
-    """A quantity whose true value may come from the station's calibrated model."""
+    """A quantity whose true value may come from a model: ``plant.*`` from the calibrated model
+    of the station the team used, ``model.*`` from the team's saved model (what the Lab 2 page
+    computes for the student's own model)."""
 
     PLANT_K = "plant.k"
     """The gain k of eq. (1) [deg/s per power unit]."""
@@ -41,6 +43,20 @@ class TruthSource(StrEnum):
     """The damping ratio ζ."""
     PLANT_LAG = "plant.lag_s"
     """The ramp asymptote's lag 2ζ/ωn [s]."""
+    PLANT_WN_AT_ZETA_1 = "plant.wn_at_zeta_1_rad_s"
+    """The ωn of a ζ = 1 model with the station's lag 2ζ/ωn, i.e. ωn/ζ [rad/s] (Lab 1 has the
+    student assume ζ = 1 and match ωn)."""
+    PLANT_PULSE_ANGLE = "plant.pulse_angle_deg"
+    """The angle gained by t = 2.5 s in the paper's first pulse (20 units from t = 0, Ts 10 ms)
+    [deg]: the motor is still turning then, so this is below the pulse's total gain."""
+    MODEL_RAMP_ERROR_KP_0_1 = "model.ramp_error_kp_0.1_s"
+    """e_ss/R of P control with kp = 0.1 on the team's model: 1/(k·kp) [s]."""
+    MODEL_RAMP_ERROR_KP_0_5 = "model.ramp_error_kp_0.5_s"
+    """e_ss/R of P control with kp = 0.5 on the team's model: 1/(k·kp) [s]."""
+    MODEL_KP_CRITICAL = "model.kp_critical"
+    """The critical kp of the team's model under P control, continuous (2ζωn/k)."""
+    MODEL_KP_CRITICAL_10MS = "model.kp_critical_10ms"
+    """The critical kp of the team's model under P control at Ts = 10 ms (zoh plant)."""
 
 
 class _Question(BaseModel):
@@ -62,7 +78,7 @@ class TextQuestion(_Question):
 
 class NumberQuestion(_Question):
     """A number in ``unit``; correct within ``tolerance`` (absolute, or relative if
-    ``relative``) of ``expected``, or of the station's calibrated value of ``truth``."""
+    ``relative``) of ``expected``, or of ``truth``'s value when its model is known."""
 
     kind: Literal["number"] = "number"
     unit: str = Field(default="", max_length=32)
