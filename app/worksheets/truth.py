@@ -53,8 +53,8 @@ def station_value(db: Session, *, worksheet: Worksheet, quantity: TruthSource) -
     if row is None:
         return None
     station_id = row.twin_of_station_id if row.twin_of_station_id is not None else row.station_id
-    row = calibration.baseline(db, station_id=station_id)
-    return None if row is None else quantity_value(quantity, calibration.model_of(row))
+    found = calibration.baseline(db, station_id=station_id)
+    return None if found is None else quantity_value(quantity, calibration.model_of(found))
 
 
 def team_value(db: Session, *, worksheet: Worksheet, quantity: TruthSource) -> float | None:

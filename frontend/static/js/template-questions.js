@@ -83,7 +83,7 @@ function numberFields(q, path, onEdit) {
       field("Tolerance", `${path}.tolerance`, numberInput(q, "tolerance", onEdit, { min: 0 })),
       field("Unit", `${path}.unit`, textInput(q, "unit", onEdit))),
     checkbox(q, "relative", "The tolerance is relative (0.15 = ±15 %)", `${path}.relative`, onEdit),
-    q.truth ? el("p", { className: "hint", text: `Checked against the station's calibrated ${q.truth} when known.` }) : null,
+    q.truth ? el("p", { className: "hint", text: q.truth.startsWith("model.") ? `Checked against the team's saved model (${q.truth}) when it has one.` : `Checked against the station's calibrated ${q.truth} when known.` }) : null,
   ];
 }
 

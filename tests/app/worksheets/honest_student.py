@@ -1,0 +1,251 @@
+"""An honest student on each demo station: the paper's experiments run on the simulator as the
+worksheets' instructions say, and each answer read from the data and from what the pages show.
+
+Station ``seed`` is ``NxtPlant.from_seed(seed)`` (S01–S15), calibrated the way the system does
+(the calibration request of app/stations/calibration.py, fitted by ``health.fit_pulse_test``).
+The student's Lab 1 model is the Lab 1 page's default fit of their pulse run (``auto``: the
+friction model for a stored run), saved as the team's model; Labs 2 and 3 design for it with
+the API's own functions (``design_pid``, ``design_state_space``, ``compile_controller``) and run
+the designs on the same simulated motor.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+from sqlalchemy.orm import Session
+
+from app.core.settings import Settings
+from app.labs.controller_schemas import PlantIn, StateSpaceControllerIn
+from app.labs.controllers import compile_controller
+from app.labs.fit import FitResult, fit_run
+from app.labs.identify import area_estimate
+from app.labs.model_sim import simulate_integrator, simulate_model
+from app.labs.pid_design import design_pid
+from app.labs.plant import PlantModel
+from app.labs.run_data import LabRun, lab_run
+from app.labs.schemas import PidDesignIn, PidDesignOut, StateSpaceDesignIn, StateSpaceDesignOut
+from app.labs.ss_design import design_state_space
+from app.runs.models import RunPurpose
+from app.stations import health
+from app.stations.calibration import REQUESTS
+from app.users.models import User
+from hardware.control.references import Pulse, Ramp
+from hardware.control.spec import RunSpec, spec_from_dict
+from hardware.sim.loop import simulate
+from hardware.sim.plant import NxtPlant
+
+Answers = dict[str, list[Any]]
+"""Every honest reading of each question (all of them must be accepted)."""
+
+PULSE_RUN = RunSpec(ts_ms=10, duration_s=10.0, reference=Pulse(20.0, 2.5, 5.0))
+"""Lab 1's instruction: 20 for 2.5 s, then 0 for 2.5 s, 10 s at Ts = 10 ms."""
+RAMP_S, SLOPE = 5.0, 90.0  # the Lab 2 page's default ramp: 90 °/s for 5 s
+LAB3_PULSE, LAB3_S = Pulse(90.0, 1.5, 3.0), 6.0  # the Lab 3 page's default experiment
+LAB3_POLES = {"zeta_cl": 0.5, "wn_cl_rad_s": 40.0, "p": 60.0}
+AGREE_DEG = 10.0  # a motor run "agrees" with its prediction within this much everywhere
+
+
+@dataclass(frozen=True)
+class Station:
+    """A demo station: its calibrated baseline, the student's pulse run and Lab 1 fit."""
+
+    seed: int
+    baseline: PlantModel
+    run: LabRun
+    fit: FitResult
+
+    @property
+    def model(self) -> PlantModel:
+        """The team's saved model (the fit)."""
+        return self.fit.model
+
+
+def columns(spec: RunSpec, seed: int) -> tuple[np.ndarray, ...]:
+    """``spec`` run on station ``seed``'s motor: t_s, r, y_deg, u."""
+    t, r, y, u = simulate(spec, NxtPlant.from_seed(seed)).columns
+    return t, r, y, u
+
+
+def station(seed: int) -> Station:
+    """Calibrate station ``seed`` as the system does; run and fit the student's pulse run."""
+    calibration = spec_from_dict(dict(REQUESTS[RunPurpose.CALIBRATION]))
+    _, _, y_cal, u_cal = columns(calibration, seed)
+    baseline = health.fit_pulse_test(u_cal, y_cal, calibration.ts_ms).model
+    _, _, y, u = columns(PULSE_RUN, seed)
+    run = lab_run(u=u, y_deg=y, ts_ms=PULSE_RUN.ts_ms)
+    return Station(seed, baseline, run, fit_run(run, friction=True))
+
+
+def lab1(st: Station) -> Answers:
+    """Lab 1 read off the pulse run and the Lab 1 page's fit of it."""
+    run, model = st.run, st.model
+    y = run.y_deg - run.y_deg[0]
+    at = np.searchsorted(run.t_s, 2.5)
+    pulse = (run.t_s >= 1.0) & (run.t_s <= 2.5)
+    slope, intercept = np.polyfit(run.t_s[pulse], y[pulse], 1)
+    straight = np.max(np.abs(y[pulse] - (slope * run.t_s[pulse] + intercept))) < 3.0
+    area = area_estimate(run)
+    window = (run.t_s >= 0.5) & (run.t_s <= 3.0)
+    k_over_s = simulate_integrator(run.u, run.ts_s, area.k)
+    gap = float(np.max(np.abs(y[window] - k_over_s[window])))
+    return {
+        "output_shape": ["ramp" if straight and slope > 0 else "settles"],
+        "pulse_angle": [float(y[at])],
+        "k": [area.k, float(y[at]) / (2.5 * 20.0)],
+        "integrator_match": ["yes" if gap < 3.0 else "no"],
+        "zeta": [model.zeta],
+        "wn": [model.wn_rad_s],
+        "lag": [2.0 * model.zeta / model.wn_rad_s],
+        "formulas": [_formulas(model)],
+    }
+
+
+def _formulas(model: PlantModel) -> str:
+    """ts = 4.6/(ζωn) applied to the model's 1 % settling of the speed: does it give its ωn?"""
+    ts_s = 0.001
+    speed = np.diff(simulate_model(np.full(2000, 20.0), ts_s, model)) / ts_s
+    final = speed[-1]
+    outside = np.flatnonzero(np.abs(speed - final) > 0.01 * abs(final))
+    settling = (outside[-1] + 1) * ts_s
+    wn_formula = 4.6 / (model.zeta * settling)
+    return "yes" if abs(wn_formula / model.wn_rad_s - 1.0) < 0.1 else "no"
+
+
+def _pid(db: Session, user: User, settings: Settings, st: Station, **body: Any) -> PidDesignOut:
+    plant = PlantIn(**vars(st.model))
+    request = PidDesignIn.model_validate(
+        {
+            "plant": plant.model_dump(),
+            "reference": {"kind": "ramp", "slope_per_s": SLOPE},
+            "duration_s": RAMP_S,
+            "compare_continuous": True,
+            "omit": ["root_locus", "bode"],
+            **body,
+        }
+    )
+    return design_pid(db, user=user, body=request, settings=settings)
+
+
+def _rms(a: list[float], b: list[float]) -> float:
+    n = min(len(a), len(b))
+    return float(np.sqrt(np.mean((np.asarray(a[:n]) - np.asarray(b[:n])) ** 2)))
+
+
+def lab2(db: Session, user: User, settings: Settings, st: Station) -> Answers:
+    """Lab 2 read off the Lab 2 page's designs for the team's model, and the motor runs."""
+    p01 = _pid(db, user, settings, st, kp=0.1)
+    p05 = _pid(db, user, settings, st, kp=0.5)
+    p10 = _pid(db, user, settings, st, kp=10.0)
+    pi5 = _pid(db, user, settings, st, kp=0.5, ki=5.0)
+    pi10 = _pid(db, user, settings, st, kp=0.5, ki=10.0)
+    step = _pid(db, user, settings, st, kp=0.5, reference={"kind": "step", "amplitude": 90.0})
+    assert p05.continuous is not None and step.continuous is not None
+    step_error = step.continuous.prediction.r[-1] - step.continuous.prediction.y_deg[-1]
+    by_ts = {}
+    for ts_ms in (10, 1):
+        design = _pid(db, user, settings, st, kp=0.5, ts_ms=ts_ms)
+        assert design.continuous is not None
+        by_ts[ts_ms] = _rms(design.prediction.y_deg, design.continuous.prediction.y_deg)
+    closer = by_ts[1] < 0.9 * by_ts[10]
+    further = by_ts[1] > 1.1 * by_ts[10]
+    e5 = pi5.ramp_error_per_slope
+    return {
+        "why_ramp": ["type1" if abs(step_error) < 2.0 else "speed"],
+        "ramp_error_01": [p01.ramp_error_per_slope],
+        "ramp_error_05": [p05.ramp_error_per_slope],
+        "kp10": ["stable" if p10.stable else "unstable"],
+        "kp_critical": [p05.continuous.kp_critical],
+        "kp_critical_discrete": [p05.kp_critical],
+        "ki10": ["stable" if pi10.stable else "unstable"],
+        "ki_error": ["zero" if e5 == 0 else "same" if e5 is not None else "grows"],
+        "smaller_ts": ["closer" if closer else "further" if further else "same"],
+        "agree": [_agree(db, user, settings, st)],
+    }
+
+
+def _agree(db: Session, user: User, settings: Settings, st: Station) -> str:
+    """The Fig. 7 runs (kp = 0.5, ki = 0, 2, 5) on the motor against their predictions."""
+    for ki in (0.0, 2.0, 5.0):
+        design = _pid(db, user, settings, st, kp=0.5, ki=ki)
+        assert design.controller is not None
+        controller = {k: v for k, v in design.controller.items() if k != "kind"}
+        spec = spec_from_dict(
+            {
+                "ts_ms": 10,
+                "duration_s": RAMP_S,
+                "reference": Ramp(SLOPE).to_dict(),
+                "controller": controller,
+            }
+        )
+        _, _, y, _ = columns(spec, st.seed)
+        predicted = np.asarray(design.prediction.y_deg[: len(y)])
+        if np.max(np.abs(y[: len(predicted)] - predicted)) > AGREE_DEG:
+            return "no"
+    return "yes"
+
+
+def _ss_design(
+    db: Session, user: User, settings: Settings, st: Station, ts_ms: int | None
+) -> StateSpaceDesignOut:
+    request = StateSpaceDesignIn.model_validate(
+        {
+            "plant": PlantIn(**vars(st.model)).model_dump(),
+            "ts_ms": ts_ms,
+            "gamma": 10.0,
+            "reference": LAB3_PULSE.to_dict(),
+            "duration_s": LAB3_S,
+            **LAB3_POLES,
+        }
+    )
+    return design_state_space(db, user=user, body=request, settings=settings)
+
+
+def _ss_run(st: Station, *, gamma: float | None, output_only: bool = False) -> np.ndarray:
+    """A Lab 3 experiment on the motor: the angle over the first pulse [deg]."""
+    controller = StateSpaceControllerIn(
+        kind="state_space",
+        gamma=gamma,
+        output_feedback_only=output_only,
+        plant=PlantIn(**vars(st.model)),
+        **LAB3_POLES,
+    )
+    compiled = compile_controller(controller, ts_ms=10, default_plant=st.model)
+    spec = RunSpec(10, LAB3_S, LAB3_PULSE, compiled)
+    t, _, y, _ = columns(spec, st.seed)
+    return np.asarray(y[t < LAB3_PULSE.width_s])
+
+
+def _overshoot_pct(y: np.ndarray) -> float:
+    return float(100.0 * (np.max(y) / LAB3_PULSE.amplitude - 1.0))
+
+
+def lab3(db: Session, user: User, settings: Settings, st: Station) -> Answers:
+    """Lab 3 read off the Lab 3 page's designs and the three experiments of Fig. 11."""
+    continuous = _ss_design(db, user, settings, st, None)
+    discrete = _ss_design(db, user, settings, st, 10)
+    runs = {
+        "10": _ss_run(st, gamma=10.0),
+        "0.84": _ss_run(st, gamma=0.84),
+        "K=0": _ss_run(st, gamma=None, output_only=True),
+    }
+    over = {name: _overshoot_pct(y) for name, y in runs.items()}
+    designed = discrete.overshoot_pct or 0.0
+    if not np.all(np.isfinite(runs["10"])) or abs(over["10"]) > 100:
+        gamma10 = "unstable"
+    else:
+        gamma10 = "designed" if abs(over["10"] - designed) < abs(over["10"]) else "critical"
+    diff = over["0.84"] - over["10"]
+    gamma084 = "degraded" if diff > 3.0 else "better" if diff < -3.0 else "same"
+    error = {name: float(np.mean(np.abs(LAB3_PULSE.amplitude - y))) for name, y in runs.items()}
+    return {
+        "kp_continuous": [continuous.kp],
+        "k2_continuous": [continuous.K[0][1]],
+        "kp_discrete": [discrete.kp],
+        "gamma10": [gamma10],
+        "gamma084": [gamma084],
+        "output_only": ["missed" if over["K=0"] > over["10"] + 5.0 else "met"],
+        "which_better": ["state" if error["10"] < error["K=0"] else "output"],
+    }

@@ -1,0 +1,144 @@
+"""The worksheets mark honest students right (issue 15): on every demo station (seeds 1–15,
+S01–S15) each lab's experiments run on the simulator as the instructions say, each answer is
+derived as an honest student would (tests/app/worksheets/honest_student.py), and the template's
+automatic check accepts it: the paper's forms (``PAPER_LABS``) give the expectations, with the
+truths of ``truth.quantity_value`` from the station's calibrated baseline (``plant.*``) or the
+team's saved model (``model.*``), as ``truth.check`` takes them.
+
+Known failures are strict xfails naming why, to be dropped as the fixes land (the Lab 1
+friction fit and calibration of worktree ``fit``, the Lab 3 form of worktree ``lab3``).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Iterator
+from typing import Any
+
+import pytest
+from sqlalchemy import select
+from sqlalchemy.orm import Session
+
+from app.core.db import make_engine, make_sessionmaker
+from app.core.settings import Settings
+from app.demo import N_STATIONS
+from app.users.models import User
+from app.worksheets import truth
+from app.worksheets.papers import PAPER_LABS
+from app.worksheets.questions import (
+    ChoiceQuestion,
+    NumberQuestion,
+    Question,
+    TruthSource,
+    questions_of,
+)
+from tests.app.worksheets import honest_student as hs
+from tests.support import databases
+from tests.support.factories import make_lab
+from tests.support.live import settings_for
+
+SEEDS = range(1, N_STATIONS + 1)
+
+ZETA = (
+    "the station's calibration fits the linear model, whose ζ friction biases to 0.64–0.74 on "
+    "these stations; the honest student assumes ζ = 1 as told (the page's friction fit): "
+    "worktree fit's calibration"
+)
+LAB3_NUMBERS = (
+    "paper_lab3.py expects the paper's K, kp (2 %) where the student designs for the team's "
+    "model: worktree lab3"
+)
+LAB3_GAMMA10 = (
+    "the 90° pulse saturates the feedforward: the γ = 10 run overshoots a few % where the "
+    "design says 12 %, and the form expects 'damping close to 0.5': worktree lab3"
+)
+LAB3_GAMMA084 = (
+    "γ = 0.84 behaves like γ = 10 on a model without error (separation principle); the form "
+    "expects 'degrades': worktree lab3"
+)
+KNOWN: dict[tuple[int, str], tuple[set[int], str]] = {
+    (1, "zeta"): ({1, 3, 4, 6, 7, 8, 10, 11, 13, 15}, ZETA),
+    (3, "kp_continuous"): (set(SEEDS), LAB3_NUMBERS),
+    (3, "k2_continuous"): (set(SEEDS) - {1, 3, 9}, LAB3_NUMBERS),
+    (3, "kp_discrete"): (set(SEEDS) - {15}, LAB3_NUMBERS),
+    (3, "gamma10"): (set(SEEDS) - {5, 6}, LAB3_GAMMA10),
+    (3, "gamma084"): (set(SEEDS), LAB3_GAMMA084),
+}
+"""(lab, question) → (the seeds whose honest answer is marked wrong today, why)."""
+
+
+def checked(lab: int) -> dict[str, Question]:
+    """The lab's questions the worksheet checks automatically."""
+    return {
+        key: q
+        for key, q in questions_of(PAPER_LABS[lab].sections).items()
+        if isinstance(q, NumberQuestion | ChoiceQuestion) and truth.has_truth(q)
+    }
+
+
+def _cases() -> Iterator[Any]:
+    for lab in sorted(PAPER_LABS):
+        for key in checked(lab):
+            failing, reason = KNOWN.get((lab, key), (set(), ""))
+            for seed in SEEDS:
+                marks = [pytest.mark.xfail(strict=True, reason=reason)] if seed in failing else []
+                yield pytest.param(lab, key, seed, id=f"lab{lab}-{key}-S{seed:02d}", marks=marks)
+
+
+class Course:
+    """A real (migrated SQLite) database with a student, for the API's design functions."""
+
+    def __init__(self, db: Session, user: User, settings: Settings) -> None:
+        self.db, self.user, self.settings = db, user, settings
+        self.answers: dict[tuple[int, int], hs.Answers] = {}
+        self.stations: dict[int, hs.Station] = {}
+
+    def station(self, seed: int) -> hs.Station:
+        if seed not in self.stations:
+            self.stations[seed] = hs.station(seed)
+        return self.stations[seed]
+
+    def answers_of(self, lab: int, seed: int) -> hs.Answers:
+        if (lab, seed) not in self.answers:
+            st, args = self.station(seed), (self.db, self.user, self.settings)
+            derived = {1: lambda: hs.lab1(st), 2: lambda: hs.lab2(*args, st)}
+            self.answers[lab, seed] = derived.get(lab, lambda: hs.lab3(*args, st))()
+        return self.answers[lab, seed]
+
+
+@pytest.fixture(scope="module")
+def course(sqlite_factory: databases.SqliteFactory) -> Iterator[Course]:
+    url = sqlite_factory.new()
+    engine = make_engine(url)
+    with make_sessionmaker(engine)() as db:
+        make_lab(db)
+        student = db.scalars(select(User).where(User.username == "alice")).one()
+        yield Course(db, student, settings_for(url))
+    engine.dispose()
+
+
+@pytest.mark.parametrize(("lab", "key", "seed"), list(_cases()))
+def test_the_worksheet_accepts_the_honest_answer(
+    course: Course, lab: int, key: str, seed: int
+) -> None:
+    """Every honest reading of the question on this station passes its automatic check."""
+    question = checked(lab)[key]
+    readings = course.answers_of(lab, seed)[key]
+    st = course.station(seed)
+
+    def known(quantity: TruthSource) -> float | None:
+        model = st.model if quantity.startswith("model.") else st.baseline
+        return truth.quantity_value(quantity, model)
+
+    wrong = [value for value in readings if truth.check_value(question, value, known) is not True]
+    expected = (
+        truth.expected_of(question, known)
+        if isinstance(question, NumberQuestion)
+        else getattr(question, "expected", None)
+    )
+    assert wrong == [], f"{key}: the honest {wrong} marked wrong (expected {expected})"
+
+
+@pytest.mark.parametrize("lab", sorted(PAPER_LABS))
+def test_the_honest_student_answers_every_checked_question(course: Course, lab: int) -> None:
+    """A question added to a form with an automatic check needs an honest answer here."""
+    assert set(course.answers_of(lab, 1)) == set(checked(lab))
