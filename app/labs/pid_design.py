@@ -153,7 +153,7 @@ def _continuous_response(model: PlantModel, gains: PidGains, body: PidDesignIn) 
         duration_s=body.duration_s,
         limits=service.limits_of(body.limits),
     )
-    return wire.continuous_prediction(response)
+    return wire.continuous_prediction(response, u_max=body.limits.u_max)
 
 
 def _discrete_response(
@@ -173,7 +173,8 @@ def _response(
     plant: ResolvedPlant, gains: PidGains, body: PidDesignIn
 ) -> tuple[PredictionOut, tuple[LabWarning, ...]]:
     if body.ts_ms is None:
-        return _continuous_response(plant.model, gains, body), ()
+        out = _continuous_response(plant.model, gains, body)
+        return out, tuple(wire.saturation_advice(out))
     return _discrete_response(plant, gains, body, body.ts_ms)
 
 

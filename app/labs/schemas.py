@@ -43,6 +43,22 @@ class PlantOut(BaseModel):
     team_model_id: int | None = None
 
 
+class SaturationOut(BaseModel):
+    """How much of a prediction sits at the power limit, and the largest linear step.
+
+    ``share_at_limit``: the share of the samples with |u| ≥ ``u_max`` (continuous: where the
+    linear u would be clipped on a station); ``largest_linear_step`` [°]: the largest reference
+    step whose linear response keeps |u| below ``u_max`` (null: unstable loop, or unknown u);
+    ``reference_step`` [°]: the reference's largest jump. A ``saturation`` warning says when the
+    limit hides the designed response."""
+
+    u_max: float
+    samples_at_limit: int
+    share_at_limit: float
+    largest_linear_step: float | None
+    reference_step: float
+
+
 class PredictionOut(BaseModel):
     """A predicted response: columns ``t_s, r, y_deg, u`` as in a run's data.
 
@@ -62,6 +78,9 @@ class PredictionOut(BaseModel):
     u: list[float] | None
     n_samples: int = Field(description="samples before decimation")
     stride: int = Field(description="every stride-th sample is returned (1: all of them)")
+    saturation: SaturationOut | None = Field(
+        default=None, description="samples at the power limit and the largest linear step"
+    )
 
 
 class MarginsOut(BaseModel):

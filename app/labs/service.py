@@ -15,7 +15,7 @@ from sqlalchemy.orm import Session
 
 from app.core.errors import InvalidInput, invalid_from_spec
 from app.core.settings import Settings
-from app.labs import team_models, wire
+from app.labs import saturation, team_models, wire
 from app.labs.errors import LabWarning
 from app.labs.predict import predict
 from app.labs.schemas import (
@@ -102,11 +102,18 @@ def run_spec(
 def predicted(
     spec: RunSpec, plant: ResolvedPlant, *, model: PredictionModel, seed: int | None
 ) -> tuple[PredictionOut, tuple[LabWarning, ...]]:
-    """``spec`` run against the model plant or the faithful motor, and the advice."""
+    """``spec`` run against the model plant or the faithful motor, and the advice (with the
+    ``saturation`` warning when the power limit hides the designed response)."""
     faithful = model == "faithful"
     result = predict(spec, plant.model, faithful=faithful, seed=seed if faithful else None)
-    out = wire.prediction(result.result, model=model, seed=seed if faithful else None)
-    return out, result.warnings
+    u_max = float(spec.limits.u_max)
+    largest = saturation.largest_linear_step(spec.controller, plant.model.zoh(spec.ts_ms), u_max)
+    cols = result.result.columns
+    found = saturation.measure(cols[1], cols[3], u_max=u_max, largest_step=largest)
+    out = wire.prediction(
+        result.result, model=model, seed=seed if faithful else None, saturation=found
+    )
+    return out, (*result.warnings, *saturation.advice(found))
 
 
 def controller_out(controller: LtiController) -> dict[str, Any]:

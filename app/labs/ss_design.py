@@ -21,22 +21,43 @@ from app.labs.compile import measurement_loop
 from app.labs.continuous import respond
 from app.labs.controllers import api_fields
 from app.labs.errors import LabWarning
-from app.labs.plant import DiscretePlant
+from app.labs.saturation import linear_closed_loop
 from app.labs.schemas import StateSpaceDesignIn, StateSpaceDesignOut
 from app.labs.statespace import PoleSpec, acker, continuous_measurement_loop, design_continuous
 from app.labs.step_figures import StepFigures, continuous_step_figures, discrete_step_figures
 from app.labs.team_models import ResolvedPlant
 from app.users.models import User
-from hardware.control.spec import LtiController
 
 
-def _verdict(stable: bool, discrete: bool) -> str:
-    if stable:
-        return "stable: every closed-loop pole (controller and estimator) is " + (
-            "inside the unit circle" if discrete else "in the left half-plane"
+def _checked(discrete: bool, n_poles: int, *, estimator: bool, output_only: bool) -> str:
+    """Which poles the verdict checked, in words that match the pole list shown."""
+    if output_only:
+        return (
+            f"the {n_poles} closed-loop poles of the output feedback u = kp·(r − y) "
+            "(K = 0, no estimator)"
         )
+    if discrete:
+        return (
+            f"the {n_poles} poles of the loop as compiled ({n_poles - 3} of the state feedback, "
+            f"3 of the estimator)"
+            if estimator
+            else f"the {n_poles} poles of the loop as compiled"
+        )
+    which = f"the {n_poles} closed-loop poles of eq. 4 with the state measured"
+    if estimator:
+        return which + " (the estimator's poles, γ times the chosen ones, are stable for any γ > 0)"
+    return which
+
+
+def _verdict(
+    stable: bool, discrete: bool, n_poles: int, *, estimator: bool, output_only: bool
+) -> str:
+    checked = _checked(discrete, n_poles, estimator=estimator, output_only=output_only)
+    if stable:
+        where = "inside the unit circle" if discrete else "in the left half-plane"
+        return f"stable: {checked} are {where}"
     return (
-        "unstable: a closed-loop pole lies "
+        f"unstable: of {checked}, one lies "
         + ("on or outside the unit circle" if discrete else "on or right of the imaginary axis")
         + ". The prediction shows it; on a station the run's limits contain it."
     )
@@ -51,26 +72,6 @@ def _figures(found: StepFigures | None) -> dict[str, float | None]:
         "rise_s": wire.num(found.rise_s),
         "settling_s": wire.num(found.settling_s),
     }
-
-
-def linear_closed_loop(
-    controller: LtiController, plant: DiscretePlant
-) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """(A, B, C) of r → y for ``controller`` on the zoh ``plant``, without rounding or
-    saturation: state [x; x_c], u = C_c·x_c + D_r·r + D_y·y, x_c⁺ = A_c·x_c + B_r·r + B_y·y
-    + E·u, y = H·x."""
-    phi, gamma, h = plant.Phi, plant.Gamma, plant.H
-    a_c, b_c, c_c, d_c, e_c = controller.A, controller.B, controller.C, controller.D, controller.E
-    n, m = phi.shape[0], a_c.shape[0]
-    d_r, d_y = d_c[:, :1], d_c[:, 1:]
-    a = np.zeros((n + m, n + m))
-    a[:n, :n] = phi + gamma @ d_y @ h
-    a[:n, n:] = gamma @ c_c
-    a[n:, :n] = (b_c[:, 1:] + e_c @ d_y) @ h
-    a[n:, n:] = a_c + e_c @ c_c
-    b = np.vstack([gamma @ d_r, b_c[:, :1] + e_c @ d_r])
-    c = np.hstack([h, np.zeros((1, m))])
-    return a, b, c
 
 
 def _common(plant: ResolvedPlant, body: StateSpaceDesignIn) -> dict[str, Any]:
@@ -125,7 +126,14 @@ def _discrete(plant: ResolvedPlant, body: StateSpaceDesignIn, ts_ms: int) -> Sta
             "estimator_poles_s": wire.pairs(estimator.s_poles),
             "estimator_poles_z": wire.pairs(estimator.z_poles),
         }
-    unstable = [] if stable else [LabWarning("unstable", _verdict(False, True))]
+    verdict = _verdict(
+        stable,
+        True,
+        len(poles),
+        estimator=estimator is not None,
+        output_only=body.output_feedback_only,
+    )
+    unstable = [] if stable else [LabWarning("unstable", verdict)]
     return StateSpaceDesignOut(
         **_common(plant, body),
         **est_fields,
@@ -145,7 +153,7 @@ def _discrete(plant: ResolvedPlant, body: StateSpaceDesignIn, ts_ms: int) -> Sta
         closed_loop_poles=wire.pairs(poles),
         pole_plane="z",
         stable=stable,
-        verdict=_verdict(stable, True),
+        verdict=verdict,
         **_figures(figures),
         controller=service.controller_out(controller),
         prediction=prediction,
@@ -180,7 +188,15 @@ def _continuous(plant: ResolvedPlant, body: StateSpaceDesignIn) -> StateSpaceDes
     loop = continuous_measurement_loop(model, k, design.kp, gain)
     margins_found, notes = wire.guarded_margins(lambda: margins(loop, stable=stable))
     figures = continuous_step_figures(a_cl, g * design.kp, h) if stable else None
-    unstable = [] if stable else [LabWarning("unstable", _verdict(False, False))]
+    verdict = _verdict(
+        stable,
+        False,
+        len(closed),
+        estimator=est_poles is not None,
+        output_only=body.output_feedback_only,
+    )
+    unstable = [] if stable else [LabWarning("unstable", verdict)]
+    prediction = wire.continuous_prediction(response, u_max=body.limits.u_max)
     return StateSpaceDesignOut(
         **_common(plant, body),
         **margins_found.model_dump(),
@@ -206,11 +222,11 @@ def _continuous(plant: ResolvedPlant, body: StateSpaceDesignIn) -> StateSpaceDes
         closed_loop_poles=wire.pairs(closed),
         pole_plane="s",
         stable=stable,
-        verdict=_verdict(stable, False),
+        verdict=verdict,
         **_figures(figures),
         controller=None,
-        prediction=wire.continuous_prediction(response),
-        warnings=wire.warnings_out([*unstable, *notes]),
+        prediction=prediction,
+        warnings=wire.warnings_out([*unstable, *notes, *wire.saturation_advice(prediction)]),
     )
 
 

@@ -16,7 +16,8 @@ import numpy as np
 from app.labs.analysis import Margins
 from app.labs.continuous import ContinuousResponse
 from app.labs.errors import LabInputError, LabWarning
-from app.labs.schemas import MarginsOut, Pair, PredictionOut, WarningOut
+from app.labs.saturation import Saturation, advice, measure, scaled_largest_step
+from app.labs.schemas import MarginsOut, Pair, PredictionOut, SaturationOut, WarningOut
 from app.labs.validate import FloatArray
 from hardware.control.runtime import RunResult
 
@@ -193,6 +194,7 @@ def _prediction(
     seed: int | None,
     outcome: str,
     reason: str | None,
+    saturation: Saturation | None,
 ) -> PredictionOut:
     (t, r, y, u), stop, stride, n = _series(columns)
     if stop < n:
@@ -208,10 +210,28 @@ def _prediction(
         u=u,
         n_samples=stop,
         stride=stride,
+        saturation=None if saturation is None else saturation_out(saturation),
     )
 
 
-def prediction(result: RunResult, *, model: PredictionKind, seed: int | None) -> PredictionOut:
+def saturation_out(found: Saturation) -> SaturationOut:
+    """The saturation facts as the API shows them (a non-finite step is null)."""
+    return SaturationOut(
+        u_max=found.u_max,
+        samples_at_limit=found.samples_at_limit,
+        share_at_limit=found.share_at_limit,
+        largest_linear_step=num(found.largest_linear_step),
+        reference_step=found.reference_step,
+    )
+
+
+def prediction(
+    result: RunResult,
+    *,
+    model: PredictionKind,
+    seed: int | None,
+    saturation: Saturation | None = None,
+) -> PredictionOut:
     """A simulated run's columns ``t_s, r, y_deg, u`` as a prediction."""
     cols = result.columns
     return _prediction(
@@ -220,10 +240,26 @@ def prediction(result: RunResult, *, model: PredictionKind, seed: int | None) ->
         seed=seed,
         outcome=result.outcome,
         reason=result.reason,
+        saturation=saturation,
     )
 
 
-def continuous_prediction(response: ContinuousResponse) -> PredictionOut:
+def saturation_advice(out: PredictionOut) -> list[LabWarning]:
+    """The ``saturation`` warning of a prediction already built (e.g. a continuous one)."""
+    if out.saturation is None:
+        return []
+    return advice(Saturation(**out.saturation.model_dump()))
+
+
+def continuous_saturation(response: ContinuousResponse, u_max: float) -> Saturation:
+    """Where the continuous loop's linear u would be clipped at ``u_max``, and the largest step
+    of its reference that stays linear (by linearity)."""
+    finite = response.u is None or bool(np.all(np.isfinite(response.u)))
+    largest = scaled_largest_step(response.r, response.u, u_max) if finite else None
+    return measure(response.r, response.u, u_max=u_max, largest_step=largest)
+
+
+def continuous_prediction(response: ContinuousResponse, *, u_max: float) -> PredictionOut:
     """A continuous-time response as a prediction (``model`` ``continuous``)."""
     return _prediction(
         [response.t_s, response.r, response.y_deg, response.u],
@@ -231,4 +267,5 @@ def continuous_prediction(response: ContinuousResponse) -> PredictionOut:
         seed=None,
         outcome=response.outcome,
         reason=response.reason,
+        saturation=continuous_saturation(response, u_max),
     )

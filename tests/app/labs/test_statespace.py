@@ -12,7 +12,7 @@ from app.labs.compile import compile_design, loop_margins
 from app.labs.errors import LabInputError
 from app.labs.estimator import design_estimator
 from app.labs.plant import DiscretePlant, PlantModel
-from app.labs.ss_design import linear_closed_loop
+from app.labs.saturation import linear_closed_loop
 from app.labs.statespace import (
     DiscreteDesign,
     PoleSpec,
