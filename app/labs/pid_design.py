@@ -191,7 +191,11 @@ def _compare(
 ) -> tuple[CompareOut, tuple[LabWarning, ...]]:
     with api_fields(f"compare.{index}."):
         gains = body.compare[index].gains()
-    prediction, advice = _response(plant, gains, body)
+    prediction, found = _response(plant, gains, body)
+    which = f"Compared design kp = {gains.kp:g}, ki = {gains.ki:g}, kd = {gains.kd:g}: "
+    advice = tuple(
+        replace(w, message=which + w.message) if w.code == "saturation" else w for w in found
+    )
     continuous = None
     wanted = body.compare_continuous and "compare.continuous" not in body.omit
     if wanted and body.ts_ms is not None:

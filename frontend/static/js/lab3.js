@@ -15,6 +15,7 @@ import {
 } from "./design-form.js";
 import { clearErrors, showError } from "./form-errors.js";
 import { matrixTable, num, poles, showWarnings, vector } from "./format.js";
+import { GammaExperiment } from "./lab3-gamma.js";
 import { MotorPanel } from "./motor-panel.js";
 import { chosenStation, keepStationsFresh, twinChoice } from "./stations.js";
 
@@ -56,6 +57,7 @@ async function compute() {
     last = { body, design };
     show(design);
     await experiments(body, design);
+    await gamma.update(body, design).catch((err) => ($("gamma-hint").textContent = `Not computed: ${err.message}`));
     form.dataset.state = "ready";
   } catch (err) {
     showError(form, $("form-error"), err, { plain: true });
@@ -79,7 +81,7 @@ function refused(err) {
   const why = err instanceof ApiError && err.status === 422 ? "correct the marked input and compute again" : err.message;
   verdict.textContent = `Not computed: ${why}.${what}`;
   if (!last) return;
-  const cards = [$("design-card"), $("pred-card"), ...LETTERS.map((l) => $(`exp-${l}`))];
+  const cards = [$("design-card"), $("pred-card"), ...LETTERS.map((l) => $(`exp-${l}`)), ...gamma.sections()];
   markStale(cards, `Out of date: from the last design computed (${poleText(last.body)}), not from the input now in the form.`);
 }
 
@@ -124,6 +126,7 @@ function show(d) {
   $("ss-L").textContent = d.L ? `${vector(d.L, 6)}ᵀ (${d.estimator} form)` : "no estimator";
   $("ss-ktotal").textContent = vector(d.k_total, 6);
   $("ss-margins").textContent = margins(d);
+  showSaturation(d);
   matrices($("continuous-matrices"), [["F", d.F], ["G", d.G], ["H", d.H_continuous]]);
   const discrete = d.ts_ms != null;
   $("discrete-title").textContent = discrete
@@ -138,6 +141,49 @@ function show(d) {
   $("est-z").textContent = d.estimator_poles_z ? poles(d.estimator_poles_z) : "–";
   $("poles-loop").textContent = `${poles(d.closed_loop_poles, 4)} (${d.pole_plane}-plane)`;
   drawPrediction(d);
+}
+
+/** The prediction's saturation facts, and the pulse note in words a student understands. */
+function showSaturation(d) {
+  const s = d.prediction.saturation;
+  const note = $("pulse-note");
+  if (!s) {
+    $("ss-saturation").textContent = "–";
+    return;
+  }
+  const largest = s.largest_linear_step;
+  const share = `${num(100 * s.share_at_limit, 3)} % of the predicted samples at ±${num(s.u_max)}`;
+  $("ss-saturation").textContent =
+    largest == null ? share : `${share}; the largest step that stays linear is ${num(largest, 3)}°`;
+  const step = s.reference_step;
+  const designed = d.overshoot_pct == null ? "" : ` (${num(d.overshoot_pct, 3)} % overshoot)`;
+  note.dataset.saturated = String(largest != null && step > largest);
+  if (largest == null) {
+    note.textContent = "";
+  } else if (step > largest) {
+    note.textContent =
+      `A ${num(step)}° step asks the controller for about kp·${num(step)} ≈ ${num(d.kp * step, 3)} power ` +
+      `units at the edge, and the motor gets at most ±${num(s.u_max)}: the command is clipped ` +
+      `(${share}). The motor then accelerates as hard as it can, not as designed: the response ` +
+      `rises more slowly and overshoots less than the design's${designed}, so it hides what the ` +
+      `poles do. Steps up to ${num(largest, 3)}° stay linear.`;
+  } else {
+    note.textContent =
+      `${num(step)}° stays linear: steps up to ${num(largest, 3)}° keep the power within ` +
+      `±${num(s.u_max)}, so the run shows the designed response${designed}. Its overshoot is ` +
+      `${num((step * (d.overshoot_pct ?? 0)) / 100, 2)}°: read it with the encoder's 1° steps in mind.`;
+  }
+}
+
+const PRESETS = {
+  "preset-linear": { amplitude: "10", width_s: "1.5", period_s: "3" },
+  "preset-paper": { amplitude: "90", width_s: "1.5", period_s: "3" },
+};
+for (const [id, values] of Object.entries(PRESETS)) {
+  $(id).addEventListener("click", () => {
+    for (const [field, value] of Object.entries(values)) $(field).value = value;
+    compute();
+  });
 }
 
 let predChart = null;
@@ -278,7 +324,10 @@ for (const letter of LETTERS) {
 }
 
 $("exp-b-gamma").addEventListener("change", () => {
-  if (last) designB().catch(() => {}); // a refusal is shown beside the field
+  if (!last) return;
+  designB()
+    .then(() => gamma.update(last.body, last.design))
+    .catch(() => {}); // a refusal is shown beside the field
 });
 
 $("run-all").addEventListener("click", () => {
@@ -286,5 +335,11 @@ $("run-all").addEventListener("click", () => {
 });
 
 const twin = twinChoice($("station"));
+const gamma = new GammaExperiment({
+  station: $("station"),
+  twin,
+  gammaB: () => numberOf($("exp-b-gamma")),
+  stationName: stationNamer($("station")),
+});
 keepStationsFresh($("station"), 5000, (found) => twin.update(found));
 picker.ready.then(compute);
