@@ -20,8 +20,14 @@ LAB3: dict[str, Any] = {
                 "K and kp by eq. (6) for the discrete model at Ts = 10 ms.",
                 "Design the estimator so that the estimate error decays γ = 10 times faster "
                 "than the state (L by Ackermann's formula).",
-                "Run the three experiments of Fig. 11 with the pulse input: γ = 10; γ = 0.84; "
-                "and K = [0, 0, 0] (output feedback only) with γ = 10.",
+                "Run the three experiments of Fig. 11 with the page's 10° pulse: γ = 10; "
+                "γ = 0.84; and K = [0, 0, 0] (output feedback only). The paper used 90°: its "
+                "feed-forward then asks for kp·90 ≈ 583 power units at each edge, the motor gets "
+                "at most 100, and the saturated run hides the design (2–4 % overshoot instead "
+                "of 12 %). Steps up to 15.4° (100/kp) stay linear; the page says so.",
+                "The γ experiment: with the page's factor 0.5 on the model's k (a model that "
+                "says the motor is half as strong as it is), run γ = 10 and γ = 0.84 and "
+                "compare them; note both designs' gain margins.",
             ],
             "questions": [
                 {
@@ -29,6 +35,14 @@ LAB3: dict[str, Any] = {
                     "key": "experiment_runs",
                     "max_items": 3,
                     "prompt": "Attach your three runs (γ = 10, γ = 0.84, K = 0).",
+                    "controller_kinds": ["state_space"],
+                },
+                {
+                    "kind": "run",
+                    "key": "gamma_runs",
+                    "max_items": 2,
+                    "prompt": "Attach your two runs of the γ experiment (model k × 0.5; γ = 10 "
+                    "and γ = 0.84).",
                     "controller_kinds": ["state_space"],
                 },
                 {
@@ -46,29 +60,80 @@ LAB3: dict[str, Any] = {
                 num("kp_continuous", "kp from eq. (4)", "", 7.194245, 0.02),
                 num("k2_continuous", "k2 from eq. (4)", "", 2400.0, 0.02),
                 num("kp_discrete", "kp from eq. (6) at Ts = 10 ms", "", 6.477038, 0.02),
-                choice(
-                    "gamma10",
-                    "With γ = 10 (state and output feedback) the response…",
-                    opts(
-                        ("designed", "has a damping ratio close to 0.5, as designed"),
-                        ("critical", "is critically damped, with no overshoot"),
-                        ("unstable", "is unstable"),
+                {
+                    **choice(
+                        "gamma10",
+                        "With γ = 10 (state and output feedback) the response to the 10° pulse…",
+                        opts(
+                            (
+                                "designed",
+                                "follows it with a small overshoot, at most 2°: the design's 12 % "
+                                "(1.2°), read with the encoder's 1° steps",
+                            ),
+                            ("rings", "overshoots far more and rings for several periods"),
+                            ("unstable", "is unstable"),
+                        ),
+                        "designed",
                     ),
-                    "designed",
+                    "help": "The paper reads a damping close to 0.5 off its 90° run. On a linear "
+                    "10° step the design (ζ̄ = 0.5 and the third pole at 60 rad/s) overshoots "
+                    "12 %, about 1°, which the 1° encoder shows as 0, 1 or 2°. The paper's 90° "
+                    "saturates the power and overshoots only 2–4 %.",
+                },
+                {
+                    **choice(
+                        "gamma084",
+                        "With the slow estimator (γ = 0.84) on the same model, the response…",
+                        opts(
+                            (
+                                "same",
+                                "looks like the one with γ = 10: the estimation error starts at "
+                                "zero and stays there",
+                            ),
+                            (
+                                "degraded",
+                                "degrades: it rings and loses margin, and may become unstable",
+                            ),
+                            ("better", "is better than with γ = 10"),
+                        ),
+                        "same",
+                    ),
+                    "help": "The paper's Fig. 11(b) shows a degraded response. With the model "
+                    "used for the design the separation principle holds: the response to r does "
+                    "not depend on γ, and the estimator's poles are stable for any γ > 0. The "
+                    "paper's degradation comes from something outside its model, a model error: "
+                    "the γ experiment adds one on purpose.",
+                },
+                num(
+                    "gm_gamma10",
+                    "Gain margin of the γ = 10 design (the paper's ζ = 1, ωn = 40, any k)",
+                    "",
+                    2.97,
+                    0.02,
                 ),
+                num("gm_gamma084", "Gain margin of the γ = 0.84 design", "", 2.30, 0.02),
                 choice(
-                    "gamma084",
-                    "With small γ (0.84) the estimate…",
+                    "gamma_mistuned",
+                    "Designed for k × 0.5 (the motor twice as strong as the model), the run "
+                    "with γ = 0.84, against the one with γ = 10…",
                     opts(
                         (
-                            "degraded",
-                            "degrades: the response rings and loses margin, "
-                            "and may become unstable",
+                            "worse",
+                            "overshoots more and rings longer: its smaller gain margin is used "
+                            "up first",
                         ),
-                        ("same", "is as good as with γ = 10"),
-                        ("better", "improves the response"),
+                        ("same", "looks the same"),
+                        ("better", "overshoots less"),
                     ),
-                    "degraded",
+                    "worse",
+                ),
+                num(
+                    "gm_left_gamma084",
+                    "Gain margin left on the motor with γ = 0.84 (the design's × 0.5: the loop "
+                    "gain is twice the design's)",
+                    "",
+                    1.15,
+                    0.02,
                 ),
                 choice(
                     "output_only",
@@ -105,10 +170,14 @@ LAB3: dict[str, Any] = {
                 text(
                     "about_gamma",
                     "What does γ do to the estimator and the loop?",
-                    "Small γ degrades the estimate (slow estimator poles, less margin; it may "
-                    "destabilize the loop). Certain modelling errors can be taken care of by "
-                    "an estimator with large γ: observer poles must be chosen far to the left "
-                    "of the imaginary axis so that the estimate converges quickly.",
+                    "On the model used for the design γ changes nothing in the response to "
+                    "r: the estimation error starts at zero and stays there (separation), and "
+                    "the estimator's poles are stable for any γ > 0. γ matters when the model "
+                    "is wrong: the estimator is part of the loop, and the slow one (γ = 0.84) "
+                    "leaves a smaller gain margin (2.30 against 2.97). With the motor twice as "
+                    "strong as the model only half of it is left (1.15 against 1.49), so the "
+                    "slow estimator overshoots and rings more. A large γ buys margin, but its "
+                    "poles pass Nyquist at 10 ms and the 1° encoder steps make u chatter.",
                 ),
                 text(
                     "steady_error",

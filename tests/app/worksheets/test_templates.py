@@ -42,7 +42,10 @@ def test_the_three_papers_forms_are_seeded_once(client: TestClient, cast: Cast) 
         "State feedback outperforms output feedback"
         in _question(first[3], "why_state")["model_answer"]
     )
-    assert "Small γ degrades the estimate" in _question(first[3], "about_gamma")["model_answer"]
+    # What an honest student sees: γ is invisible on the exact model, visible on a mistuned one.
+    assert _question(first[3], "gamma084")["expected"] == "same"
+    assert _question(first[3], "gamma_mistuned")["expected"] == "worse"
+    assert "separation" in _question(first[3], "about_gamma")["model_answer"]
 
 
 def test_an_edit_reaches_new_worksheets_only(client: TestClient, cast: Cast) -> None:
