@@ -175,7 +175,7 @@ LAB3: dict[str, Any] = {
                     "the estimator's poles are stable for any γ > 0. γ matters when the model "
                     "is wrong: the estimator is part of the loop, and the slow one (γ = 0.84) "
                     "leaves a smaller gain margin (2.30 against 2.97). With the motor twice as "
-                    "strong as the model only half of it is left (1.15 against 1.49), so the "
+                    "strong as the model only half of it is left (1.15 against 1.48), so the "
                     "slow estimator overshoots and rings more. A large γ buys margin, but its "
                     "poles pass Nyquist at 10 ms and the 1° encoder steps make u chatter.",
                 ),

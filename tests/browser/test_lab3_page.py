@@ -81,13 +81,75 @@ def test_the_papers_design_and_one_experiment(page: Page) -> None:
     assert len(data["y_meas"]) == 300
     pairs = zip(data["t_s"], data["y_meas"], strict=True)
     during_pulse = [y for t, y in pairs if t is not None and 1 < t < 1.5]
-    assert all(y is not None and 80 < y < 100 for y in during_pulse)  # it holds 90°
+    assert all(y is not None and 8 <= y <= 12 for y in during_pulse)  # it holds the 10° pulse
     assert all(y is not None for y in data["y_pred"])
     expect(panel.locator(".wheel-rotor")).to_have_attribute(
         "data-angle-deg", f"{last_value(data['y_meas']):g}"
     )
     expect(panel.locator(".u-legend")).to_contain_text("measured y")
     expect(panel.locator('[data-role="station"]')).to_have_text(re.compile(r"^on S\d\d$"))
+
+
+def _overshoot_pct(data: dict[str, list[float | None]], amplitude: float, width_s: float) -> float:
+    """A student's reading of a run's plot: the largest measured y during the first pulse."""
+    pairs = zip(data["t_s"], data["y_meas"], strict=True)
+    peak = max(y for t, y in pairs if t is not None and y is not None and t < width_s)
+    return 100.0 * (peak - amplitude) / amplitude
+
+
+def test_saturation_is_explained_and_the_gamma_experiment_shows_what_gamma_does(
+    page: Page,
+) -> None:
+    """The default 10° pulse stays linear (the page says up to 15.4°); the paper's 90° preset
+    brings the saturation warning and its explanation; the γ experiment (k × 0.5) shows both
+    designs' gain margins and, run on a motor, γ = 0.84 overshoots more than γ = 10."""
+    log_in(page, "student4", "student", then="/labs/3")
+    use_the_papers_plant(page)
+    _compute(page, **PAPER_DESIGN, duration_s="3")
+    note = page.locator("#pulse-note")
+    expect(note).to_have_attribute("data-saturated", "false")
+    expect(note).to_contain_text("10° stays linear: steps up to 15.4°")
+    expect(page.locator("#ss-saturation")).to_contain_text(
+        "0 % of the predicted samples at ±100; the largest step that stays linear is 15.4°"
+    )
+    saturation = page.locator('#design-warnings li[data-code="saturation"]')
+    expect(saturation).to_have_count(0)
+
+    page.locator("#preset-paper").click()
+    expect(page.locator("#design-form")).to_have_attribute("data-state", "ready")
+    expect(page.locator("#amplitude")).to_have_value("90")
+    expect(note).to_have_attribute("data-saturated", "true")
+    expect(note).to_contain_text("kp·90 ≈ 583 power units")
+    expect(note).to_contain_text("the command is clipped")
+    expect(saturation).to_be_visible()
+    expect(saturation).to_contain_text("Saturation hides the designed response")
+    page.locator("#preset-linear").click()
+    expect(page.locator("#design-form")).to_have_attribute("data-state", "ready")
+    expect(page.locator("#amplitude")).to_have_value("10")
+    expect(saturation).to_have_count(0)
+
+    fast, slow = page.locator("#exp-m1"), page.locator("#exp-m2")
+    expect(fast.locator('[data-role="summary"]')).to_contain_text(
+        "gain margin of the design (on its model) 2.966"
+    )
+    expect(slow.locator('[data-role="summary"]')).to_contain_text(
+        "gain margin of the design (on its model) 2.303"
+    )
+    expect(slow.locator('[data-role="summary"]')).to_contain_text("× 0.5 = 1.15")
+    expect(page.locator("#gamma-compare")).to_contain_text("The slower estimator has less")
+    predicted = [float(s.get_attribute("data-predicted-overshoot") or "nan") for s in (fast, slow)]
+    assert predicted[1] >= predicted[0] + 15.0
+
+    page.locator("#run-gamma").click()
+    measured = []
+    for panel in (page.locator("#motor-m1"), page.locator("#motor-m2")):
+        expect(panel.locator('[data-role="status"]')).to_have_attribute(
+            "data-status", "completed", timeout=60_000
+        )
+        expect(panel).to_have_attribute("data-complete", "true")
+        data = csv_columns(download(page, panel.locator('[data-export="csv"]')))
+        measured.append(_overshoot_pct(data, 10.0, 1.5))
+    assert measured[1] >= measured[0] + 10.0, measured
 
 
 def test_instructors_open_every_lab_page(page: Page) -> None:

@@ -158,7 +158,7 @@ def test_the_default_experiment_shows_the_design_on_the_nominal_motor(
 def test_the_gain_margin_left_on_the_motor_is_the_designs_times_the_factor() -> None:
     """A design for k × f scales K, kp and L by 1/f: on the true motor the loop gain is 1/f
     times the design's, so the gain margin left is exactly the design's × f (what the page
-    says): 2.97 × 0.5 = 1.49 for γ = 10, 2.30 × 0.5 = 1.15 for γ = 0.84."""
+    says): 2.966 × 0.5 = 1.48 for γ = 10, 2.30 × 0.5 = 1.15 for γ = 0.84."""
     paper = PlantModel.paper()
     wrong = PlantModel(paper.k * FACTOR, paper.zeta, paper.wn_rad_s, 0.0)
     for gamma, gm in ((10.0, 2.97), (0.84, 2.30)):
