@@ -34,8 +34,8 @@ SIM = "/api/v1/simulations"
 POLES = {"zeta_cl": 0.5, "wn_cl_rad_s": 40.0, "p": 60.0}
 KP = 6.477037748
 PAPER = {"k": 8.34, "zeta": 1.0, "wn_rad_s": 40.0, "deadzone": 0.0}
-LINEAR_PULSE = {"kind": "pulse", "amplitude": 10.0, "width_s": 1.5, "period_s": 3.0}
-PAPER_PULSE = {**LINEAR_PULSE, "amplitude": 90.0}
+LINEAR_PULSE: dict[str, Any] = {"kind": "pulse", "amplitude": 10.0, "width_s": 1.5, "period_s": 3.0}
+PAPER_PULSE: dict[str, Any] = {**LINEAR_PULSE, "amplitude": 90.0}
 FACTOR = 0.5  # the page's default: the design's model says the motor is half as strong
 
 
@@ -47,12 +47,13 @@ def _codes(reply: dict[str, Any]) -> list[str]:
     return [w["code"] for w in reply["warnings"]]
 
 
-def _overshoot_pct(t: list[float], y: list[float], pulse: dict[str, float]) -> float:
+def _overshoot_pct(t: list[float], y: list[float], pulse: dict[str, Any]) -> float:
     """A student's reading of the plot: the largest y while the first pulse is on, in % of its
     amplitude."""
     on = np.asarray(t) < pulse["width_s"]
     peak = float(np.max(np.asarray(y, dtype=float)[on]))
-    return 100.0 * (peak - pulse["amplitude"]) / pulse["amplitude"]
+    amplitude = float(pulse["amplitude"])
+    return 100.0 * (peak - amplitude) / amplitude
 
 
 def test_the_papers_90_degree_pulse_saturates_and_the_design_says_so(labs_api: LabsApi) -> None:
