@@ -114,6 +114,9 @@ def test_saturation_is_explained_and_the_gamma_experiment_shows_what_gamma_does(
     )
     saturation = page.locator('#design-warnings li[data-code="saturation"]')
     expect(saturation).to_have_count(0)
+    expect(page.locator("#ss-step")).to_have_text(
+        "overshoot 12.1 %, rise (10–90 %) 0.0507 s, settling (1 %) 0.235 s"
+    )
 
     page.locator("#preset-paper").click()
     expect(page.locator("#design-form")).to_have_attribute("data-state", "ready")
@@ -139,6 +142,14 @@ def test_saturation_is_explained_and_the_gamma_experiment_shows_what_gamma_does(
     expect(page.locator("#gamma-compare")).to_contain_text("The slower estimator has less")
     predicted = [float(s.get_attribute("data-predicted-overshoot") or "nan") for s in (fast, slow)]
     assert predicted[1] >= predicted[0] + 15.0
+    page.locator("#mistune").fill("0")
+    page.locator("#mistune").press("Tab")
+    expect(page.locator("#mistune-error")).to_have_text("must be more than 0 (and at most 100)")
+    expect(slow).to_have_attribute("data-stale", "true")
+    page.locator("#mistune").fill("0.5")
+    page.locator("#mistune").press("Tab")
+    expect(slow).to_have_attribute("data-stale", "false")
+    expect(page.locator("#mistune-error")).to_be_hidden()
 
     page.locator("#run-gamma").click()
     measured = []

@@ -83,7 +83,10 @@ export class GammaExperiment {
       $("gamma-hint").textContent = "A continuous design cannot run on a motor: choose a sample period.";
       return;
     }
-    if (factor == null) return;
+    if (factor == null) {
+      markStale(this.sections(), "Out of date: the factor typed was refused.");
+      return;
+    }
     const p = design.plant;
     const model = { k: p.k * factor, zeta: p.zeta, wn_rad_s: p.wn_rad_s, deadzone: p.deadzone };
     $("gamma-hint").textContent =

@@ -126,6 +126,10 @@ function show(d) {
   $("ss-L").textContent = d.L ? `${vector(d.L, 6)}ᵀ (${d.estimator} form)` : "no estimator";
   $("ss-ktotal").textContent = vector(d.k_total, 6);
   $("ss-margins").textContent = margins(d);
+  $("ss-step").textContent =
+    d.overshoot_pct == null
+      ? "no figures (the loop is unstable)"
+      : `overshoot ${num(d.overshoot_pct, 3)} %, rise (10–90 %) ${num(d.rise_s, 3)} s, settling (1 %) ${num(d.settling_s, 3)} s`;
   showSaturation(d);
   matrices($("continuous-matrices"), [["F", d.F], ["G", d.G], ["H", d.H_continuous]]);
   const discrete = d.ts_ms != null;
