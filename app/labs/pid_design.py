@@ -153,7 +153,7 @@ def _continuous_response(model: PlantModel, gains: PidGains, body: PidDesignIn) 
         duration_s=body.duration_s,
         limits=service.limits_of(body.limits),
     )
-    return wire.continuous_prediction(response)
+    return wire.continuous_prediction(response, u_max=body.limits.u_max)
 
 
 def _discrete_response(
@@ -173,7 +173,8 @@ def _response(
     plant: ResolvedPlant, gains: PidGains, body: PidDesignIn
 ) -> tuple[PredictionOut, tuple[LabWarning, ...]]:
     if body.ts_ms is None:
-        return _continuous_response(plant.model, gains, body), ()
+        out = _continuous_response(plant.model, gains, body)
+        return out, tuple(wire.saturation_advice(out))
     return _discrete_response(plant, gains, body, body.ts_ms)
 
 
@@ -190,7 +191,11 @@ def _compare(
 ) -> tuple[CompareOut, tuple[LabWarning, ...]]:
     with api_fields(f"compare.{index}."):
         gains = body.compare[index].gains()
-    prediction, advice = _response(plant, gains, body)
+    prediction, found = _response(plant, gains, body)
+    which = f"Compared design kp = {gains.kp:g}, ki = {gains.ki:g}, kd = {gains.kd:g}: "
+    advice = tuple(
+        replace(w, message=which + w.message) if w.code == "saturation" else w for w in found
+    )
     continuous = None
     wanted = body.compare_continuous and "compare.continuous" not in body.omit
     if wanted and body.ts_ms is not None:
