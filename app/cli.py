@@ -73,6 +73,37 @@ def _positive(text: str) -> int:
     return value
 
 
+def _camera_size(text: str) -> tuple[int, int]:
+    width, sep, height = text.lower().partition("x")
+    if not sep or not width.isdigit() or not height.isdigit():
+        raise argparse.ArgumentTypeError(f"give WIDTHxHEIGHT such as 640x480, not {text!r}")
+    return int(width), int(height)
+
+
+def _camera_of(entry: Any, args: argparse.Namespace, where: str) -> Any:
+    """The station's ``CameraSettings`` (or None): a stations-file entry's ``"camera"`` (a
+    source string, or ``{source, width, height, fps}``) wins over ``--camera``."""
+    from hardware.station.camera import CameraSettings
+
+    width, height = args.camera_size
+    spec = entry if entry is not None else args.camera
+    if spec is None:
+        return None
+    try:
+        if isinstance(spec, str):
+            return CameraSettings(spec, width, height, args.camera_fps)
+        if isinstance(spec, dict) and isinstance(spec.get("source"), str):
+            return CameraSettings(
+                spec["source"],
+                int(spec.get("width", width)),
+                int(spec.get("height", height)),
+                float(spec.get("fps", args.camera_fps)),
+            )
+    except (TypeError, ValueError) as err:
+        raise SystemExit(f"nxtlab agent: {where}: camera: {err}") from err
+    raise SystemExit(f'nxtlab agent: {where}: camera: give a source or {{"source": …}}')
+
+
 def _stations_from(args: argparse.Namespace) -> list[tuple[Any, str | None]]:
     """``(StationConfig, brick link or None)`` per station, from the file or the flags."""
     from hardware.station.agent import StationConfig
@@ -81,7 +112,12 @@ def _stations_from(args: argparse.Namespace) -> list[tuple[Any, str | None]]:
         entries = json.loads(Path(args.stations_file).read_text())
         return [
             (
-                StationConfig(token=e["token"], name=e.get("name", "sim"), seed=e.get("seed")),
+                StationConfig(
+                    token=e["token"],
+                    name=e.get("name", "sim"),
+                    seed=e.get("seed"),
+                    camera=_camera_of(e.get("camera"), args, f"station {e.get('name', 'sim')!r}"),
+                ),
                 e.get("port") or args.port,
             )
             for e in entries
@@ -89,7 +125,8 @@ def _stations_from(args: argparse.Namespace) -> list[tuple[Any, str | None]]:
     token = args.token or os.environ.get("NXTLAB_STATION_TOKEN")
     if not token:
         raise SystemExit("nxtlab agent: give --token, NXTLAB_STATION_TOKEN or --stations-file")
-    return [(StationConfig(token=token, name=args.name, seed=args.seed), args.port)]
+    camera = _camera_of(None, args, "--camera")
+    return [(StationConfig(token=token, name=args.name, seed=args.seed, camera=camera), args.port)]
 
 
 def _nxt_station(station: Any, port: str | None, loop: str) -> Any:
@@ -206,7 +243,7 @@ def build_parser() -> argparse.ArgumentParser:
     agent.add_argument("--name", default="sim")
     agent.add_argument("--seed", type=int)
     agent.add_argument("--device", default="sim", choices=["sim", "nxt"])
-    agent.add_argument("--stations-file", help="JSON list of {token, name, seed, port}")
+    agent.add_argument("--stations-file", help="JSON list of {token, name, seed, port, camera}")
     agent.add_argument("--port", help="the brick's link for --device nxt: tcp://…, COM3, usb")
     agent.add_argument(
         "--loop",
@@ -214,6 +251,14 @@ def build_parser() -> argparse.ArgumentParser:
         choices=["brick", "pc"],
         help="--device nxt: run the loop on the brick (the runner) or on the PC (slow Ts only)",
     )
+    agent.add_argument(
+        "--camera",
+        help="the station's camera: /dev/video0 (ffmpeg), virtual (the simulated motor), lavfi:…",
+    )
+    agent.add_argument(
+        "--camera-size", type=_camera_size, default=(640, 480), metavar="WxH", help="640x480"
+    )
+    agent.add_argument("--camera-fps", type=float, default=10.0, metavar="FPS", help="10")
     agent.set_defaults(func=_agent)
     vbrick = sub.add_parser(
         "vbrick", help="a virtual NXT brick speaking LCP over TCP or a pseudo-terminal"

@@ -22,6 +22,7 @@ from sqlalchemy.orm import Session, sessionmaker
 from app.core.settings import Settings
 from app.realtime.agents import AgentRegistry
 from app.realtime.bus import EventBus, LocalBus, Unsubscribe
+from app.realtime.camera import CameraRelay
 from app.realtime.control import StationControl
 from app.realtime.hub import Hub
 from app.realtime.live import LiveRuns
@@ -63,6 +64,8 @@ class Services:
     server_id: str
     waker: _Wake
     """The dispatcher's wake-up (see :meth:`wake`)."""
+    camera: CameraRelay
+    """The stations' video (``app.realtime.camera``)."""
     _loop: asyncio.AbstractEventLoop | None = None
     _tasks: set[asyncio.Task[Any]] = field(default_factory=set)
     _unsubscribe: list[Unsubscribe] = field(default_factory=list)
@@ -122,6 +125,7 @@ class Services:
             ),
             server_id=settings.process_name,
             waker=wake,
+            camera=CameraRelay(bus),
         )
         return services
 
@@ -141,6 +145,7 @@ class Services:
         await self.leadership.stop()
         await self.control.stop()
         await self.waker.stop()
+        await self.camera.stop()
         await self.live.stop()
         for task in list(self._tasks):
             task.cancel()

@@ -15,6 +15,7 @@ import asyncio
 import contextlib
 import logging
 import random
+import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import Any
@@ -25,6 +26,8 @@ from websockets.exceptions import ConnectionClosed, InvalidHandshake, InvalidSta
 from hardware.control.errors import SpecError
 from hardware.control.spec import RunSpec, spec_from_dict
 from hardware.station import messages
+from hardware.station.camera import Camera, CameraSettings, open_camera
+from hardware.station.camera_link import CameraLink
 from hardware.station.device import Device, DeviceKind, Identifiable, RunResult, SampleBatch
 from hardware.station.frames import encode_frame
 from hardware.station.sim_device import SimDevice
@@ -59,6 +62,8 @@ class StationConfig:
     device_factory: Callable[[], Device] | None = None
     backoff_initial_s: float = 0.5
     backoff_max_s: float = 10.0
+    camera: CameraSettings | None = None
+    """The station's camera (``hardware.station.camera``), or None: no video."""
 
     def make_device(self) -> Device:
         """Build the station's device; raises ``ValueError`` for ``nxt`` without a factory."""
@@ -83,6 +88,8 @@ class _ActiveRun:
     cancel: asyncio.Event = field(default_factory=asyncio.Event)
     task: asyncio.Task[None] | None = None
     seq: int = 0
+    started_s: float | None = None
+    """When the device was handed the run, on the monotonic clock (the video's run time)."""
 
 
 def _msg(kind: str, **fields: Any) -> str:
@@ -104,10 +111,18 @@ class StationAgent:
         self._run: _ActiveRun | None = None
         self._out: _Outbox | None = None
         self._chores: set[asyncio.Task[None]] = set()  # identify requests being served
+        self.camera: Camera | None = None
+        self.video: CameraLink | None = None
+        if station.camera is not None:
+            self.camera = open_camera(station.camera, self._scene())
+            self.video = CameraLink(
+                server_url, station.token, self.camera, self._run_clock, station.name
+            )
 
     async def serve(self, stop: asyncio.Event) -> None:
         """Connect, reconnect and serve runs until ``stop`` is set; then stop the motor and
         close the device's link (devices that hold one, like a brick, have ``close()``)."""
+        video = asyncio.create_task(self.video.serve(stop)) if self.video else None
         try:
             while not stop.is_set():
                 delay = await self._connect_once(stop)
@@ -116,6 +131,9 @@ class StationAgent:
                     with contextlib.suppress(TimeoutError):
                         await asyncio.wait_for(stop.wait(), delay)
         finally:
+            if video is not None:
+                video.cancel()
+                await asyncio.gather(video, return_exceptions=True)
             for chore in list(self._chores):
                 chore.cancel()
             await asyncio.gather(*self._chores, return_exceptions=True)
@@ -124,6 +142,29 @@ class StationAgent:
             close = getattr(self.device, "close", None)
             if close is not None:
                 await close()
+
+    def _run_clock(self) -> tuple[int | None, float | None]:
+        """The run executing now and its start on the monotonic clock, for the video."""
+        active = self._run
+        if active is None or active.started_s is None:
+            return None, None
+        return active.run_id, active.started_s
+
+    def _scene(self) -> Callable[[], tuple[float, str]] | None:
+        """What a virtual camera films: the simulated motor's true angle and the time (run
+        time during a run); None for a device that is not simulated."""
+        plant = getattr(self.device, "plant", None)
+        if plant is None:
+            return None
+
+        def scene() -> tuple[float, str]:
+            run_id, start = self._run_clock()
+            if run_id is None or start is None:
+                return float(plant.true_angle_deg), f"{self.station.name}  idle"
+            t = time.monotonic() - start
+            return float(plant.true_angle_deg), f"{self.station.name}  run {run_id}  t = {t:.2f} s"
+
+        return scene
 
     async def _connect_once(self, stop: asyncio.Event) -> float:
         """One connection's life; returns the delay [s] before the next attempt."""
@@ -279,6 +320,7 @@ class StationAgent:
 
     async def _execute(self, active: _ActiveRun, spec: RunSpec) -> None:
         self._send(_msg("run.started", run_id=active.run_id))
+        active.started_s = time.monotonic()
         try:
             result = await self.device.run(
                 spec, active.run_id, lambda batch: self._on_batch(active, batch), active.cancel

@@ -1,0 +1,57 @@
+"""``GET …/video/frame``: one current picture of a run's or a station's camera (JPEG).
+
+The same access as the websockets (``app.realtime.camera_ws``): a run's picture for those who
+may see the run while it runs on a station, a station's for staff only. The picture is the
+next one the station's camera takes (its agent is asked to capture if nobody watched); 404 when
+none comes within a few seconds (no camera, camera lost, station offline).
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+from fastapi import APIRouter, Response
+from starlette.concurrency import run_in_threadpool
+
+from app.core.deps import CurrentUser, SessionDep, StaffUser
+from app.core.errors import NotFound
+from app.core.inputs import Id
+from app.runs import service as runs
+from app.runs.models import FINISHED
+from app.services import ServicesDep
+from hardware.station.camera_frames import HEADER_SIZE
+
+router = APIRouter(tags=["video"])
+JPEG: dict[int | str, dict[str, Any]] = {
+    200: {"content": {"image/jpeg": {}}, "description": "The picture, as a JPEG."},
+}
+
+
+def _jpeg(frame: bytes | None, what: str) -> Response:
+    if frame is None:
+        raise NotFound(f"no picture from {what} (no camera, camera lost, or station offline)")
+    return Response(
+        frame[HEADER_SIZE:], media_type="image/jpeg", headers={"Cache-Control": "no-store"}
+    )
+
+
+@router.get("/api/v1/runs/{run_id}/video/frame", responses=JPEG)
+async def read_run_picture(
+    run_id: Id, db: SessionDep, user: CurrentUser, services: ServicesDep
+) -> Response:
+    """A current picture of the run's station, while the run runs there (team and staff)."""
+    run = await run_in_threadpool(runs.get_visible, db, user=user, run_id=run_id)
+    station_id, running = run.station_id, run.status not in FINISHED
+    if station_id is None or run.twin_of_station_id is not None or not running:
+        raise NotFound(f"run {run_id} is not running on a station: no picture")
+    frame = await services.camera.snapshot(station_id, run_id)
+    return _jpeg(frame, f"the camera of run {run_id}")
+
+
+@router.get("/api/v1/stations/{station_id}/video/frame", responses=JPEG)
+async def read_station_picture(
+    station_id: Id, _staff: StaffUser, services: ServicesDep
+) -> Response:
+    """A current picture of the station's camera, idle or not: staff only."""
+    frame = await services.camera.snapshot(station_id, None)
+    return _jpeg(frame, f"station {station_id}'s camera")
