@@ -62,10 +62,13 @@ class VideoClient:
         return self.frames
 
 
-def angle_error(frame: VideoFrame, camera: VirtualCamera, t: np.ndarray, y: np.ndarray) -> float:
-    """How far [deg] the pointer in ``frame`` is from the logged angle ``y`` within one frame
-    period of the frame's run time (0 when it falls inside the range the log swept)."""
-    shown = pointer_angle(frame.picture, camera.geometry)
+def angle_error(
+    frame: VideoFrame, camera: VirtualCamera, t: np.ndarray, y: np.ndarray, scale: float = 1.0
+) -> float:
+    """How far [deg] the pointer in ``frame`` (a picture ``scale`` times the camera's size) is
+    from the logged angle ``y`` within one frame period of the frame's run time."""
+    cx, cy, r = camera.geometry
+    shown = pointer_angle(frame.picture, (cx * scale, cy * scale, r * scale))
     assert shown is not None, "no pointer in the picture"
     period = 1.0 / camera.settings.fps
     near = y[(t >= frame.run_t_s - period) & (t <= frame.run_t_s + period)]

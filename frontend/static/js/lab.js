@@ -3,6 +3,7 @@
 // starts watching one, "lab:data" with the stored log) for lab1.js, which fits the model.
 
 import { api } from "./api.js";
+import { CameraView } from "./camera-view.js";
 import { clearErrors, showError } from "./form-errors.js";
 import { LivePlot } from "./live-plot.js";
 import { exportButtons } from "./plot-export.js";
@@ -32,6 +33,13 @@ const plot = new LivePlot($("plot"), {
     if (current && !current.ended) runsTable.setLiveCount(current.id, p.count);
   },
 });
+
+const camera = new CameraView($("camera"));
+// The picture shown is the one taken at the plot's cursor time (the newest off the plot).
+plot.uplot.hooks.setCursor = [
+  ...(plot.uplot.hooks.setCursor || []),
+  (u) => camera.showAt(u.cursor.idx == null ? null : u.data[0][u.cursor.idx]),
+];
 
 const CSV_COLUMNS = ["t_s", "r", "y_deg", "u"];
 const plotTools = exportButtons(() => `lab1-run${current ? current.id : ""}`, "Motor angle and input", () => ({
@@ -174,6 +182,7 @@ function update(run) {
   if (current.ended) return;
   current.status = run.status;
   setStatus(run.status, statusDetail(run));
+  camera.follow(current.run);
   if (FINISHED.has(run.status) && !(current.stream && current.stream.open)) {
     finish({ status: run.status, reason: run.status_reason, n_samples: run.n_samples });
   }
@@ -203,6 +212,7 @@ function watch(run) {
   $("run-note").textContent = "";
   $("downloads").hidden = true;
   plot.reset({ ts_ms: run.ts_ms, duration_s: run.duration_s });
+  camera.reset();
   setActive(!FINISHED.has(run.status));
   update(run);
   if (FINISHED.has(run.status)) return; // update() has fetched the stored data
@@ -217,6 +227,7 @@ function watch(run) {
         watched.status = hello.status;
         setStatus(hello.status, statusDetail({ ...watched.run, status: hello.status }));
       }
+      camera.follow({ ...watched.run, status: hello.status });
     },
     onFrame: (frame) => {
       if (frame.isLog) plot.replaceAll(plot.columns, frame.columns);
@@ -265,6 +276,7 @@ async function finish(message) {
   if (!watched || watched.ended) return;
   watched.ended = true;
   clearInterval(watched.poll);
+  camera.stop();
   watched.status = message.status;
   setActive(false);
   const reason = message.reason && message.status !== "completed" && message.reason !== message.status
