@@ -190,3 +190,22 @@ def test_another_teams_video_is_refused(camera_lab: tuple[LiveServer, Lab, Camer
     station_picture = httpx.get(f"{base}/api/v1/stations/{station}/video/frame", headers=alice)
     assert station_picture.status_code == 403
     assert httpx.get(f"{base}/api/v1/stations/{station}/video/frame").status_code == 401
+
+
+def test_the_wall_gets_at_most_one_picture_a_second_per_station(
+    camera_lab: tuple[LiveServer, Lab, CameraAgent],
+) -> None:
+    """``/ws/lab/video`` thins each station's 10 pictures/s to thumbnails ≥ 1 s apart (on the
+    agent's capture clock, less a frame period of jitter), stamped with the station."""
+    server, lab, _agent = camera_lab
+    staff = bearer(server.base_url, "instructor", "instructor")
+
+    async def watch() -> list[VideoFrame]:
+        async with connect(f"{server.ws_url}/ws/lab/video", additional_headers=staff) as ws:
+            client = VideoClient(ws)
+            return await client.frames_until(4)
+
+    frames = asyncio.run(watch())
+    assert {f.station_id for f in frames} == {lab.station_ids["S01"]}
+    gaps = np.diff([f.captured_s for f in frames])
+    assert gaps.min() >= 0.85, gaps

@@ -3,6 +3,7 @@ the server and the browser (Chromium), against a server of its own (one station 
 
 from __future__ import annotations
 
+import re
 from collections.abc import Iterator
 
 import httpx
@@ -157,3 +158,25 @@ def test_another_teams_video_is_refused_in_the_browser(
         f"{server.base_url}/api/v1/stations/{lab.station_ids['S01']}/video/frame"
     )
     assert station.status == 403
+
+
+def test_the_wall_shows_the_stations_camera_on_its_tile(
+    page: Page, camera_server: tuple[LiveServer, Lab, CameraAgent]
+) -> None:
+    """The instructor's wall: S01's tile gets its camera's picture (S02 has no camera: no
+    picture on its tile); unplugged, the tile says "camera lost"."""
+    server, lab, agent = camera_server
+    page.goto(f"{server.base_url}/login")
+    page.get_by_label("Username").fill("instructor")
+    page.get_by_label("Password").fill("instructor")
+    page.locator("#login").click()
+    expect(page.locator("#user-name")).to_have_text("instructor")
+    page.goto(f"{server.base_url}/lab/wall")
+    s01 = page.locator(f'#tiles .tile[data-station-id="{lab.station_ids["S01"]}"]')
+    s02 = page.locator(f'#tiles .tile[data-station-id="{lab.station_ids["S02"]}"]')
+    expect(s01.locator(".tile-camera")).to_have_attribute("data-state", "live")
+    expect(s01.locator(".tile-camera img")).to_have_attribute("src", re.compile("^blob:"))
+    expect(s01.locator(".tile-camera")).to_have_attribute("data-run-id", "0")  # idle
+    agent.camera.unplug()
+    expect(s01.locator(".tile-camera figcaption")).to_have_text("camera lost")
+    expect(s02.locator(".tile-camera")).to_have_count(0)

@@ -2,6 +2,7 @@
 // prediction (Figs. 7 and 11), turns the wheel with the measured angle, and keeps the last few
 // measured curves for comparison. Markup: the motor_panel macro of templates/_lab_macros.html.
 
+import { CameraView } from "./camera-view.js";
 import { Chart, PALETTE, resample } from "./chart.js";
 import { plainMessage } from "./form-errors.js";
 import { lastFinite, Wheel } from "./wheel.js";
@@ -49,6 +50,8 @@ export class MotorPanel {
       height: 320,
     });
     this.wheel = new Wheel(this.el("wheel"));
+    this.camera = new CameraView(this.el("camera"));
+    this.hookCursor();
     this.watch = new RunWatch({
       onStatus: (run) => this.showStatus(run),
       onSamples: (first, byName) => this.place(first, byName),
@@ -89,6 +92,16 @@ export class MotorPanel {
 
   rebuild() {
     this.chart.build(this.series());
+    this.hookCursor();
+  }
+
+  /** The camera shows the picture taken at the plot's cursor time (the newest off the plot). */
+  hookCursor() {
+    const hooks = this.chart.uplot.hooks;
+    hooks.setCursor = [
+      ...(hooks.setCursor || []),
+      (u) => this.camera.showAt(u.cursor.idx == null ? null : u.data[0][u.cursor.idx]),
+    ];
   }
 
   /** Prediction and earlier runs on the current grid, then redraw. */
@@ -146,6 +159,7 @@ export class MotorPanel {
       u_meas: new Array(n).fill(null),
     };
     this.lastRun = { id: run.id, label: this.label() };
+    this.camera.reset();
     this.chart.opts.name = `${this.name}-run${run.id}`;
     this.samples = 0;
     this.el("note").textContent = "";
@@ -168,6 +182,7 @@ export class MotorPanel {
   }
 
   complete(full, run) {
+    this.camera.stop();
     const d = full.data;
     this.x = d.t_s;
     this.cols = { r: d.r, y_meas: d.y_deg, u_meas: d.u };
@@ -189,6 +204,7 @@ export class MotorPanel {
     status.textContent = detail ? `${label} — ${detail}` : label;
     this.el("run-id").textContent = `#${run.id}`;
     this.el("station").textContent = this.where(run);
+    this.camera.follow(run);
     const active = this.watch.active;
     this.el("run").disabled = active;
     this.el("cancel").hidden = !active;

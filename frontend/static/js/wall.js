@@ -3,6 +3,7 @@
 // 10 times a second and refreshes the time left twice a second. Reconnects by itself.
 
 import { wsUrl } from "./api.js";
+import { watchCameras } from "./wall-camera.js";
 import { Tile } from "./wall-tile.js";
 
 const DRAW_MS = 100;
@@ -144,4 +145,5 @@ const resizer = new ResizeObserver(() => {
 });
 resizer.observe($("tiles"));
 listen();
+watchCameras(tiles);
 requestAnimationFrame(loop);
