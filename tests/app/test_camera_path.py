@@ -22,6 +22,7 @@ from tests.support.camera import CameraAgent, VideoClient, angle_error
 from tests.support.factories import PULSE_RUN, Lab, make_lab
 from tests.support.live import LiveServer, serve, settings_for, wait_online
 from tests.support.patience import patient
+from tests.support.redis_keys import redis_url
 
 RUN_S = 3.0
 
@@ -209,3 +210,43 @@ def test_the_wall_gets_at_most_one_picture_a_second_per_station(
     assert {f.station_id for f in frames} == {lab.station_ids["S01"]}
     gaps = np.diff([f.captured_s for f in frames])
     assert gaps.min() >= 0.85, gaps
+
+
+def test_a_viewer_on_another_server_process_gets_the_pictures(
+    postgres_url: str, redis_prefix: str
+) -> None:
+    """Two server processes on one database and one Redis: the camera's agent on a, the run's
+    viewer on b gets the run's pictures; a station viewer on b brings a paused camera back and
+    its leaving pauses it again (who watches is known across processes)."""
+    engine = make_engine(postgres_url)
+    with make_sessionmaker(engine)() as db:
+        lab = make_lab(db)
+    engine.dispose()
+    shared = {"redis_url": redis_url(), "redis_prefix": redis_prefix}
+    with (
+        serve(settings_for(postgres_url, server_id="cam-a", **shared)) as a,
+        serve(settings_for(postgres_url, server_id="cam-b", start_dispatcher=False, **shared))
+        as b,
+    ):  # fmt: skip
+        agent = CameraAgent(a.ws_url, lab.station_tokens["S01"])
+        try:
+            wait_online(a, 1)
+            link = agent.agent.video
+            assert link is not None
+            _eventually(lambda: not link.wanted.is_set(), "the camera captures for nobody")
+            staff = bearer(b.base_url, "instructor", "instructor")
+            alice = bearer(b.base_url, "alice", "pw-alice")
+            station = lab.station_ids["S01"]
+
+            async def watch(path: str, headers: dict[str, str], n: int) -> list[VideoFrame]:
+                async with connect(f"{b.ws_url}{path}", additional_headers=headers) as ws:
+                    return await VideoClient(ws).frames_until(n)
+
+            idle = asyncio.run(watch(f"/ws/stations/{station}/video", staff, 3))
+            _eventually(lambda: not link.wanted.is_set(), "the camera kept capturing")
+            run_id = _start_run(a, lab, alice)
+            during = asyncio.run(watch(f"/ws/runs/{run_id}/video", alice, 5))
+        finally:
+            agent.stop()
+    assert all(f.run_id == 0 and f.station_id == station for f in idle)
+    assert all(f.run_id == run_id and 0 <= f.run_t_s <= RUN_S + 0.2 for f in during)
