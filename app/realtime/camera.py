@@ -10,13 +10,16 @@ every link for pictures again on ``camera:want`` (the station's id, or ``*`` for
 
 Each viewer has a bounded drop-oldest queue (``hub.Viewer``, ``VIEWER_FRAMES`` pictures): a slow
 viewer gets fewer pictures and delays nobody. A viewer of a run gets only the pictures captured
-during that run (and the camera's LOST notices); staff watching a station get every picture.
+during that run (and the camera's LOST notices), then, at the first picture of the station's next
+state (idle, another run), ``ENDED`` and the end of its socket; staff watching a station get every
+picture.
 """
 
 from __future__ import annotations
 
 import asyncio
 import contextlib
+import json
 import logging
 import struct
 import time
@@ -34,6 +37,7 @@ THUMB_S = 1.0
 WANT = "camera:want"
 THUMBS = "camera:thumbs"
 SNAPSHOT_TIMEOUT_S = 3.0
+ENDED = json.dumps({"type": "camera", "state": "ended", "detail": "the run is over"})
 _RUN = struct.Struct("<I")
 _RUN_OFFSET = 14
 
@@ -55,10 +59,18 @@ def server_lost_frame(station_id: int, reason: str) -> bytes:
 
 
 @dataclass
-class _Station:
-    """This process's viewers of one station: viewer → the run it may see (None: all)."""
+class _Want:
+    """What one viewer may see: one run's pictures (None: all), and whether it has had one."""
 
-    viewers: dict[Viewer, int | None] = field(default_factory=dict)
+    run_id: int | None
+    seen: bool = False
+
+
+@dataclass
+class _Station:
+    """This process's viewers of one station and what each may see."""
+
+    viewers: dict[Viewer, _Want] = field(default_factory=dict)
     unsubscribe: Unsubscribe | None = None
     latest: bytes | None = None
 
@@ -151,7 +163,7 @@ class CameraRelay:
         if station.latest is not None and _visible(station.latest, run_id):
             backlog.append(station.latest)
         viewer = Viewer(send, max_frames=self.max_frames, backlog=backlog, writer=writer)
-        station.viewers[viewer] = run_id
+        station.viewers[viewer] = _Want(run_id)
         if station.unsubscribe is None:
             station.unsubscribe = await self.bus.subscribe(
                 channel(station_id), lambda frame: self._deliver(station_id, frame)
@@ -177,7 +189,14 @@ class CameraRelay:
             return
         station.latest = frame
         run_id, lost = frame_run(frame)
-        wanted = [v for v, only in station.viewers.items() if lost or only in (None, run_id)]
+        wanted: list[Viewer] = []
+        for viewer, want in station.viewers.items():
+            if lost or want.run_id in (None, run_id):
+                want.seen = want.seen or not lost
+                wanted.append(viewer)
+            elif want.seen:  # the station has moved on: the run is over, and so is its video
+                viewer.push(ENDED)
+                viewer.close_after_flush()
         wire = prepare(frame) if any(v.writer for v in wanted) else None
         for viewer in wanted:
             viewer.push(frame, wire)

@@ -5,7 +5,8 @@
   watching (``app.realtime.camera``). A frame that does not decode is dropped (and logged).
 - ``/ws/runs/{id}/video``: the pictures captured during the run, for those who may see the run
   (its team, staff). First ``{"type": "camera", "station_id", "run_id", "state": "live"}``, then
-  binary frames; a run that is over, simulated or not on a station yet gets
+  binary frames, and ``{"type": "camera", "state": "ended"}`` once the station has moved on
+  (the socket closes); a run that is over, simulated or not on a station yet gets
   ``{"type": "camera", "state": "none", "detail": why}`` and the socket closes (1000).
 - ``/ws/stations/{id}/video``: every picture of the station, for staff only.
 - ``/ws/lab/video``: every station's thumbnails (≤ 1 picture/s each), for staff only.

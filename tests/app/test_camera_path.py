@@ -4,6 +4,7 @@ connection, the relay, the bus, the viewers' websockets and the REST picture."""
 from __future__ import annotations
 
 import asyncio
+import contextlib
 import math
 import time
 from collections.abc import Callable, Iterator
@@ -12,7 +13,7 @@ import httpx
 import numpy as np
 import pytest
 from websockets.asyncio.client import connect
-from websockets.exceptions import ConnectionClosed
+from websockets.exceptions import ConnectionClosed, ConnectionClosedOK
 
 from app.core.db import make_engine, make_sessionmaker
 from app.services import services_of
@@ -75,23 +76,32 @@ def test_a_runs_team_sees_its_pictures_in_step_with_the_samples(
     alice = bearer(server.base_url, "alice", "pw-alice")
     run_id = _start_run(server, lab, alice)
 
-    async def watch() -> VideoClient:
+    picture_url = f"{server.base_url}/api/v1/runs/{run_id}/video/frame"
+
+    async def watch() -> tuple[VideoClient, httpx.Response]:
         url = f"{server.ws_url}/ws/runs/{run_id}/video"
         async with connect(url, additional_headers=alice) as ws:
             client = VideoClient(ws)
             await client.frames_until(12)  # 1.2 s of the 3 s run
-            return client
+            picture = await asyncio.to_thread(httpx.get, picture_url, headers=alice)
+            with contextlib.suppress(ConnectionClosedOK):  # the server ends it with the run
+                async with asyncio.timeout(patient(20)):
+                    while True:
+                        await client.next()
+            return client, picture
 
-    client = asyncio.run(watch())
-    picture = httpx.get(f"{server.base_url}/api/v1/runs/{run_id}/video/frame", headers=alice)
+    client, picture = asyncio.run(watch())
     wait_for_run(server.base_url, alice, run_id, {"completed"}, 20)
-    hello = client.texts[0]
+    after = httpx.get(picture_url, headers=alice)
+    hello, ended = client.texts[0], client.texts[-1]
+    assert ended == {"type": "camera", "state": "ended", "detail": "the run is over"}
     assert hello == {
         "type": "camera", "state": "live", "station_id": lab.station_ids["S01"], "run_id": run_id
     }  # fmt: skip
     assert picture.status_code == 200
     assert picture.headers["content-type"] == "image/jpeg"
     assert picture.content[:2] == b"\xff\xd8"
+    assert after.status_code == 404  # the run is over: no picture of it any more
     data = _stored(server, alice, run_id)
     t, y = np.asarray(data["t_s"]), np.asarray(data["y_deg"])
     frames = client.frames

@@ -104,6 +104,8 @@ export class CameraView {
     }
     if (message.type === "camera" && message.state === "none" && this.frames.length === 0) {
       this.root.dataset.state = "none";
+    } else if (message.type === "camera" && message.state === "ended") {
+      this.stop(); // the run is over: its pictures stay for the cursor
     }
   }
 
