@@ -5,8 +5,9 @@ publishes every frame, stamped with the station's id, on the bus channel ``camer
 and at most one frame per ``THUMB_S`` second per station on ``camera:thumbs`` (the lab wall's
 thumbnails). A process subscribes to a station's channel only while one of its viewers watches
 that station, so publishing counts who watches anywhere: when nobody does, the link tells its
-agent to stop capturing (``{"type": "video", "on": false}``), and the first viewer to come asks
-every link for pictures again on ``camera:want`` (the station's id, or ``*`` for the wall).
+agent to stop capturing (``{"type": "video", "on": false}``), when only walls do, to capture
+``THUMB_FPS`` pictures a second (``"max_fps"``), and the first viewer to come asks every link
+for pictures again on ``camera:want`` (the station's id, or ``*`` for the wall).
 
 Each viewer has a bounded drop-oldest queue (``hub.Viewer``, ``VIEWER_FRAMES`` pictures): a slow
 viewer gets fewer pictures and delays nobody. A viewer of a run gets only the pictures captured
@@ -25,6 +26,7 @@ import struct
 import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
+from typing import Literal
 
 from app.realtime.bus import EventBus, Unsubscribe
 from app.realtime.hub import PreparedWriter, Sender, Viewer
@@ -34,6 +36,11 @@ from hardware.station.camera_frames import FLAG_LOST, HEADER_SIZE, lost_frame, w
 log = logging.getLogger(__name__)
 VIEWER_FRAMES = 3
 THUMB_S = 1.0
+THUMB_FPS = 0.95
+"""The rate asked of an agent only walls watch: a little under one a second, so that each of its
+pictures is ≥ ``THUMB_S`` after the last thumbnail despite the network's jitter."""
+Want = Literal["off", "thumbs", "all"]
+RANK: dict[Want, int] = {"off": 0, "thumbs": 1, "all": 2}
 WANT = "camera:want"
 THUMBS = "camera:thumbs"
 SNAPSHOT_TIMEOUT_S = 3.0
@@ -80,7 +87,7 @@ class Ingress:
     """A station's video link as the relay sees it: whether its agent should capture."""
 
     station_id: int
-    on_want: Callable[[], None]
+    on_want: Callable[[Want], None]
     last_thumb: float = 0.0
     thumb_watchers: int = 0
 
@@ -111,7 +118,7 @@ class CameraRelay:
 
     # -- the stations' video links --------------------------------------------------------------
 
-    async def attach(self, station_id: int, on_want: Callable[[], None]) -> Ingress:
+    async def attach(self, station_id: int, on_want: Callable[[Want], None]) -> Ingress:
         """A station's video link opened here; ``on_want`` is called when a viewer asks."""
         if self._want_unsubscribe is None:
             self._want_unsubscribe = await self.bus.subscribe(WANT, self._on_want)
@@ -127,8 +134,9 @@ class CameraRelay:
         await self.bus.publish(channel(link.station_id), lost)
         await self.bus.publish(THUMBS, lost)
 
-    async def ingest(self, link: Ingress, frame: bytes) -> bool:
-        """Publish one frame of the link's station (stamped with it); whether anybody watches."""
+    async def ingest(self, link: Ingress, frame: bytes) -> Want:
+        """Publish one frame of the link's station (stamped with it); who watches: somebody the
+        station (``"all"`` its pictures), only walls (``"thumbs"``), or nobody (``"off"``)."""
         frame = with_station(frame, link.station_id)
         watchers = await self.bus.publish(channel(link.station_id), frame)
         self.published += 1
@@ -137,7 +145,9 @@ class CameraRelay:
         if lost or now - link.last_thumb >= THUMB_S:
             link.last_thumb = now
             link.thumb_watchers = await self.bus.publish(THUMBS, frame)
-        return watchers > 0 or link.thumb_watchers > 0
+        if watchers > 0:
+            return "all"
+        return "thumbs" if link.thumb_watchers > 0 else "off"
 
     def _on_want(self, body: bytes) -> None:
         who = body.decode(errors="replace")
@@ -145,7 +155,7 @@ class CameraRelay:
             if who in ("*", str(station_id)):
                 if who == "*":
                     link.last_thumb = 0.0  # the next picture is a thumbnail: the wall counts
-                link.on_want()
+                link.on_want("thumbs" if who == "*" else "all")
 
     # -- viewers --------------------------------------------------------------------------------
 

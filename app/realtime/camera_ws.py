@@ -1,8 +1,9 @@
 """The video websockets: the agents' ``/ws/agent/video`` and the viewers' endpoints.
 
 - ``/ws/agent/video`` (station token, as ``/ws/agent``): binary frames (``camera_frames``) from
-  the agent; the server answers ``{"type": "video", "on": bool}`` when somebody starts or stops
-  watching (``app.realtime.camera``). A frame that does not decode is dropped (and logged).
+  the agent; the server answers ``{"type": "video", "on": bool, "max_fps": float | null}`` when
+  somebody starts or stops watching (``app.realtime.camera``). A frame that does not decode is
+  dropped (and logged).
 - ``/ws/runs/{id}/video``: the pictures captured during the run, for those who may see the run
   (its team, staff). First ``{"type": "camera", "station_id", "run_id", "state": "live"}``, then
   binary frames, and ``{"type": "camera", "state": "ended"}`` once the station has moved on
@@ -26,7 +27,7 @@ from starlette.concurrency import run_in_threadpool
 from starlette.websockets import WebSocketDisconnect
 
 from app.realtime import agent_db, wsproto
-from app.realtime.camera import CameraRelay
+from app.realtime.camera import RANK, THUMB_FPS, CameraRelay, Want
 from app.realtime.hub import Viewer
 from app.realtime.viewer_ws import CLOSE_POLICY, close_socket, send_payload, serve_viewer, user_of
 from app.runs import service as runs
@@ -60,22 +61,29 @@ async def agent_video_socket(websocket: WebSocket) -> None:
     await _serve_link(websocket, services.camera, station_id)
 
 
+def _video_message(want: Want) -> str:
+    max_fps = THUMB_FPS if want == "thumbs" else None
+    return messages.encode({"type": "video", "on": want != "off", "max_fps": max_fps})
+
+
 async def _serve_link(websocket: WebSocket, relay: CameraRelay, station_id: int) -> None:
-    state = {"on": True}
+    state: dict[str, Want] = {"want": "all"}  # what the agent assumes until told otherwise
     loop = asyncio.get_running_loop()
     sends: set[asyncio.Task[None]] = set()
 
-    def tell(on: bool) -> None:
-        if state["on"] == on:
+    def tell(want: Want) -> None:
+        if state["want"] == want:
             return
-        state["on"] = on
-        task = loop.create_task(
-            _send_quietly(websocket, messages.encode({"type": "video", "on": on}))
-        )
+        state["want"] = want
+        task = loop.create_task(_send_quietly(websocket, _video_message(want)))
         sends.add(task)
         task.add_done_callback(sends.discard)
 
-    link = await relay.attach(station_id, lambda: tell(True))
+    def asked(want: Want) -> None:  # a viewer came: more pictures, never fewer
+        if RANK[want] > RANK[state["want"]]:
+            tell(want)
+
+    link = await relay.attach(station_id, asked)
     bad = 0
     reason = "the station's camera link closed"
     try:

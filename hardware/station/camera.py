@@ -74,6 +74,9 @@ class Camera(Protocol):
     """What the agent's video link needs from a camera."""
 
     settings: CameraSettings
+    on_demand: bool
+    """True when a picture is made by ``read`` (drawn): reading less often costs less; False
+    for a stream (a webcam), read at its own rate."""
 
     async def open(self) -> None:
         """Start capturing; raises ``CameraError`` when the camera cannot be opened."""
@@ -107,6 +110,7 @@ class VirtualCamera:
         clock: Callable[[], float] = time.monotonic,
     ) -> None:
         self.settings = settings
+        self.on_demand = True
         self.scene = scene
         self._clock = clock
         self._next = 0.0
@@ -223,6 +227,7 @@ class FfmpegCamera:
 
     def __init__(self, settings: CameraSettings, *, ffmpeg: str = "ffmpeg") -> None:
         self.settings = settings
+        self.on_demand = False
         self.ffmpeg = ffmpeg
         self._proc: asyncio.subprocess.Process | None = None
         self._buffer = b""

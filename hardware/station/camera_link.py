@@ -10,7 +10,8 @@ The server says when somebody watches (``{"type": "video", "on": bool}``, protoc
 camera is open only then. A camera that fails sends one LOST frame with the reason, is closed,
 and is tried again every ``RETRY_S``: the run goes on regardless. Server → agent::
 
-    {"type": "video", "on": true | false}     # somebody watches the station now (or nobody)
+    {"type": "video", "on": true | false,     # somebody watches the station now (or nobody)
+     "max_fps": float | null}                 # at most this many pictures a second (walls)
 """
 
 from __future__ import annotations
@@ -50,6 +51,9 @@ class CameraLink:
         self.run_clock = run_clock
         self.name = name
         self.wanted = asyncio.Event()
+        self.max_fps: float | None = None
+        """The rate the server asked for (only walls watch), or None: the camera's own."""
+        self._last_sent = 0.0
         self.sent = 0
         self.lost_reason: str | None = None
         self._queue: deque[bytes] = deque(maxlen=QUEUE_FRAMES)
@@ -109,6 +113,9 @@ class CameraLink:
                 logger.warning("%s: video link: bad message (%s)", self.name, err)
                 continue
             if message["type"] == "video":
+                rate = message.get("max_fps")
+                fine = isinstance(rate, int | float) and not isinstance(rate, bool) and rate > 0
+                self.max_fps = float(rate) if fine and rate is not None else None
                 if message.get("on") is True:
                     self.wanted.set()
                 else:
@@ -134,13 +141,29 @@ class CameraLink:
             try:
                 await self.camera.open()
                 while self.wanted.is_set():
-                    self._picture(await self.camera.read())
+                    await self._pace()
+                    picture = await self.camera.read()
+                    if self._due(picture.captured_s):
+                        self._picture(picture)
             except CameraError as err:
                 await self.camera.close()
                 self._lost(str(err), time.monotonic())
                 await asyncio.sleep(RETRY_S)
                 continue
             self.lost_reason = None
+
+    async def _pace(self) -> None:
+        """A camera that draws on demand draws no picture that would be dropped."""
+        if self.max_fps is not None and self.camera.on_demand:
+            await asyncio.sleep(max(0.0, self._last_sent + 1.0 / self.max_fps - time.monotonic()))
+
+    def _due(self, captured_s: float) -> bool:
+        """Whether a picture goes out at the rate asked (a streaming camera's others are
+        dropped here)."""
+        if self.max_fps is not None and captured_s - self._last_sent < 1.0 / self.max_fps:
+            return False
+        self._last_sent = captured_s
+        return True
 
     def _picture(self, picture: Picture) -> None:
         if self.lost_reason is not None:

@@ -16,6 +16,7 @@ from websockets.asyncio.client import connect
 from websockets.exceptions import ConnectionClosed, ConnectionClosedOK
 
 from app.core.db import make_engine, make_sessionmaker
+from app.realtime.camera import THUMB_FPS
 from app.services import services_of
 from hardware.station.camera_frames import VideoFrame
 from tests.support.api import bearer, wait_for_run
@@ -208,18 +209,26 @@ def test_the_wall_gets_at_most_one_picture_a_second_per_station(
 ) -> None:
     """``/ws/lab/video`` thins each station's 10 pictures/s to thumbnails ≥ 1 s apart (on the
     agent's capture clock, less a frame period of jitter), stamped with the station."""
-    server, lab, _agent = camera_lab
+    server, lab, agent = camera_lab
     staff = bearer(server.base_url, "instructor", "instructor")
 
-    async def watch() -> list[VideoFrame]:
-        async with connect(f"{server.ws_url}/ws/lab/video", additional_headers=staff) as ws:
-            client = VideoClient(ws)
-            return await client.frames_until(4)
+    link = agent.agent.video
+    assert link is not None
+    _eventually(lambda: not link.wanted.is_set(), "the camera captures for nobody")
 
-    frames = asyncio.run(watch())
+    async def watch() -> tuple[list[VideoFrame], int]:
+        async with connect(f"{server.ws_url}/ws/lab/video", additional_headers=staff) as ws:
+            before = link.sent
+            frames = await VideoClient(ws).frames_until(4)
+            return frames, link.sent - before
+
+    frames, sent = asyncio.run(watch())
     assert {f.station_id for f in frames} == {lab.station_ids["S01"]}
     gaps = np.diff([f.captured_s for f in frames])
     assert gaps.min() >= 0.85, gaps
+    # Only a wall watched: the agent was asked for thumbnails' worth, and sent no more.
+    assert link.max_fps == THUMB_FPS
+    assert sent <= len(frames) + 2, sent
 
 
 def test_a_viewer_on_another_server_process_gets_the_pictures(
