@@ -134,6 +134,11 @@ def _nxt_station(station: Any, port: str | None, loop: str) -> Any:
     from hardware.nxt.device import NxtDevice
 
     mode: Literal["brick", "pc"] = "pc" if loop == "pc" else "brick"
+    if station.camera is not None and station.camera.source == "virtual":
+        raise SystemExit(
+            f"nxtlab agent: station {station.name!r}: the virtual camera films a simulated motor; "
+            "a brick needs a real camera (--camera /dev/video0)"
+        )
     if not port:
         raise SystemExit(
             f"nxtlab agent: station {station.name!r} needs --port (tcp://…, /dev/rfcomm0, COM3, "
