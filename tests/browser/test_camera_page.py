@@ -164,7 +164,8 @@ def test_the_wall_shows_the_stations_camera_on_its_tile(
     page: Page, camera_server: tuple[LiveServer, Lab, CameraAgent]
 ) -> None:
     """The instructor's wall: S01's tile gets its camera's picture (S02 has no camera: no
-    picture on its tile); unplugged, the tile says "camera lost"."""
+    picture on its tile), its actions open the station's live camera; unplugged, the tile says
+    "camera lost"."""
     server, lab, agent = camera_server
     page.goto(f"{server.base_url}/login")
     page.get_by_label("Username").fill("instructor")
@@ -177,6 +178,15 @@ def test_the_wall_shows_the_stations_camera_on_its_tile(
     expect(s01.locator(".tile-camera")).to_have_attribute("data-state", "live")
     expect(s01.locator(".tile-camera img")).to_have_attribute("src", re.compile("^blob:"))
     expect(s01.locator(".tile-camera")).to_have_attribute("data-run-id", "0")  # idle
+    # The station's own view, at the camera's full rate, from the tile's actions.
+    s01.locator(".tile-menu summary").click()
+    s01.get_by_role("button", name="Camera").click()
+    dialog = page.locator("#camera-dialog")
+    expect(dialog).to_have_attribute("data-state", "live")
+    expect(dialog.locator("#camera-caption")).to_have_text("Idle")
+    expect(dialog.locator("img")).to_have_attribute("src", re.compile("^blob:"))
+    dialog.get_by_role("button", name="Close").click()
+    expect(dialog).to_be_hidden()
     agent.camera.unplug()
     expect(s01.locator(".tile-camera figcaption")).to_have_text("camera lost")
     expect(s02.locator(".tile-camera")).to_have_count(0)

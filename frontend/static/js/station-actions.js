@@ -1,10 +1,11 @@
 // Every instructor action on one station, for the Stations page and the lab wall's tiles:
 // identify (beep), health check, calibrate, abort the current run, maintenance with a reason,
-// return to service, and its history. Abort asks first, and so does maintenance while a run is
+// return to service, its history and its camera. Abort asks first, and so does maintenance while a run is
 // going on (in its dialog); the outcome or the API's refusal is written beside the station.
 
 import { api } from "./api.js";
 import { confirmAction, takeOutOfService } from "./station-dialogs.js";
+import { openCamera } from "./station-camera.js";
 import { openHistory } from "./station-history.js";
 
 /** A StationRead (Stations page) or a WallStation (wall) as the actions need it. */
@@ -42,6 +43,7 @@ export class StationActions {
       maintenance: button("Maintenance…", "Take the station out of service, saying why", "maintenance"),
       back: button("Return to service", "End maintenance and clear a fault", "return"),
       history: button("History", "Past calibrations and health checks, with the calibration's fit", "history"),
+      camera: button("Camera", "The station's camera, live (idle or not)", "camera"),
     };
     this.buttons = b;
     this.note = document.createElement("p");
@@ -56,6 +58,7 @@ export class StationActions {
     b.maintenance.addEventListener("click", () => this.run(b.maintenance, () => this.maintenance()));
     b.back.addEventListener("click", () => this.run(b.back, () => this.back()));
     b.history.addEventListener("click", () => openHistory(this.station));
+    b.camera.addEventListener("click", () => openCamera(this.station));
     this.update(station);
   }
 
