@@ -6,7 +6,7 @@ COPY app ./app
 COPY hardware ./hardware
 COPY frontend ./frontend
 COPY migrations ./migrations
-RUN pip install --no-cache-dir '.[postgres]'
+RUN pip install --no-cache-dir '.[postgres,video]'
 ENV NXTLAB_HOST=0.0.0.0
 EXPOSE 8000
 CMD ["nxtlab", "serve"]

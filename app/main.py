@@ -29,7 +29,7 @@ from app.courses.team_router import router as teams_router
 from app.labs import fit_csv
 from app.labs.router import router as labs_router
 from app.ops.router import router as ops_router
-from app.realtime import agent_ws, camera_api, camera_ws, viewer_ws, wall_ws
+from app.realtime import agent_ws, camera_api, camera_policy, camera_ws, viewer_ws, wall_ws
 from app.realtime.bus import EventBus, LocalBus
 from app.runs.router import router as runs_router
 from app.scheduling.planner_router import router as planner_router
@@ -62,6 +62,7 @@ def _api_router() -> APIRouter:
     for router in (users_router, stations_router, runs_router, labs_router, wall_router):
         authenticated.include_router(router)
     authenticated.include_router(camera_api.router)
+    authenticated.include_router(camera_policy.router)
     for router in (courses_router, teams_router, course_import_router, people_router):
         authenticated.include_router(router)
     authenticated.include_router(sessions_router)

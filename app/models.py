@@ -10,6 +10,7 @@ from app.courses.models import (
     TeamMember,
 )
 from app.labs.models import TeamModel
+from app.realtime.camera_models import CourseVideo
 from app.runs.models import Run, RunData
 from app.scheduling.models import LabSession, SessionAssignment
 from app.stations.models import Station, StationCalibration
@@ -23,6 +24,7 @@ __all__ = [
     "CourseGroup",
     "CourseStaff",
     "CourseStudent",
+    "CourseVideo",
     "LabSession",
     "Run",
     "RunData",

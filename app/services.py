@@ -23,6 +23,7 @@ from app.core.settings import Settings
 from app.realtime.agents import AgentRegistry
 from app.realtime.bus import EventBus, LocalBus, Unsubscribe
 from app.realtime.camera import CameraRelay
+from app.realtime.camera_record import Recorder
 from app.realtime.control import StationControl
 from app.realtime.hub import Hub
 from app.realtime.live import LiveRuns
@@ -125,7 +126,7 @@ class Services:
             ),
             server_id=settings.process_name,
             waker=wake,
-            camera=CameraRelay(bus),
+            camera=CameraRelay(bus, recorder=Recorder(sessions, settings.var_dir / "video")),
         )
         return services
 

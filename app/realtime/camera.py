@@ -29,6 +29,7 @@ from dataclasses import dataclass, field
 from typing import Literal
 
 from app.realtime.bus import EventBus, Unsubscribe
+from app.realtime.camera_record import Recorder
 from app.realtime.hub import PreparedWriter, Sender, Viewer
 from app.realtime.wsproto import prepare
 from hardware.station.camera_frames import FLAG_LOST, HEADER_SIZE, lost_frame, with_station
@@ -95,8 +96,12 @@ class Ingress:
 class CameraRelay:
     """Every station's video as this process serves it (see the module)."""
 
-    def __init__(self, bus: EventBus, *, max_frames: int = VIEWER_FRAMES) -> None:
+    def __init__(
+        self, bus: EventBus, *, max_frames: int = VIEWER_FRAMES, recorder: Recorder | None = None
+    ) -> None:
         self.bus = bus
+        self.recorder = recorder
+        """Keeps the video of the runs whose course records (``camera_record``), or None."""
         self.max_frames = max_frames
         self._stations: dict[int, _Station] = {}
         self._wall: set[Viewer] = set()
@@ -106,7 +111,9 @@ class CameraRelay:
         self.published = 0
 
     async def stop(self) -> None:
-        """Stop listening (viewers are ended by their sockets)."""
+        """Stop listening (viewers are ended by their sockets), close the recordings."""
+        if self.recorder is not None:
+            await self.recorder.stop()
         for station in self._stations.values():
             if station.unsubscribe is not None:
                 await station.unsubscribe()
@@ -130,6 +137,8 @@ class CameraRelay:
         """The link closed: viewers are told the camera is lost (``reason``)."""
         if self._links.get(link.station_id) is link:
             del self._links[link.station_id]
+        if self.recorder is not None:
+            await self.recorder.finish(link.station_id)
         lost = server_lost_frame(link.station_id, reason)
         await self.bus.publish(channel(link.station_id), lost)
         await self.bus.publish(THUMBS, lost)
@@ -145,7 +154,10 @@ class CameraRelay:
         if lost or now - link.last_thumb >= THUMB_S:
             link.last_thumb = now
             link.thumb_watchers = await self.bus.publish(THUMBS, frame)
-        if watchers > 0:
+        recorded = self.recorder is not None and await self.recorder.on_frame(
+            link.station_id, frame
+        )
+        if watchers > 0 or recorded:
             return "all"
         return "thumbs" if link.thumb_watchers > 0 else "off"
 

@@ -11,11 +11,14 @@ from __future__ import annotations
 from typing import Any
 
 from fastapi import APIRouter, Response
+from fastapi.responses import FileResponse
 from starlette.concurrency import run_in_threadpool
 
 from app.core.deps import CurrentUser, SessionDep, StaffUser
 from app.core.errors import NotFound
 from app.core.inputs import Id
+from app.courses.models import Team
+from app.realtime import camera_policy
 from app.runs import service as runs
 from app.runs.models import FINISHED
 from app.services import ServicesDep
@@ -46,6 +49,30 @@ async def read_run_picture(
         raise NotFound(f"run {run_id} is not running on a station: no picture")
     frame = await services.camera.snapshot(station_id, run_id)
     return _jpeg(frame, f"the camera of run {run_id}")
+
+
+AVI: dict[int | str, dict[str, Any]] = {
+    200: {"content": {"video/x-msvideo": {}}, "description": "The recording (MJPEG in AVI)."},
+}
+
+
+@router.get("/api/v1/runs/{run_id}/video", responses=AVI)
+async def read_run_video(
+    run_id: Id, db: SessionDep, user: CurrentUser, services: ServicesDep
+) -> FileResponse:
+    """The run's recorded video (courses that record; kept for their retention days)."""
+    run = await run_in_threadpool(runs.get_visible, db, user=user, run_id=run_id)
+    team = await run_in_threadpool(db.get, Team, run.team_id) if run.team_id else None
+    recorder = services.camera.recorder
+    if team is None or recorder is None:
+        raise NotFound(f"run {run_id} has no recorded video")
+    policy = await run_in_threadpool(camera_policy.policy_of, db, team.course_id)
+    await run_in_threadpool(recorder.purge, team.course_id, policy.retention_days)
+    path = recorder.path_of(team.course_id, run_id)
+    if not path.is_file():
+        raise NotFound(f"run {run_id} has no recorded video (not recorded, or past retention)")
+    name = f"nxtlab-run-{run_id}.avi"
+    return FileResponse(path, media_type="video/x-msvideo", filename=name)
 
 
 @router.get("/api/v1/stations/{station_id}/video/frame", responses=JPEG)

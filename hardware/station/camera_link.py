@@ -6,9 +6,11 @@ link loses its own oldest picture (a queue of ``QUEUE_FRAMES``, drop-oldest). Ea
 stamped on the agent's monotonic clock and, during a run, with the run's id and the time since
 its start on that clock (the samples' ``t_s``); see ``camera_frames``.
 
-The server says when somebody watches (``{"type": "video", "on": bool}``, protocol below); the
-camera is open only then. A camera that fails sends one LOST frame with the reason, is closed,
-and is tried again every ``RETRY_S``: the run goes on regardless. Server → agent::
+The server says when somebody watches, or the run is recorded (``{"type": "video", "on":
+bool}``, protocol below); the camera is open only then, but for one picture at each run's start,
+from which the server learns that a run is on (and whether its course records it). A camera
+that fails sends one LOST frame with the reason, is closed, and is tried again every
+``RETRY_S``: the run goes on regardless. Server → agent::
 
     {"type": "video", "on": true | false,     # somebody watches the station now (or nobody)
      "max_fps": float | null}                 # at most this many pictures a second (walls)
@@ -35,6 +37,8 @@ logger = logging.getLogger(__name__)
 QUEUE_FRAMES = 2
 RETRY_S = 2.0
 BACKOFF_MAX_S = 30.0
+PROBE_S = 0.2
+"""How often a paused link looks for a new run (its first picture lets the server record it)."""
 RunClock = Callable[[], tuple[int | None, float | None]]
 """The run the station executes now and its start on the monotonic clock (None, None: idle)."""
 
@@ -54,6 +58,7 @@ class CameraLink:
         self.max_fps: float | None = None
         """The rate the server asked for (only walls watch), or None: the camera's own."""
         self._last_sent = 0.0
+        self._probed: int | None = None
         self.sent = 0
         self.lost_reason: str | None = None
         self._queue: deque[bytes] = deque(maxlen=QUEUE_FRAMES)
@@ -137,7 +142,7 @@ class CameraLink:
         while True:
             if not self.wanted.is_set():
                 await self.camera.close()
-                await self.wanted.wait()
+                await self._until_wanted_or_run()
             try:
                 await self.camera.open()
                 while self.wanted.is_set():
@@ -151,6 +156,23 @@ class CameraLink:
                 await asyncio.sleep(RETRY_S)
                 continue
             self.lost_reason = None
+
+    async def _until_wanted_or_run(self) -> None:
+        """Wait until the server wants pictures; meanwhile, a run that starts gets one picture
+        (the server may record the run, and then asks for the rest)."""
+        while not self.wanted.is_set():
+            run_id, _ = self.run_clock()
+            if run_id is not None and run_id != self._probed:
+                self._probed = run_id
+                try:
+                    await self.camera.open()
+                    self._picture(await self.camera.read())
+                except CameraError as err:
+                    self._lost(str(err), time.monotonic())
+                finally:
+                    await self.camera.close()
+            with contextlib.suppress(TimeoutError):
+                await asyncio.wait_for(self.wanted.wait(), PROBE_S)
 
     async def _pace(self) -> None:
         """A camera that draws on demand draws no picture that would be dropped."""
