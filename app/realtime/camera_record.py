@@ -36,6 +36,7 @@ TIME_BASE = Fraction(1, TICKS_PER_S)
 """An AVI's pictures sit on a grid of its frame rate: a 10 ms grid (empty chunks between the
 pictures) keeps each within 5 ms of its run time."""
 DAY_S = 86_400.0
+MAX_DECIDED = 10_000
 
 
 @dataclass
@@ -76,6 +77,8 @@ class Recorder:
             return False
         if current is None:
             if run_id not in self._decided:
+                if len(self._decided) >= MAX_DECIDED:
+                    self._decided.clear()  # old runs' decisions: asked again if ever needed
                 self._decided[run_id] = await run_in_threadpool(self._policy, run_id, station_id)
             decided = self._decided[run_id]
             if decided is None:
