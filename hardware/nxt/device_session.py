@@ -25,6 +25,7 @@ from hardware.control.spec import RunSpec
 from hardware.nxt.brick import Brick
 from hardware.nxt.errors import NoActiveProgramError
 from hardware.nxt.runner import protocol as rp
+from hardware.nxt.runner import upload
 from hardware.nxt.runner.protocol import Reason, State
 from hardware.nxt.runner.replies import RunnerLog, Status, parse_ack, parse_batch, parse_log
 from hardware.nxt.runner.replies import parse_status as _parse_status
@@ -77,7 +78,7 @@ class RunnerSession:
         """Prepare a session; nothing is sent before :meth:`execute`."""
         self.brick, self.spec, self.port = brick, spec, port
         self.emit, self.cancel = emit, cancel
-        self.sets = rp.parameter_sets(spec, port=port, watchdog_ms=watchdog_ms)
+        self.sets = upload.parameter_sets(spec, port=port, watchdog_ms=watchdog_ms)
         self.clock = clock
         self.clean = False
         """True once the runner reported the end of the run (it then idles in DONE)."""
@@ -95,7 +96,7 @@ class RunnerSession:
             raise RunnerSessionError(f"the runner announced {ready}, expected version 1, idle")
         for parameter_set in self.sets:
             self._upload(parameter_set)
-        self.brick.message_write(rp.PARAM_INBOX, rp.go_message(len(self.sets)))
+        self.brick.message_write(rp.PARAM_INBOX, upload.go_message(len(self.sets)))
         started = self._status_until(lambda s: s.state != State.IDLE or s.reason != 0)
         if started.state != State.RUNNING:
             self.clean = started.state == State.DONE
@@ -137,7 +138,7 @@ class RunnerSession:
         outcome, reason = _outcome(log, end, self.spec)
         return RunResult(outcome, reason, log.columns())
 
-    def _upload(self, parameter_set: rp.ParameterSet) -> None:
+    def _upload(self, parameter_set: upload.ParameterSet) -> None:
         for _ in range(MAX_ATTEMPTS):
             for message in parameter_set.messages:
                 self.brick.message_write(rp.PARAM_INBOX, message)

@@ -27,6 +27,7 @@ from hardware.control.runtime import ControllerRuntime
 from hardware.control.spec import Limits, LtiController, RunSpec, spec_from_dict
 from hardware.nxt.runner import build, replies
 from hardware.nxt.runner import protocol as p
+from hardware.nxt.runner import upload as up
 
 F32 = np.float32
 NXC = build.SOURCE_PATH.read_text()
@@ -518,13 +519,13 @@ def test_the_nxc_constants_match_the_python_side() -> None:
 def test_the_tables_of_the_first_four_kinds_are_unchanged() -> None:
     """The chirp and the two-height pulse came without a version change: a classic upload is
     the same, message for message, as before them (PROTOCOL.md's example)."""
-    assert p.encode_spec(paper_pulse()) == [
+    assert up.encode_spec(paper_pulse()) == [
         "i0:10 1000 100 100000 0 2000 0 1 0 0 2500000 5000000",
         "F0:0 5p2 0 1 0",
         "S0:2 46414",
         "G1",
     ]
-    ints = p.spec_tables(RunSpec(10, 2.0, Sine(3.0, 0.5, 0.25))).ints
+    ints = up.spec_tables(RunSpec(10, 2.0, Sine(3.0, 0.5, 0.25))).ints
     assert ints == (10, 200, 100, 100000, 0, 2000, 0, 3, 0, 42722830, 5368709, 128849019)
 
 
@@ -547,14 +548,14 @@ def test_random_specs_round_trip() -> None:
 
 
 def check_round_trip(spec: RunSpec) -> None:
-    messages = p.encode_spec(spec)
+    messages = up.encode_spec(spec)
     assert all(0 < len(m) <= p.MAX_MESSAGE_CHARS and m.isascii() for m in messages)
     mirror = BrickMirror()
     assert upload(mirror, messages) == p.Reason.NONE
-    sets = p.parameter_sets(spec)
+    sets = up.parameter_sets(spec)
     assert mirror.replies == [f"A{s.index}:{s.checksum}" for s in sets]
     assert all(replies.parse_ack(r).ok for r in mirror.replies)
-    tables = p.spec_tables(spec)
+    tables = up.spec_tables(spec)
     n_used = len(tables.floats)
     n_ints = p.N_INT if isinstance(spec.reference, Chirp) else p.N_INT_BASIC
     assert mirror.iv == [*tables.ints, *[0] * (p.N_INT - n_ints)]
@@ -632,7 +633,7 @@ def test_the_brick_control_step_matches_the_runtime(name: str) -> None:
         sample = runtime.step(runtime.time_of(len(runtime.samples)), y)
         y = plant(sample.u)
     mirror = BrickMirror()
-    assert upload(mirror, p.encode_spec(spec)) == p.Reason.NONE
+    assert upload(mirror, up.encode_spec(spec)) == p.Reason.NONE
     mirror.start()
     diffs = []
     for k, sample in enumerate(runtime.samples):
@@ -647,7 +648,7 @@ def test_max_angle_and_nonfinite_stop_like_the_runtime() -> None:
     """|y| above the limit stops with u = 0; so does an overflowing controller."""
     spec = RunSpec(10, 1.0, Step(5), limits=Limits(max_angle_deg=30.5))
     mirror = BrickMirror()
-    upload(mirror, p.encode_spec(spec))
+    upload(mirror, up.encode_spec(spec))
     mirror.start()
     assert mirror.control(F32(5), 30) == 5
     assert mirror.control(F32(5), -31) == 0 and mirror.reason == p.Reason.MAX_ANGLE
@@ -660,7 +661,7 @@ def test_max_angle_and_nonfinite_stop_like_the_runtime() -> None:
         np.array([1.0]),
     )
     mirror = BrickMirror()
-    upload(mirror, p.encode_spec(RunSpec(10, 1.0, Step(0), controller=unstable)))
+    upload(mirror, up.encode_spec(RunSpec(10, 1.0, Step(0), controller=unstable)))
     mirror.start()
     us = [mirror.control(F32(0), 0) for _ in range(3)]
     assert us == [1, 100, 0] and mirror.reason == p.Reason.NONFINITE
@@ -673,7 +674,7 @@ def test_a_corrupted_or_missing_message_is_detected() -> None:
     """Changing one character, dropping or reordering a message makes the set fail (NAK); the go
     message is then refused until the set is re-sent."""
     spec = state_feedback_estimator()
-    sets = p.parameter_sets(spec)
+    sets = up.parameter_sets(spec)
     target = next(s for s in sets if len(s.writes) >= 2)
     corruptions: dict[str, Callable[[list[str]], list[str]]] = {
         "digit changed": lambda w: [w[0].replace("1", "2", 1), *w[1:]],
@@ -689,18 +690,18 @@ def test_a_corrupted_or_missing_message_is_detected() -> None:
             upload(mirror, msgs)
         ack = replies.parse_ack(mirror.replies[target.index])
         assert not ack.ok, how
-        assert upload(mirror, [p.go_message(len(sets))]) == p.Reason.BAD_SPEC, how
+        assert upload(mirror, [up.go_message(len(sets))]) == p.Reason.BAD_SPEC, how
         upload(mirror, target.messages)  # the PC re-sends the set
         assert replies.parse_ack(mirror.replies[-1]) == replies.Ack(
             target.index, target.checksum, ok=True
         )
-        assert upload(mirror, [p.go_message(len(sets))]) == p.Reason.NONE, how
+        assert upload(mirror, [up.go_message(len(sets))]) == p.Reason.NONE, how
 
 
 def test_a_lost_set_end_leaves_the_set_unacknowledged() -> None:
     """Without its end message a set gets no reply; its re-sent copy is acknowledged at once
     (its first write, in lower case, restarts the set checksum)."""
-    sets = p.parameter_sets(pid_like())
+    sets = up.parameter_sets(pid_like())
     mirror = BrickMirror()
     upload(mirror, list(sets[0].writes))
     assert mirror.replies == []
@@ -737,7 +738,7 @@ def test_float_tokens() -> None:
 def test_specs_the_runner_cannot_hold_are_refused() -> None:
     """Too many samples and float32 overflow are clear errors, not silent changes."""
     with pytest.raises(p.ProtocolError, match="samples"):
-        p.encode_spec(RunSpec(1, 30.0, Step(1)))
+        up.encode_spec(RunSpec(1, 30.0, Step(1)))
     huge = LtiController(
         np.zeros((0, 0)),
         np.zeros((0, 2)),
@@ -747,17 +748,17 @@ def test_specs_the_runner_cannot_hold_are_refused() -> None:
         np.zeros(0),
     )
     with pytest.raises(p.ProtocolError, match="float32"):
-        p.encode_spec(RunSpec(10, 1.0, Step(1), controller=huge))
+        up.encode_spec(RunSpec(10, 1.0, Step(1), controller=huge))
     with pytest.raises(p.ProtocolError, match="2147 Hz"):
-        p.encode_spec(RunSpec(10, 1.0, Chirp(1.0, 0.5, 2500.0, 1.0)))
-    assert p.spec_tables(RunSpec(1000, 20000.0, Chirp(1.0, 0.0, 0.4, 1e6))).ints[p.I_P3] == 10**9
+        up.encode_spec(RunSpec(10, 1.0, Chirp(1.0, 0.5, 2500.0, 1.0)))
+    assert up.spec_tables(RunSpec(1000, 20000.0, Chirp(1.0, 0.0, 0.4, 1e6))).ints[p.I_P3] == 10**9
 
 
 def test_chirp_tables_hold_the_phase_recursion_exactly() -> None:
     """Start, step and change of the phase are the exact φ of the sample instants to 2**-60
     cycles, and the sweep starts and ends at the runtime's samples."""
     ref = Chirp(30.0, 0.1, 5.0, 20.0, delay_s=1.0005, offset=2.5)
-    tables = p.spec_tables(RunSpec(10, 30.0, ref))
+    tables = up.spec_tables(RunSpec(10, 30.0, ref))
     iv = tables.ints
 
     def phase(t_ms: int) -> Fraction:

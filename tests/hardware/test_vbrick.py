@@ -17,6 +17,7 @@ from hardware.nxt import errors
 from hardware.nxt.brick import Brick
 from hardware.nxt.lcp import OutputMode, RegulationMode, RunState
 from hardware.nxt.runner import protocol as rp
+from hardware.nxt.runner import upload
 from hardware.nxt.runner.protocol import Reason, State
 from hardware.nxt.runner.replies import Status, parse_batch, parse_status
 from hardware.sim.loop import simulate
@@ -396,7 +397,7 @@ def test_runner_refuses_an_incomplete_upload_and_answers_query(brick: Brick) -> 
     brick.start_program(rp.RUNNER_FILENAME)
     assert brick.message_read(rp.STATUS_OUTBOX) == "V1:0 0 0 0"
     n_sets = upload_spec(brick, LAB1)
-    brick.message_write(rp.PARAM_INBOX, rp.go_message(n_sets + 1))
+    brick.message_write(rp.PARAM_INBOX, upload.go_message(n_sets + 1))
     assert brick.message_read(rp.STATUS_OUTBOX) == "V1:0 6 0 0"
     brick.message_write(rp.PARAM_INBOX, "i0:1 2")
     brick.message_write(rp.PARAM_INBOX, "S0:2 1")
@@ -415,7 +416,7 @@ def test_runner_abort_and_stop_program_mid_run(brick: Brick, vbrick: VirtualBric
     brick.upload(rp.RUNNER_FILENAME, b"r")
     brick.start_program(rp.RUNNER_FILENAME)
     brick.message_read(rp.STATUS_OUTBOX)
-    brick.message_write(rp.PARAM_INBOX, rp.go_message(upload_spec(brick, LAB1)))
+    brick.message_write(rp.PARAM_INBOX, upload.go_message(upload_spec(brick, LAB1)))
     assert brick.message_read(rp.STATUS_OUTBOX) == "V1:1 0 0 0"
     vbrick.advance_ms(95)
     brick.message_write(rp.CONTROL_INBOX, rp.ABORT)
@@ -441,16 +442,16 @@ def test_runner_abort_and_stop_program_mid_run(brick: Brick, vbrick: VirtualBric
 def test_runner_tables_decode_to_the_spec(spec: RunSpec) -> None:
     """The emulation rebuilds exactly the spec the PC encoded (float32 levels, timing in whole
     µs, chirp sweeps in whole ms and frequencies in whole µHz), so its runs are simulate()'s."""
-    tables = rp.spec_tables(spec)
+    tables = upload.spec_tables(spec)
     ints = [*tables.ints, *[0] * (rp.N_INT - len(tables.ints))]
-    n_sets = len(rp.encode_tables(tables))
+    n_sets = len(upload.encode_tables(tables))
     assert check_tables(ints, n_sets, [True] * n_sets)
     assert tables_to_spec(ints, list(tables.floats)).to_dict() == spec.to_dict()
 
 
 def test_runner_refuses_chirp_tables_no_spec_can_hold() -> None:
     """A chirp without a sweep or an f1, or with a phase part out of range, is refused."""
-    ints = list(rp.spec_tables(CHIRP).ints)
+    ints = list(upload.spec_tables(CHIRP).ints)
     assert check_tables(ints, 1, [True])
     for slot, bad in [(rp.I_P3, 0), (rp.I_F1, 0), (rp.I_F0, -1), (rp.I_P1, 1000)]:
         assert not check_tables([*ints[:slot], bad, *ints[slot + 1 :]], 1, [True]), slot

@@ -8,6 +8,7 @@ from dataclasses import dataclass
 from hardware.control.spec import RunSpec
 from hardware.nxt.brick import Brick
 from hardware.nxt.runner import protocol as rp
+from hardware.nxt.runner import upload
 from hardware.nxt.runner.replies import RunnerLog, Status, parse_ack, parse_log, parse_status
 from hardware.sim.vbrick import VirtualBrick
 from hardware.transports.base import LENGTH_PREFIX, frame
@@ -81,7 +82,7 @@ class RunnerSession:
 
 def upload_spec(brick: Brick, spec: RunSpec, *, watchdog_ms: int = rp.DEFAULT_WATCHDOG_MS) -> int:
     """Send every parameter set and check its ack; returns the number of sets."""
-    sets = rp.parameter_sets(spec, watchdog_ms=watchdog_ms)
+    sets = upload.parameter_sets(spec, watchdog_ms=watchdog_ms)
     for parameter_set in sets:
         for message in parameter_set.messages:
             brick.message_write(rp.PARAM_INBOX, message)
@@ -101,7 +102,7 @@ def run_runner(
     brick.upload(rp.RUNNER_FILENAME, b"emulated runner")
     brick.start_program(rp.RUNNER_FILENAME)
     statuses = [parse_status(_read(brick, rp.STATUS_OUTBOX))]
-    brick.message_write(rp.PARAM_INBOX, rp.go_message(upload_spec(brick, spec)))
+    brick.message_write(rp.PARAM_INBOX, upload.go_message(upload_spec(brick, spec)))
     statuses.append(parse_status(_read(brick, rp.STATUS_OUTBOX)))
     live: list[str] = []
     for _ in range(spec.n_samples * spec.ts_ms // HEARTBEAT_EVERY_MS + 20):
