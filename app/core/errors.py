@@ -16,7 +16,8 @@ from hardware.control.errors import SpecError
 class DomainError(Exception):
     """A refusal a user should see: HTTP status, a machine code and a human message.
 
-    ``field`` (a dotted path into the request body) is set for bad input.
+    ``field`` (a dotted path into the request body) is set for bad input, and for a refusal
+    about one field (a 409's body then carries it as ``field``).
     """
 
     status_code = 400
@@ -73,7 +74,10 @@ def _body(err: DomainError) -> dict[str, object]:
     if err.status_code == 422:
         loc = ["body", *(err.field or "").split(".")] if err.field else ["body"]
         return {"detail": [{"loc": loc, "msg": err.message, "type": err.code}]}
-    return {"detail": err.message, "code": err.code}
+    body: dict[str, object] = {"detail": err.message, "code": err.code}
+    if err.field:  # e.g. a 409 about one field: a full team is ``team_id``, a taken name ``name``
+        body["field"] = err.field
+    return body
 
 
 async def _handle_domain_error(_request: Request, err: Exception) -> JSONResponse:

@@ -39,6 +39,11 @@ class ErrorReply(BaseModel):
 
     detail: str = Field(description="What was refused and why")
     code: str = Field(description="A stable machine code, e.g. not_found, forbidden, conflict")
+    field: str | None = Field(
+        default=None,
+        description="The request field the refusal is about, when it is about one (e.g. a 409 "
+        "for a full team names team_id); absent otherwise",
+    )
 
 
 def errors(*codes: int) -> dict[int | str, dict[str, Any]]:

@@ -216,7 +216,11 @@ def test_a_student_moves_between_teams_in_one_step(
 
     full = client.put(move, json={"team_id": people.team_b}, headers=staff)
     assert full.status_code == 409
-    assert full.json()["detail"] == "team B already has 2 members (at most 2)"
+    assert full.json() == {
+        "detail": "team B already has 2 members (at most 2)",
+        "code": "conflict",
+        "field": "team_id",
+    }
     assert _team_members(client, base, staff) == {
         "A": ["alice", "bob"],
         "B": ["carol", "dave"],
