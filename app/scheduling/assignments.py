@@ -1,8 +1,8 @@
 """Which team of a session's group works at which station.
 
 One station per team and one team per station in a session (409 otherwise), and a station is
-never given to two sessions that overlap in time. ``auto_assign`` pairs the group's teams, by
-name, with the free stations, by name.
+never given to two sessions that overlap in time. ``auto_assign`` pairs the group's teams with
+members, by name, with the free stations, by name (a team nobody is in gets no station).
 """
 
 from __future__ import annotations
@@ -13,7 +13,7 @@ from sqlalchemy import delete, select
 from sqlalchemy.orm import Session
 
 from app.core.errors import Conflict, InvalidInput
-from app.courses.models import Team
+from app.courses.models import Team, TeamMember
 from app.scheduling.calendar import describe, overlapping
 from app.scheduling.models import LabSession, SessionAssignment
 from app.scheduling.schemas import AssignmentIn, AssignmentRead
@@ -79,10 +79,14 @@ def replace(
 
 
 def auto_assign(db: Session, *, session: LabSession) -> list[SessionAssignment]:
-    """Pair the group's teams (by name) with the stations in service and not taken by an
-    overlapping session (by name); ``Conflict`` when there are more teams than stations."""
+    """Pair the group's teams that have members (by name) with the stations in service and not
+    taken by an overlapping session (by name); ``Conflict`` when there are more such teams than
+    stations. An empty team gets no station: nobody would work at it."""
+    staffed = select(TeamMember.team_id).where(TeamMember.team_id == Team.id).exists()
     teams = list(
-        db.scalars(select(Team).where(Team.group_id == session.group_id).order_by(Team.name))
+        db.scalars(
+            select(Team).where(Team.group_id == session.group_id, staffed).order_by(Team.name)
+        )
     )
     taken = {
         row.station_id
@@ -99,7 +103,7 @@ def auto_assign(db: Session, *, session: LabSession) -> list[SessionAssignment]:
     free = [s for s in usable if s.id not in taken]
     if len(teams) > len(free):
         raise Conflict(
-            f"the group has {len(teams)} teams but only {len(free)} stations are free "
+            f"the group has {len(teams)} teams with members but only {len(free)} stations are free "
             "during this session"
         )
     rows = [AssignmentIn(team_id=t.id, station_id=s.id) for t, s in zip(teams, free, strict=False)]

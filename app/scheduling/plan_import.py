@@ -2,21 +2,23 @@
 
 The planner numbers teams within their group and stations from 1; here team *n* is the group's
 *n*-th team by name and station *n* the *n*-th station by name. Its times are naive wall-clock
-times at the lab, read in the given time zone. Everything is checked as for single sessions;
-one refusal stores nothing.
+times at the lab, read in the given time zone. Everything is checked as for single sessions,
+and a station in maintenance is refused (409 naming ``sessions.i.stations``): one refusal
+stores nothing.
 """
 
 from __future__ import annotations
 
 from collections.abc import Sequence
 from datetime import datetime
+from typing import TypeVar
 from zoneinfo import ZoneInfo, ZoneInfoNotFoundError
 
 from pydantic import BaseModel, ConfigDict, Field
 from sqlalchemy import select
 from sqlalchemy.orm import Session
 
-from app.core.errors import DomainError, InvalidInput
+from app.core.errors import Conflict, DomainError, InvalidInput
 from app.core.inputs import Id
 from app.courses.models import CourseGroup, Team
 from app.scheduling import assignments, service
@@ -24,6 +26,8 @@ from app.scheduling.models import LabSession
 from app.scheduling.planner_result import Session as PlannedSession
 from app.scheduling.schemas import AssignmentIn, SessionCreate
 from app.stations.models import Station
+
+T = TypeVar("T")
 
 
 class PlannedSessionIn(BaseModel):
@@ -65,10 +69,22 @@ def _at(moment: datetime, zone: ZoneInfo) -> datetime:
     return moment.replace(tzinfo=zone) if moment.tzinfo is None else moment
 
 
-def _pick(items: Sequence[int], number: int, what: str, field: str) -> int:
+def _pick(items: Sequence[T], number: int, what: str, field: str) -> T:
     if not 1 <= number <= len(items):
         raise InvalidInput(f"no {what} {number} (there are {len(items)})", field=field)
     return items[number - 1]
+
+
+def _in_service(station: Station) -> Station:
+    """``station``, or ``Conflict`` (field ``stations``) when it is in maintenance."""
+    if station.in_maintenance:
+        why = f" ({station.maintenance_reason})" if station.maintenance_reason else ""
+        raise Conflict(
+            f"station {station.name} is in maintenance{why}: put it back in service, or plan "
+            "the term on the stations in service",
+            field="stations",
+        )
+    return station
 
 
 def import_plan(db: Session, *, body: PlanImport) -> list[LabSession]:
@@ -79,17 +95,18 @@ def import_plan(db: Session, *, body: PlanImport) -> list[LabSession]:
         g.name: g.id
         for g in db.scalars(select(CourseGroup).where(CourseGroup.course_id == body.course_id))
     }
-    station_ids = list(db.scalars(select(Station.id).order_by(Station.name)))
+    stations = list(db.scalars(select(Station).order_by(Station.name)))
     made: list[LabSession] = []
     for i, planned in enumerate(body.sessions):
         try:
-            made.append(_one(db, body.course_id, planned, zone, groups, station_ids))
+            made.append(_one(db, body.course_id, planned, zone, groups, stations))
         except InvalidInput as err:
             db.rollback()
             raise InvalidInput(err.message, field=f"sessions.{i}.{err.field}") from err
         except DomainError as err:
             db.rollback()
-            raise type(err)(f"sessions.{i}: {err.message}") from err
+            field = f"sessions.{i}.{err.field}" if err.field else None
+            raise type(err)(f"sessions.{i}: {err.message}", field=field) from err
     return made
 
 
@@ -99,7 +116,7 @@ def _one(
     planned: PlannedSessionIn,
     zone: ZoneInfo,
     groups: dict[str, int],
-    station_ids: list[int],
+    stations: list[Station],
 ) -> LabSession:
     if planned.group not in groups:
         raise InvalidInput(f"the course has no group {planned.group!r}", field="group")
@@ -108,7 +125,7 @@ def _one(
     rows = [
         AssignmentIn(
             team_id=_pick(teams, team, "team", "teams"),
-            station_id=_pick(station_ids, station, "station", "stations"),
+            station_id=_in_service(_pick(stations, station, "station", "stations")).id,
         )
         for team, station in zip(planned.teams, planned.stations, strict=False)
     ]

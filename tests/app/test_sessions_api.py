@@ -194,7 +194,27 @@ def test_a_station_is_not_given_to_two_sessions_at_the_same_time(
     assert [(a["team_name"], a["station_name"]) for a in auto] == [("C", "S02")]
     full = client.post(f"/api/v1/sessions/{g1['id']}/assignments/auto", headers=staff)
     assert full.status_code == 409
-    assert "2 teams but only 1 stations" in full.json()["detail"]
+    assert "2 teams with members but only 1 stations" in full.json()["detail"]
+
+
+def test_auto_assign_gives_no_station_to_a_team_nobody_is_in(
+    app: FastAPI, client: TestClient, staff: Headers, course: dict[str, int]
+) -> None:
+    """G1 has A and B (two students each) and an empty team AA, first by name, on two stations:
+    A and B get S01 and S02, AA nothing, and no 409 for three teams on two stations."""
+    with services_of(app).sessions() as db:
+        lab_course = db.get(Course, course["course"])
+        assert lab_course is not None
+        group = courses.get_group(db, course=lab_course, group_id=course["g1"])
+        courses.create_team(db, course=lab_course, name="AA", members=[], group=group)
+        db.commit()
+    session = create(client, staff, new_session(course))
+    auto = client.post(f"/api/v1/sessions/{session['id']}/assignments/auto", headers=staff)
+    assert auto.status_code == 200, auto.text
+    assert [(a["team_name"], a["station_name"]) for a in auto.json()] == [
+        ("A", "S01"),
+        ("B", "S02"),
+    ]
 
 
 def test_students_see_their_own_sessions_and_station_only(
@@ -266,3 +286,37 @@ def test_a_term_plan_becomes_the_calendar_all_or_nothing(
         "/api/v1/sessions/import", json={**body, "timezone": "Mars/Olympus"}, headers=staff
     )
     assert bad.json()["detail"][0]["loc"] == ["body", "timezone"]
+
+
+def test_a_term_plan_on_a_station_in_maintenance_is_refused_naming_it(
+    client: TestClient, staff: Headers, course: dict[str, int], lab: Lab
+) -> None:
+    """S02 is in maintenance: a plan that puts a team on station 2 is a 409 naming the station,
+    its reason and the field, and stores no session; once S02 is back the plan is taken."""
+    s2 = lab.station_ids["S02"]
+    out = client.post(
+        f"/api/v1/stations/{s2}/maintenance", json={"reason": "gearbox"}, headers=staff
+    )
+    assert out.status_code == 200, out.text
+    request = PlanRequest(
+        groups=(Group("G1", teams=2),),
+        stations=2,
+        windows=(Window(1, time(14, 0), 180),),
+        term_start=date(2027, 2, 1),
+    )
+    body = {
+        "course_id": course["course"],
+        "sessions": [
+            PlannedSessionIn.of(s).model_dump(mode="json") for s in plan_term(request).sessions
+        ],
+    }
+    refused = client.post("/api/v1/sessions/import", json=body, headers=staff)
+    assert refused.status_code == 409
+    assert refused.json()["field"] == "sessions.0.stations"
+    assert refused.json()["detail"].startswith(
+        "sessions.0: station S02 is in maintenance (gearbox): put it back in service"
+    )
+    assert client.get("/api/v1/sessions", headers=staff).json() == []
+    client.post(f"/api/v1/stations/{s2}/return", headers=staff)
+    taken = client.post("/api/v1/sessions/import", json=body, headers=staff)
+    assert taken.status_code == 201, taken.text
