@@ -25,6 +25,7 @@ from app.labs.pid import (
     pid_advice,
     plant_polys,
 )
+from app.labs.pid_notes import pid_notes
 from app.labs.pid_response import ramp_error_per_slope
 from app.labs.plant import PlantModel
 from app.labs.schemas import (
@@ -246,7 +247,20 @@ def design_pid(db: Session, *, user: User, body: PidDesignIn, settings: Settings
         continuous=continuous,
         compare=[c for c, _ in compared],
         warnings=wire.warnings_out(warnings),
+        notes=wire.warnings_out(_notes(gains, facts.stable, [c for c, _ in compared], ts_ms)),
     )
+
+
+def _notes(
+    gains: PidGains, stable: bool, compared: list[CompareOut], ts_ms: int | None
+) -> list[LabWarning]:
+    """How the design looks on the motor (app/labs/pid_notes.py)."""
+    sets = [
+        (gains.kp, gains.ki, gains.kd, stable),
+        *((c.kp, c.ki, c.kd, c.stable) for c in compared),
+    ]
+    unstable = [f"kp {kp:g}, ki {ki:g}, kd {kd:g}" for kp, ki, kd, ok in sets if not ok]
+    return pid_notes(unstable=unstable, discrete=ts_ms is not None)
 
 
 def _filter(gains: PidGains, ts_ms: int | None) -> float | None:

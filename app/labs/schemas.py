@@ -192,6 +192,12 @@ class PidDesignOut(StabilityOut, MarginsOut):
     continuous: ContinuousOut | None = None
     compare: list[CompareOut] = Field(default_factory=list)
     warnings: list[WarningOut]
+    notes: list[WarningOut] = Field(
+        default_factory=list,
+        description="how the design looks on the motor, which the linear prediction cannot show: "
+        "limit_cycle (an unstable gain set saturates into a limit cycle that still follows the "
+        "ramp on average), encoder_masks_ts (the 1° encoder hides most of the effect of Ts)",
+    )
 
 
 class StateSpaceDesignIn(PoleChoiceIn, _PredictionIn):

@@ -16,6 +16,7 @@ from app.users import browser_sessions
 from app.users import service as users
 from app.users.login import TooManyFailedLogins, log_in
 from app.users.models import User
+from app.web import paper_notes
 
 router = APIRouter(include_in_schema=False)
 
@@ -193,12 +194,34 @@ def review_page(request: Request, db: SessionDep) -> Response:
     """Course staff (lab staff, and each course's instructors and assistants) review a lab's
     submissions, grade them and download exports (the API decides which courses they see);
     the 403 page for everyone else."""
+    return _any_course_staff_page(request, db, "review.html")
+
+
+@router.get("/worksheets/paper-notes", response_class=HTMLResponse, response_model=None)
+def paper_notes_page(request: Request, db: SessionDep) -> Response:
+    """*Notes on the paper* for course staff: the paper's slips and where the motor disagrees
+    with it, each with how nxtlab treats it and its figures (app/web/paper_notes.py); the 403
+    page for everyone else."""
+    return _any_course_staff_page(
+        request,
+        db,
+        "paper-notes.html",
+        slips=paper_notes.SLIPS,
+        observations=paper_notes.OBSERVATIONS,
+    )
+
+
+def _any_course_staff_page(
+    request: Request, db: SessionDep, template: str, **context: Any
+) -> Response:
+    """``template`` for the staff of any course (lab staff too); the login page for nobody,
+    the 403 page for anyone else."""
     user = _session_user(request, db)
     if user is None:
         return _to_login(request)
     if access.staffed_course_ids(db, user=user) == set():
         return _forbidden(request, user)
-    return _page(request, "review.html", user, active="review")
+    return _page(request, template, user, active="review", **context)
 
 
 # The page helpers, for the other page modules (app/web/people_pages.py).

@@ -9,7 +9,9 @@ import signal
 import subprocess
 import sys
 import time
+from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
 import httpx
 import numpy as np
@@ -17,6 +19,7 @@ import pytest
 
 from app.core.db import make_engine, make_sessionmaker
 from app.realtime.agents import AgentRegistry
+from app.runs.models import Run
 from app.services import services_of
 from hardware.control.spec import LtiController, spec_from_dict
 from hardware.nxt.device import NxtDevice
@@ -44,18 +47,26 @@ def _need_nbc() -> None:
         pytest.skip("nbc is not installed")
 
 
-def test_a_run_on_an_nxt_station_completes_with_the_bricks_log(
-    sqlite_url: str, tmp_path: Path
-) -> None:
-    """The pulse run on a brick station completes; its stored data is the log file on the brick,
-    which is the in-process simulation of the same seeded motor, sample for sample; the station
-    reports itself as an NXT."""
+@dataclass(frozen=True)
+class NxtRun:
+    """A run finished on a brick station: the API's run, data, station and stored spec."""
+
+    run: dict[str, Any]
+    data: dict[str, Any]
+    station: dict[str, Any]
+    spec: dict[str, Any]
+    brick: VirtualBrick
+
+
+def _run_on_nxt_station(sqlite_url: str, tmp_path: Path, body: dict[str, Any]) -> NxtRun:
+    """Submit ``body`` (its station: S01, an agent driving a real-time virtual brick) as alice
+    and wait for the run to end."""
     _need_nbc()
     engine = make_engine(sqlite_url)
     with make_sessionmaker(engine)() as db:
         lab = make_lab(db, n_stations=1)
     engine.dispose()
-    body = {**PULSE_RUN, "duration_s": 1.5, "station_id": lab.station_ids["S01"]}
+    body = {**body, "station_id": lab.station_ids["S01"]}
     vbrick = VirtualBrick(NxtPlant.from_seed(SEED))
     with (
         VirtualBrickServer(vbrick, realtime=True) as brick,
@@ -85,9 +96,9 @@ def test_a_run_on_an_nxt_station_completes_with_the_bricks_log(
         try:
             wait_online(server, 1)
             headers = bearer(server.base_url, "alice", "pw-alice")
-            run_id = httpx.post(
-                f"{server.base_url}/api/v1/runs", json=body, headers=headers
-            ).json()["id"]
+            submitted = httpx.post(f"{server.base_url}/api/v1/runs", json=body, headers=headers)
+            assert submitted.status_code == 201, submitted.text
+            run_id = submitted.json()["id"]
             run = wait_for_run(server.base_url, headers, run_id, {"completed", "failed"}, 60)
             data = httpx.get(
                 f"{server.base_url}/api/v1/runs/{run_id}/data?format=json", headers=headers
@@ -95,12 +106,31 @@ def test_a_run_on_an_nxt_station_completes_with_the_bricks_log(
             station = httpx.get(
                 f"{server.base_url}/api/v1/stations/{lab.station_ids['S01']}", headers=headers
             ).json()
+            with services_of(server.app).sessions() as db:
+                stored = db.get(Run, run_id)
+                assert stored is not None
+                spec = dict(stored.spec)
         finally:
             agent.send_signal(signal.SIGTERM)
             agent.wait(timeout=30)
+    return NxtRun(run, data, station, spec, vbrick)
+
+
+def _columns(data: dict[str, Any]) -> np.ndarray:
+    return np.array([data["data"][c] for c in ("t_s", "r", "y_deg", "u")])
+
+
+def test_a_run_on_an_nxt_station_completes_with_the_bricks_log(
+    sqlite_url: str, tmp_path: Path
+) -> None:
+    """The pulse run on a brick station completes; its stored data is the log file on the brick,
+    which is the in-process simulation of the same seeded motor, sample for sample; the station
+    reports itself as an NXT."""
+    done = _run_on_nxt_station(sqlite_url, tmp_path, {**PULSE_RUN, "duration_s": 1.5})
+    run, data, station = done.run, done.data, done.station
     assert run["status"] == "completed", run
     assert (run["simulated"], station["kind"], station["firmware"]) == (False, "nxt", "1.29")
-    log_file = vbrick.fs.content(LOG_FILENAME)
+    log_file = done.brick.fs.content(LOG_FILENAME)
     assert log_file is not None
     on_brick = parse_log(log_file)
     np.testing.assert_array_equal(np.array(data["data"]["y_deg"]), on_brick.y_deg)
@@ -110,8 +140,30 @@ def test_a_run_on_an_nxt_station_completes_with_the_bricks_log(
         {**PULSE_RUN, "duration_s": 1.5, "controller": LtiController.open_loop().to_dict()}
     )
     expected = simulate(spec, NxtPlant.from_seed(SEED)).columns
-    stored = np.array([data["data"][c] for c in ("t_s", "r", "y_deg", "u")])
-    np.testing.assert_array_equal(stored, expected)
+    np.testing.assert_array_equal(_columns(data), expected)
+
+
+def test_a_lab2_pid_ramp_at_50_ms_runs_on_an_nxt_station(sqlite_url: str, tmp_path: Path) -> None:
+    """Lab 2 at the longest sample period the pages offer: kp 0.5 on the 90 °/s ramp at
+    Ts = 50 ms runs through the runner on the brick, 40 samples 50 ms apart, and its data is the
+    in-process simulation of the same spec on the same seeded motor (the reference to the
+    brick's float32 rounding)."""
+    body = {
+        "ts_ms": 50,
+        "duration_s": 2.0,
+        "reference": {"kind": "ramp", "slope_per_s": 90.0},
+        "controller": {"kind": "pid", "kp": 0.5, "ki": 0.0, "kd": 0.0},
+    }
+    done = _run_on_nxt_station(sqlite_url, tmp_path, body)
+    assert done.run["status"] == "completed", done.run
+    assert done.data["n_samples"] == 40
+    np.testing.assert_allclose(np.diff(done.data["data"]["t_s"]), 0.05)
+    assert done.spec["ts_ms"] == 50
+    expected = simulate(spec_from_dict(done.spec), NxtPlant.from_seed(SEED)).columns
+    t_s, r, y_deg, u = _columns(done.data)
+    np.testing.assert_array_equal(np.array([t_s, y_deg, u]), expected[[0, 2, 3]])
+    np.testing.assert_allclose(r, expected[1], rtol=2e-7)  # the brick's float32 ramp
+    assert done.data["data"]["y_deg"][-1] > 90.0  # it follows the ramp (r = 175.5° at the end)
 
 
 def test_a_link_lost_mid_run_leaves_the_run_interrupted_with_the_bricks_log(

@@ -176,12 +176,21 @@ function show(design, body) {
   for (const td of document.querySelectorAll('[id$="-cont"]')) td.hidden = !design.continuous;
   showCompare(design, slope);
   showWarnings($("design-warnings"), design.warnings);
+  showNote($("verdict-note"), design.notes, "limit_cycle");
+  showNote($("ts-encoder-note"), design.notes, "encoder_masks_ts");
   drawFig5(design);
   drawTs(design);
   motor.setPrediction(design.ts_ms == null ? null : design.prediction, `predicted y [°] (${gainsText(design)})`);
   $("motor-hint").textContent = design.ts_ms == null
     ? "A continuous design cannot run on a motor: choose a sample period and predict again."
     : `Runs ${gainsText(design)} at Ts = ${design.ts_ms} ms on a ${num(slope)}°/s ramp for ${num(body.duration_s)} s.`;
+}
+
+/** The API's note `code` (how the design looks on the motor) in `el`, hidden when absent. */
+function showNote(el, notes, code) {
+  const note = (notes || []).find((n) => n.code === code);
+  el.textContent = note ? note.message : "";
+  el.hidden = !note;
 }
 
 // ---- the plots -------------------------------------------------------------------------------

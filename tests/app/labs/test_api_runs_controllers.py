@@ -42,7 +42,7 @@ def _stored_spec(app: FastAPI, run_id: int) -> dict[str, Any]:
         return dict(run.spec["controller"])
 
 
-@pytest.mark.parametrize("ts_ms", [10, 5])
+@pytest.mark.parametrize("ts_ms", [10, 5, 50])
 def test_a_pid_run_executes_the_designs_controller(
     client: TestClient, app: FastAPI, ts_ms: int
 ) -> None:
