@@ -228,3 +228,37 @@ def test_the_design_form_works_from_the_keyboard(page: Page) -> None:
     page.keyboard.press("Enter")
     expect(page.locator("#gain-sets tbody tr")).to_have_count(1)
     assert page.evaluate(ACTIVE) == ["Remove gain set 1", "solid"]  # the row that moved up
+
+
+def test_ts_up_to_50_ms_and_what_the_motor_shows(page: Page) -> None:
+    """The Ts field suggests 1, 5, 10, 20 and 50 ms. At 50 ms kp = 5 is unstable where the
+    continuous loop is stable; the note under the verdict says the unstable set shows on the
+    motor as a limit cycle that still follows the ramp, and the Ts card says the encoder masks
+    the effect of Ts; a stable design without unstable sets has no limit-cycle note."""
+    log_in(page, "student3", "student", then="/labs/2")
+    use_the_papers_plant(page)
+    choices = page.locator("#ts_ms-choices option")
+    expect(choices).to_have_count(5)
+    assert [choices.nth(i).get_attribute("value") for i in range(5)] == ["1", "5", "10", "20", "50"]
+    assert page.locator("#ts_ms").get_attribute("list") == "ts_ms-choices"
+    removes = page.locator("#gain-sets").get_by_role("button", name=re.compile("^Remove"))
+    while removes.count():
+        removes.first.click()
+    _predict(page, kp="5", ts_ms="50")
+    expect(page.locator("#verdict")).to_have_attribute("data-stable", "false")
+    expect(page.locator("#facts-main-head")).to_contain_text("Ts = 50 ms")
+    expect(page.locator("#fact-stable-cont")).to_have_text("stable")
+    expect(page.locator("#fact-kp_critical-main")).to_contain_text("3.687")
+    note = page.locator("#verdict-note")
+    expect(note).to_be_visible()
+    expect(note).to_contain_text("Unstable (kp 5, ki 0, kd 0)")
+    expect(note).to_contain_text("limit cycle")
+    expect(note).to_contain_text("still follows it on average")
+    encoder = page.locator("#ts-encoder-note")
+    expect(encoder).to_contain_text("1° encoder hides most of the difference")
+    expect(encoder).to_contain_text("0.40° at 1 ms")
+
+    _predict(page, kp="0.5", ts_ms="10")
+    expect(page.locator("#verdict")).to_have_attribute("data-stable", "true")
+    expect(note).to_be_hidden()
+    expect(encoder).to_be_visible()
