@@ -21,7 +21,8 @@ TERM_START = "2031-09-01"  # a Monday; week 1's Tuesday is 2 September
 
 
 def _paper_course(server: LiveServer) -> int:
-    """Course CAL14 with groups A–D of 15 teams each (the paper's 120 students in pairs)."""
+    """Course CAL14 with groups A–D of 15 teams each (the paper's 120 students in pairs); group
+    B's teams have their two students (auto-assign gives a team nobody is in no station)."""
     url, headers = server.base_url, bearer(server.base_url, "instructor", "instructor")
     with httpx.Client(base_url=url, headers=headers) as api:
         course = api.post("/api/v1/courses", json={"code": "CAL14", "title": "Calendar walk"})
@@ -33,6 +34,14 @@ def _paper_course(server: LiveServer) -> int:
                 body = {"name": f"{name}{n:02d}", "group_id": group["id"]}
                 team = api.post(f"/api/v1/courses/{course_id}/teams", json=body)
                 assert team.status_code == 201, team.text
+        rows = [f"cal_b{n:02d}{x},B{n:02d} {x},,B,B{n:02d}" for n in range(1, 16) for x in "xy"]
+        csv = "username,display_name,email,group,team\n" + "\n".join(rows) + "\n"
+        imported = api.post(
+            f"/api/v1/courses/{course_id}/import",
+            content=csv.encode(),
+            headers={"Content-Type": "text/csv"},
+        )
+        assert imported.status_code == 200, imported.text
     return course_id
 
 

@@ -185,7 +185,8 @@ def _step_2_edit_a_team(walk: Walk) -> None:
 
 def _step_3_plan_the_term_import_it_and_assign_stations(walk: Walk) -> None:
     """The paper's case on the Calendar page: 18 h over 6 weeks, imported in one click; the
-    first session's stations auto-assigned, and the empty team's taken back by hand."""
+    first session's stations auto-assigned (the empty team A15 gets none) and one given back by
+    hand."""
     page = walk.page
     page.locator("#calendar-link").click()
     expect(page.locator("#calendar-title")).to_have_text(f"{CODE} · Calendar")
@@ -201,11 +202,10 @@ def _step_3_plan_the_term_import_it_and_assign_stations(walk: Walk) -> None:
     expect(page.locator("#session-title")).to_contain_text("Lab 1 · Group A")
     page.locator("#assign-auto").click()
     expect(page.locator("#assign-status")).to_have_text(
-        "Assigned 15 teams to the free stations in service."
+        "Assigned 14 teams to the free stations in service; no station for A15: nobody is in it."
     )
     empty = page.get_by_label("Station of A15")
-    empty.select_option(label="— no station —")
-    expect(page.locator("#assign-status")).to_have_text("A15 has no station now.")
+    expect(empty.locator("option:checked")).to_have_text("— no station —")
     expect(page.locator("#assign-count")).to_have_text("14 of 15 teams at a station")
     expect(session_block(page, "A")).to_contain_text("14 stations assigned")
     _look(page, "05-calendar-session")
@@ -231,10 +231,11 @@ def _step_4_a_session_on_now_with_its_stations(walk: Walk) -> None:
     walk.session_id = int(created.value.json()["id"])
     expect(page.locator("#session-status")).to_have_text("Session created.")
     page.locator("#assign-auto").click()
-    expect(page.locator("#assign-count")).to_have_text("15 of 15 teams at a station")
-    # teams in name order at S01…S15: A03, renamed Rotors, comes last, so A11 is at S10
+    expect(page.locator("#assign-count")).to_have_text("14 of 15 teams at a station")
+    # teams with members in name order at S01…S14: A03, renamed Rotors, comes last (A15, empty,
+    # gets none), so A11 is at S10
     expect(page.get_by_label("Station of A11").locator("option:checked")).to_have_text("S10")
-    expect(page.get_by_label("Station of Rotors").locator("option:checked")).to_have_text("S15")
+    expect(page.get_by_label("Station of Rotors").locator("option:checked")).to_have_text("S14")
     _look(page, "06-calendar-now")
 
 

@@ -1,6 +1,7 @@
 // The calendar page's station assignments of one session: each team of its group with a station
 // picker (a change is saved at once with PUT …/assignments), and "Auto-assign stations"
-// (POST …/assignments/auto). A refused change is undone and the API's reason shown beside it.
+// (POST …/assignments/auto: a team nobody is in gets no station). A refused change is undone
+// and the API's reason shown beside it.
 
 import { api } from "./api.js";
 
@@ -85,11 +86,19 @@ export function createAssignments({ teams, stations, canEdit, onChanged }) {
     try {
       rows = await api(`/api/v1/sessions/${session.id}/assignments/auto`, { method: "POST" });
       draw();
-      say("assign-status", `Assigned ${rows.length} teams to the free stations in service.`);
+      say("assign-status", autoAssigned(rows));
       onChanged({ ...session, assignments: rows });
     } catch (err) {
       say("assign-error", `Not assigned: ${err.message}`);
     }
+  }
+
+  /** What auto-assign did: the teams left without a station are the ones nobody is in. */
+  function autoAssigned(made) {
+    const at = new Set(made.map((r) => r.team_id));
+    const empty = teams.filter((t) => t.group_id === session.group_id && !at.has(t.id)).map((t) => t.name);
+    const none = empty.length ? `; no station for ${empty.join(", ")}: nobody is in ${empty.length === 1 ? "it" : "them"}` : "";
+    return `Assigned ${made.length} teams to the free stations in service${none}.`;
   }
 
   $("assign-auto").hidden = !canEdit;
