@@ -56,9 +56,14 @@ def _check_rows(db: Session, *, session: LabSession, rows: Sequence[AssignmentIn
         if station is None:
             raise InvalidInput(f"no station with id {row.station_id}", field=f"{i}.station_id")
         if row.team_id in teams:
-            raise Conflict(f"team {team.name} is assigned twice in this session")
+            raise Conflict(
+                f"team {team.name} is assigned twice in this session", field=f"{i}.team_id"
+            )
         if row.station_id in stations:
-            raise Conflict(f"station {station.name} is given to two teams in this session")
+            raise Conflict(
+                f"station {station.name} is given to two teams in this session",
+                field=f"{i}.station_id",
+            )
         teams[row.team_id], stations[row.station_id] = row.station_id, row.team_id
 
 

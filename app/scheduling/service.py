@@ -38,7 +38,9 @@ def _check_group_free(db: Session, *, session: LabSession) -> None:
     ]
     if clash:
         db.rollback()
-        raise Conflict(f"the group already has {describe(clash[0])} at that time")
+        raise Conflict(
+            f"the group already has {describe(clash[0])} at that time", field="starts_at"
+        )
 
 
 def _group(db: Session, *, course_id: int, group_id: int) -> CourseGroup:

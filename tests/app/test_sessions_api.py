@@ -94,7 +94,8 @@ def test_an_instructor_plans_a_session_and_assigns_stations(
 def test_a_group_cannot_be_in_two_sessions_at_once(
     client: TestClient, staff: Headers, course: dict[str, int]
 ) -> None:
-    """An overlapping session of the same group is a 409; another group, or later, is fine."""
+    """An overlapping session of the same group is a 409 naming starts_at; another group, or
+    later, is fine."""
     first = create(client, staff, new_session(course))
     clash = client.post(
         "/api/v1/sessions",
@@ -103,6 +104,7 @@ def test_a_group_cannot_be_in_two_sessions_at_once(
     )
     assert clash.status_code == 409
     assert f"session {first['id']}" in clash.json()["detail"]
+    assert clash.json()["field"] == "starts_at"
     create(client, staff, new_session(course, group="g2"))
     later = create(
         client,
@@ -142,7 +144,8 @@ def test_bad_sessions_get_422_naming_the_field(
 def test_assignment_conflicts_and_bad_rows(
     client: TestClient, staff: Headers, course: dict[str, int], lab: Lab
 ) -> None:
-    """A team twice or a station twice is a 409; another group's team or no station a 422."""
+    """A team twice or a station twice is a 409 naming the row's field; another group's team or
+    no station a 422."""
     session = create(client, staff, new_session(course))
     url = f"/api/v1/sessions/{session['id']}/assignments"
     s1, s2 = lab.station_ids["S01"], lab.station_ids["S02"]
@@ -154,6 +157,7 @@ def test_assignment_conflicts_and_bad_rows(
     )
     assert twice.status_code == 409
     assert "team A is assigned twice" in twice.json()["detail"]
+    assert twice.json()["field"] == "1.team_id"
     shared = client.put(
         url,
         json=[{"team_id": a, "station_id": s1}, {"team_id": b, "station_id": s1}],
@@ -161,6 +165,7 @@ def test_assignment_conflicts_and_bad_rows(
     )
     assert shared.status_code == 409
     assert "station S01 is given to two teams" in shared.json()["detail"]
+    assert shared.json()["field"] == "1.station_id"
     other_group = client.put(url, json=[{"team_id": course["C"], "station_id": s1}], headers=staff)
     assert other_group.status_code == 422
     assert other_group.json()["detail"][0]["loc"] == ["body", "0", "team_id"]
@@ -281,6 +286,7 @@ def test_a_term_plan_becomes_the_calendar_all_or_nothing(
     again = client.post("/api/v1/sessions/import", json=body, headers=staff)
     assert again.status_code == 409
     assert again.json()["detail"].startswith("sessions.0: the group already has session")
+    assert again.json()["field"] == "sessions.0.starts_at"
     assert len(client.get("/api/v1/sessions", headers=staff).json()) == 6
     bad = client.post(
         "/api/v1/sessions/import", json={**body, "timezone": "Mars/Olympus"}, headers=staff
