@@ -185,8 +185,7 @@ def _step_2_edit_a_team(walk: Walk) -> None:
 
 def _step_3_plan_the_term_import_it_and_assign_stations(walk: Walk) -> None:
     """The paper's case on the Calendar page: 18 h over 6 weeks, imported in one click; the
-    first session's stations auto-assigned (the empty team A15 gets none) and one given back by
-    hand."""
+    first session's stations auto-assigned, the empty team A15 left without one."""
     page = walk.page
     page.locator("#calendar-link").click()
     expect(page.locator("#calendar-title")).to_have_text(f"{CODE} · Calendar")
@@ -253,7 +252,7 @@ def _step_5_the_wall_during_the_session(walk: Walk) -> None:
     page.locator("#open-wall").click()
     line = page.locator("#wall-sessions .wall-session").filter(has_text=f"{CODE} A")
     expect(line).to_contain_text(f"{CODE} A · lab 1")
-    expect(line.locator(".wall-team")).to_have_count(15)
+    expect(line.locator(".wall-team")).to_have_count(14)  # the teams at a station (A15: none)
     expect(line.locator(".wall-team").filter(has_text="A11@S10")).to_have_count(1)
     tile = wall_tile(page, "S10")
     expect(tile).to_have_attribute("data-status", "busy", timeout=60_000)
@@ -261,7 +260,7 @@ def _step_5_the_wall_during_the_session(walk: Walk) -> None:
     page.wait_for_function(
         "(el) => Number(el.dataset.points) >= 20", arg=tile.element_handle(), timeout=60_000
     )
-    expect(line).to_contain_text("ran 1/15")
+    expect(line).to_contain_text("ran 1/14")
     _look(page, "07-wall")
 
 
