@@ -23,8 +23,9 @@ class Figure:
 
     @property
     def text(self) -> str:
-        """The value as the page shows it (``digits`` significant digits, then the unit)."""
-        number = f"{self.value:.{self.digits}g}"
+        """The value as the page shows it: ``digits`` significant digits (trailing zeros kept,
+        2.30), then the unit."""
+        number = f"{self.value:#.{self.digits}g}".rstrip(".")
         return (
             f"{number} {self.unit}".strip() if self.unit not in ("°", "%") else number + self.unit
         )
@@ -159,14 +160,16 @@ OBSERVATIONS: Final = (
     PaperNote(
         "margins",
         "Margins: where the loop is cut",
-        "The paper reports no margins; python-control's defaults cut a state-feedback loop at "
-        "the plant input with the full state measured.",
+        "The paper reports no margins. Cut at the plant input with the full state measured, a "
+        "continuous design has an infinite gain margin and a phase margin of 56.7° for every γ, "
+        "which says nothing about the estimator.",
         "Continuous and discrete margins compare only for the same cut. nxtlab cuts at y with "
         "the estimator in the loop, from the loop's frequency response on a dense grid (never "
         "polynomial roots, which give 1.25° for a 37° margin at Ts = 1 ms); an unstable loop "
         "has no margins.",
         "Lab 2 and Lab 3 report margins so, and “none” for an unstable loop.",
         (
+            Figure("phase margin cut at the plant input, full state, continuous", 56.7, "°"),
             Figure("gain margin, γ = 10, continuous", 13.6),
             Figure("phase margin, γ = 10, continuous", 53.0, "°"),
             Figure("gain margin, γ = 0.84, continuous", 2.80),
@@ -182,11 +185,11 @@ OBSERVATIONS: Final = (
         "Saturation in Lab 3's 90° pulse",
         "Fig. 11 runs the designs on a 90° pulse.",
         "At the step the feedforward asks for kp·90 = 583 power units (kp = 6.477 at 10 ms), "
-        "clipped to ±100: the motor rises at full power and the measured overshoot (2–4 %) is "
-        "not the linear design's 12.2 %. A step stays linear up to 100/kp ≈ 15°.",
+        "clipped to ±100: the motor rises at full power and the overshoot of γ = 10 on the "
+        "simulated stations (2–8 %) is not the linear design's 12.2 %. A step stays linear up "
+        "to 100/kp ≈ 15°, where the 1° encoder reads the overshoot in steps of about 7 %.",
         "The predictions run the compiled controller on the model with the power clipped at "
-        "±100, so they show the same saturation; choose a step of at most 15° to see the "
-        "designed response on the motor.",
+        "±100, so they show the same saturation as the motor.",
         (
             Figure("power asked at a 90° step", 583.0, digits=3),
             Figure("largest linear step", 15.4, "°"),

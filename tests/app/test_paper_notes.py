@@ -17,13 +17,16 @@ from scipy.optimize import brentq
 from sqlalchemy import select
 
 from app.courses.models import Course, CourseStaff, StaffRole
-from app.labs.compile import compile_pid
+from app.labs.compile import compile_design, compile_pid
+from app.labs.estimator import design_estimator
 from app.labs.fit import fit_model
 from app.labs.pid import PidGains
+from app.labs.plant import PlantModel
+from app.labs.statespace import PoleSpec, design_discrete
 from app.services import services_of
 from app.users import service as users
 from app.web.paper_notes import OBSERVATIONS, SLIPS, Figure, PaperNote
-from hardware.control.references import Pulse, Ramp
+from hardware.control.references import Pulse, Ramp, Step
 from hardware.control.spec import RunSpec
 from hardware.sim.loop import simulate
 from hardware.sim.plant import NxtPlant, PlantParams, spread_params
@@ -83,9 +86,17 @@ def _at(loop: control.StateSpace, omega: float) -> complex:
     return complex((c @ np.linalg.solve(s * np.eye(a.shape[0]) - a, b) + d).item())
 
 
+def _margins_at_the_input() -> tuple[float, float]:
+    """Eq. 4's continuous design cut at the plant input, the full state fed back (no estimator,
+    so no γ): (gain margin, phase margin)."""
+    f, g, _ = _canonical(K, None)
+    total = np.atleast_2d(control.acker(f, g, DESIGN_POLES))
+    return _margins(control.ss(f, g, total, np.zeros((1, 1))))
+
+
 def _margins(loop: control.StateSpace) -> tuple[float, float]:
-    """(gain margin nearest above 1, phase margin [deg]) from a dense frequency sweep refined
-    with brentq; the loop's closed loop must be stable."""
+    """(gain margin nearest above 1, inf if none; phase margin [deg]) from a dense frequency
+    sweep refined with brentq; the loop's closed loop must be stable."""
     top = math.pi / loop.dt * (1 - 1e-9) if loop.dt else 1e5
     omegas = np.logspace(-2, math.log10(top), 4_000)
     values = np.array([_at(loop, w) for w in omegas])
@@ -101,7 +112,7 @@ def _margins(loop: control.StateSpace) -> tuple[float, float]:
                 gains.append(-1 / _at(loop, w).real)
     if loop.dt and _at(loop, math.pi / loop.dt).real < 0:
         gains.append(-1 / _at(loop, math.pi / loop.dt).real)
-    return min(g for g in gains if g > 1), min(phases, key=abs)
+    return min((g for g in gains if g > 1), default=math.inf), min(phases, key=abs)
 
 
 def _kp_critical(ts_s: float | None) -> float:
@@ -193,14 +204,15 @@ FIGURES: dict[tuple[str, int], Callable[[], float]] = {
     ("small-gamma", 3): _gm(0.84, 0.01),
     ("friction", 1): lambda: _linear_fits()[0],
     ("friction", 2): lambda: _linear_fits()[1],
-    ("margins", 1): _gm(10, None),
-    ("margins", 2): _pm(10, None),
-    ("margins", 3): _gm(0.84, None),
-    ("margins", 4): _pm(0.84, None),
-    ("margins", 5): _pm(10, 0.01),
-    ("margins", 6): _pm(0.84, 0.01),
-    ("margins", 7): _pm(0.84, 0.001),
-    ("margins", 8): lambda: _design_margins(10, 0.01, no_k=True)[0],
+    ("margins", 1): lambda: _margins_at_the_input()[1],
+    ("margins", 2): _gm(10, None),
+    ("margins", 3): _pm(10, None),
+    ("margins", 4): _gm(0.84, None),
+    ("margins", 5): _pm(0.84, None),
+    ("margins", 6): _pm(10, 0.01),
+    ("margins", 7): _pm(0.84, 0.01),
+    ("margins", 8): _pm(0.84, 0.001),
+    ("margins", 9): lambda: _design_margins(10, 0.01, no_k=True)[0],
     ("saturation", 1): lambda: 90 * _kp_10ms(),
     ("saturation", 2): lambda: 100 / _kp_10ms(),
     ("saturation", 3): _eq4_overshoot,
@@ -226,6 +238,21 @@ def test_each_figure_is_what_an_independent_computation_gives(
     computed = FIGURES[(key, index)]()
     shown = Figure(figure.label, computed, figure.unit, figure.digits)
     assert shown.text == figure.text, f"{key} #{index} {figure.label}: {computed!r}"
+
+
+def test_the_saturated_90_degree_step_overshoots_2_to_8_percent_on_the_stations() -> None:
+    """The saturation note's words: γ = 10 at 10 ms on a 90° step on the nominal station and
+    S01–S05 saturates (|u| reaches 100) and overshoots between 2 and 8 %, below the linear
+    design's 12.2 %; at the input the loop cut has no phase crossover (an infinite gain
+    margin)."""
+    design = design_discrete(PlantModel.paper(), PoleSpec(0.5, 40.0, 60.0), 10)
+    controller = compile_design(design, design_estimator(design, gamma=10.0))
+    spec = RunSpec(10, 2.0, Step(90.0), controller=controller)
+    for plant in (NxtPlant(), *(NxtPlant.from_seed(seed) for seed in range(1, 6))):
+        _, _, y, u = simulate(spec, plant).columns
+        assert np.max(np.abs(u)) == 100
+        assert 2.0 <= (y.max() - 90.0) / 90.0 * 100 <= 8.0
+    assert _margins_at_the_input()[0] == math.inf
 
 
 def test_every_figure_is_recomputed() -> None:
