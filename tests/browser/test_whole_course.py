@@ -346,6 +346,7 @@ def _step_7_grade_three_teams_and_download_the_gradebook(walk: Walk) -> None:
     assert walk.console_errors == []  # on none of the pages the walk went through
 
 
+@pytest.mark.timeout(600)  # seven pages' worth of steps in one test: 2–3 min on a loaded machine
 def test_an_instructor_runs_a_whole_course_in_the_browser(walk: Walk) -> None:
     """The steps in order, as one test: each needs what the ones before it made (pytest-xdist
     would otherwise hand them to different workers, each with its own live server)."""
