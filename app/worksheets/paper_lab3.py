@@ -24,7 +24,8 @@ LAB3: dict[str, Any] = {
                 "γ = 0.84; and K = [0, 0, 0] (output feedback only). The paper used 90°: its "
                 "feed-forward then asks for kp·90 ≈ 583 power units at each edge, the motor gets "
                 "at most 100, and the saturated run hides the design (2–4 % overshoot instead "
-                "of 12 %). Steps up to 15.4° (100/kp) stay linear; the page says so.",
+                "of 12 %). Steps up to 100/kp stay linear (15.4° on the paper's model); the page "
+                "says so for yours.",
                 "The γ experiment: with the page's factor 0.5 on the model's k (a model that "
                 "says the motor is half as strong as it is), run γ = 10 and γ = 0.84 and "
                 "compare them; note both designs' gain margins.",
@@ -57,9 +58,34 @@ LAB3: dict[str, Any] = {
             "kind": "observation",
             "title": "Observation",
             "questions": [
-                num("kp_continuous", "kp from eq. (4)", "", 7.194245, 0.02),
-                num("k2_continuous", "k2 from eq. (4)", "", 2400.0, 0.02),
-                num("kp_discrete", "kp from eq. (6) at Ts = 10 ms", "", 6.477038, 0.02),
+                num(
+                    "kp_continuous",
+                    "kp from eq. (4)",
+                    "",
+                    7.194245,
+                    0.02,
+                    truth="model.lab3_kp_continuous",
+                    help="for your team's model (the paper's 7.19 is for its k = 8.34, ωn = 40)",
+                ),
+                num(
+                    "k2_continuous",
+                    "k2 from eq. (4)",
+                    "",
+                    2400.0,
+                    0.02,
+                    truth="model.lab3_k2_continuous",
+                    help="for your team's model: ω̄n² + 2·ζ̄·ω̄n·p − ωn² (the paper's 2400 is "
+                    "for its ωn = 40)",
+                ),
+                num(
+                    "kp_discrete",
+                    "kp from eq. (6) at Ts = 10 ms",
+                    "",
+                    6.477038,
+                    0.02,
+                    truth="model.lab3_kp_10ms",
+                    help="for your team's model (the paper's 6.48 is for its motor)",
+                ),
                 {
                     **choice(
                         "gamma10",
@@ -106,12 +132,23 @@ LAB3: dict[str, Any] = {
                 },
                 num(
                     "gm_gamma10",
-                    "Gain margin of the γ = 10 design (the paper's ζ = 1, ωn = 40, any k)",
+                    "Gain margin of the γ = 10 design",
                     "",
                     2.97,
                     0.02,
+                    truth="model.lab3_gain_margin_gamma_10",
+                    help="for your team's model, as the page shows it (the paper's model, "
+                    "ζ = 1 and ωn = 40, gives 2.97 for any k: K, kp and L scale with 1/k)",
                 ),
-                num("gm_gamma084", "Gain margin of the γ = 0.84 design", "", 2.30, 0.02),
+                num(
+                    "gm_gamma084",
+                    "Gain margin of the γ = 0.84 design",
+                    "",
+                    2.30,
+                    0.02,
+                    truth="model.lab3_gain_margin_gamma_0.84",
+                    help="for your team's model (the paper's model gives 2.30)",
+                ),
                 choice(
                     "gamma_mistuned",
                     "Designed for k × 0.5 (the motor twice as strong as the model), the run "
@@ -134,6 +171,9 @@ LAB3: dict[str, Any] = {
                     "",
                     1.15,
                     0.02,
+                    truth="model.lab3_gain_margin_left_gamma_0.84_k_x0.5",
+                    help="for your team's model: half the γ = 0.84 design's gain margin (the "
+                    "paper's model: 2.30 × 0.5 = 1.15)",
                 ),
                 choice(
                     "output_only",
@@ -174,8 +214,9 @@ LAB3: dict[str, Any] = {
                     "r: the estimation error starts at zero and stays there (separation), and "
                     "the estimator's poles are stable for any γ > 0. γ matters when the model "
                     "is wrong: the estimator is part of the loop, and the slow one (γ = 0.84) "
-                    "leaves a smaller gain margin (2.30 against 2.97). With the motor twice as "
-                    "strong as the model only half of it is left (1.15 against 1.48), so the "
+                    "leaves a smaller gain margin (on the paper's model 2.30 against 2.97). "
+                    "With the motor twice as strong as the model only half of it is left "
+                    "(1.15 against 1.48), so the "
                     "slow estimator overshoots and rings more. A large γ buys margin, but its "
                     "poles pass Nyquist at 10 ms and the 1° encoder steps make u chatter.",
                 ),

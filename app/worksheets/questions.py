@@ -57,6 +57,19 @@ class TruthSource(StrEnum):
     """The critical kp of the team's model under P control, continuous (2ζωn/k)."""
     MODEL_KP_CRITICAL_10MS = "model.kp_critical_10ms"
     """The critical kp of the team's model under P control at Ts = 10 ms (zoh plant)."""
+    MODEL_LAB3_KP_CONTINUOUS = "model.lab3_kp_continuous"
+    """Lab 3: kp of eq. 4 for the team's model with (ζ̄, ω̄n, p) = (0.5, 40, 60)."""
+    MODEL_LAB3_K2_CONTINUOUS = "model.lab3_k2_continuous"
+    """Lab 3: the second entry of eq. 4's K for the team's model, same poles."""
+    MODEL_LAB3_KP_10MS = "model.lab3_kp_10ms"
+    """Lab 3: kp of eq. 6 for the team's model at Ts = 10 ms, same poles."""
+    MODEL_LAB3_GM_GAMMA_10 = "model.lab3_gain_margin_gamma_10"
+    """Lab 3: the gain margin (loop cut at y, estimator in it) of the γ = 10 design at 10 ms."""
+    MODEL_LAB3_GM_GAMMA_0_84 = "model.lab3_gain_margin_gamma_0.84"
+    """Lab 3: the same for the γ = 0.84 design."""
+    MODEL_LAB3_GM_LEFT_GAMMA_0_84 = "model.lab3_gain_margin_left_gamma_0.84_k_x0.5"
+    """Lab 3's γ experiment: the gain margin left when the γ = 0.84 design for the team's model
+    with k × 0.5 runs on the model itself (the design's margin × 0.5)."""
 
 
 class _Question(BaseModel):

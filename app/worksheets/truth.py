@@ -5,7 +5,8 @@ an instructor may override per question in the template), unless the question na
 ``truth`` quantity and its model is known: a ``plant.*`` quantity comes from the calibrated
 model of the station the team used (:func:`station_value`), a ``model.*`` quantity from the
 team's saved model (:func:`team_value`: Lab 2 designs for the model the team identified, so the
-honest answer is what the page computes for that model). :func:`quantity_value` is the value of
+honest answer is what the page computes for that model; Lab 3's K, kp and gain margins likewise,
+app/worksheets/truth_lab3.py). :func:`quantity_value` is the value of
 a quantity for a given model.
 """
 
@@ -27,6 +28,7 @@ from app.labs.pid_response import ramp_error_per_slope
 from app.labs.plant import PlantModel
 from app.runs.models import Run, RunPurpose, RunStatus
 from app.stations import calibration
+from app.worksheets import truth_lab3
 from app.worksheets.models import Worksheet
 from app.worksheets.questions import ChoiceQuestion, NumberQuestion, Question, TruthSource
 
@@ -103,6 +105,18 @@ def quantity_value(quantity: TruthSource, model: PlantModel) -> float | None:
             return critical_gain(model, vary="kp").value
         case TruthSource.MODEL_KP_CRITICAL_10MS:
             return critical_gain(model, vary="kp", ts_ms=10).value
+        case TruthSource.MODEL_LAB3_KP_CONTINUOUS:
+            return truth_lab3.kp_continuous(model)
+        case TruthSource.MODEL_LAB3_K2_CONTINUOUS:
+            return truth_lab3.k2_continuous(model)
+        case TruthSource.MODEL_LAB3_KP_10MS:
+            return truth_lab3.kp_discrete(model)
+        case TruthSource.MODEL_LAB3_GM_GAMMA_10:
+            return truth_lab3.gain_margin(model, 10.0)
+        case TruthSource.MODEL_LAB3_GM_GAMMA_0_84:
+            return truth_lab3.gain_margin(model, 0.84)
+        case TruthSource.MODEL_LAB3_GM_LEFT_GAMMA_0_84:
+            return truth_lab3.gain_margin(model, 0.84, factor=truth_lab3.MISTUNE)
 
 
 def known_value(db: Session, *, worksheet: Worksheet, quantity: TruthSource) -> float | None:
