@@ -11,7 +11,8 @@ the designs on the same simulated motor.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
+from html.parser import HTMLParser
 from typing import Any
 
 import numpy as np
@@ -43,8 +44,6 @@ Answers = dict[str, list[Any]]
 PULSE_RUN = RunSpec(ts_ms=10, duration_s=10.0, reference=Pulse(20.0, 2.5, 5.0))
 """Lab 1's instruction: 20 for 2.5 s, then 0 for 2.5 s, 10 s at Ts = 10 ms."""
 RAMP_S, SLOPE = 5.0, 90.0  # the Lab 2 page's default ramp: 90 °/s for 5 s
-LAB3_PULSE, LAB3_S = Pulse(90.0, 1.5, 3.0), 6.0  # the Lab 3 page's default experiment
-LAB3_POLES = {"zeta_cl": 0.5, "wn_cl_rad_s": 40.0, "p": 60.0}
 AGREE_DEG = 10.0  # a motor run "agrees" with its prediction within this much everywhere
 
 
@@ -187,65 +186,181 @@ def _agree(db: Session, user: User, settings: Settings, st: Station) -> str:
     return "yes"
 
 
+class _Inputs(HTMLParser):
+    """Every ``<input id=… value=…>`` of a page."""
+
+    def __init__(self) -> None:
+        super().__init__()
+        self.values: dict[str, str] = {}
+
+    def handle_starttag(self, tag: str, attrs: list[tuple[str, str | None]]) -> None:
+        found = dict(attrs)
+        if tag == "input" and found.get("id") and found.get("value") is not None:
+            self.values[str(found["id"])] = str(found["value"])
+
+
+@dataclass(frozen=True)
+class Lab3Page:
+    """What the Lab 3 page proposes before the student types anything (its form's values): the
+    poles, Ts, γ of experiment (a) and (b), the pulse, the duration, the γ experiment's factor."""
+
+    poles: dict[str, float]
+    ts_ms: int
+    gamma: float
+    gamma_b: float
+    pulse: Pulse
+    duration_s: float
+    mistune: float
+
+    @classmethod
+    def of_html(cls, html: str) -> Lab3Page:
+        """The defaults of the rendered page ``html``."""
+        parser = _Inputs()
+        parser.feed(html)
+        v = {key: float(value) for key, value in parser.values.items() if _is_number(value)}
+        return cls(
+            poles={key: v[key] for key in ("zeta_cl", "wn_cl_rad_s", "p")},
+            ts_ms=round(v["ts_ms"]),
+            gamma=v["gamma"],
+            gamma_b=v["exp-b-gamma"],
+            pulse=Pulse(v["amplitude"], v["width_s"], v["period_s"]),
+            duration_s=v["duration_s"],
+            mistune=v["mistune"],
+        )
+
+
+def _is_number(text: str) -> bool:
+    try:
+        float(text)
+    except ValueError:
+        return False
+    return True
+
+
 def _ss_design(
-    db: Session, user: User, settings: Settings, st: Station, ts_ms: int | None
+    db: Session,
+    user: User,
+    settings: Settings,
+    page: Lab3Page,
+    model: PlantModel,
+    *,
+    ts_ms: int | None,
+    gamma: float,
 ) -> StateSpaceDesignOut:
+    """The Lab 3 page's design (``POST /designs/state-space``) for ``model``."""
     request = StateSpaceDesignIn.model_validate(
         {
-            "plant": PlantIn(**vars(st.model)).model_dump(),
+            "plant": PlantIn(**vars(model)).model_dump(),
             "ts_ms": ts_ms,
-            "gamma": 10.0,
-            "reference": LAB3_PULSE.to_dict(),
-            "duration_s": LAB3_S,
-            **LAB3_POLES,
+            "gamma": gamma,
+            "reference": page.pulse.to_dict(),
+            "duration_s": page.duration_s,
+            **page.poles,
         }
     )
     return design_state_space(db, user=user, body=request, settings=settings)
 
 
-def _ss_run(st: Station, *, gamma: float | None, output_only: bool = False) -> np.ndarray:
-    """A Lab 3 experiment on the motor: the angle over the first pulse [deg]."""
+def _ss_run(
+    st: Station, page: Lab3Page, model: PlantModel, *, gamma: float | None, output_only: bool
+) -> np.ndarray:
+    """A Lab 3 experiment designed for ``model`` run on the station's motor: the angle [deg]."""
     controller = StateSpaceControllerIn(
         kind="state_space",
         gamma=gamma,
         output_feedback_only=output_only,
-        plant=PlantIn(**vars(st.model)),
-        **LAB3_POLES,
+        plant=PlantIn(**vars(model)),
+        **page.poles,
     )
-    compiled = compile_controller(controller, ts_ms=10, default_plant=st.model)
-    spec = RunSpec(10, LAB3_S, LAB3_PULSE, compiled)
-    t, _, y, _ = columns(spec, st.seed)
-    return np.asarray(y[t < LAB3_PULSE.width_s])
+    compiled = compile_controller(controller, ts_ms=page.ts_ms, default_plant=st.model)
+    _, _, y, _ = columns(RunSpec(page.ts_ms, page.duration_s, page.pulse, compiled), st.seed)
+    return np.asarray(y)
 
 
-def _overshoot_pct(y: np.ndarray) -> float:
-    return float(100.0 * (np.max(y) / LAB3_PULSE.amplitude - 1.0))
+SAME_DEG = 1.0
+"""Two runs "look alike" when they never differ by more than one encoder step (1°): the
+honest student reads plots drawn at the encoder's resolution."""
+SMALL_DEG = 2.0
+"""The γ = 10 option's "a small overshoot, at most 2°"."""
 
 
-def lab3(db: Session, user: User, settings: Settings, st: Station) -> Answers:
-    """Lab 3 read off the Lab 3 page's designs and the three experiments of Fig. 11."""
-    continuous = _ss_design(db, user, settings, st, None)
-    discrete = _ss_design(db, user, settings, st, 10)
-    runs = {
-        "10": _ss_run(st, gamma=10.0),
-        "0.84": _ss_run(st, gamma=0.84),
-        "K=0": _ss_run(st, gamma=None, output_only=True),
-    }
-    over = {name: _overshoot_pct(y) for name, y in runs.items()}
-    designed = discrete.overshoot_pct or 0.0
-    if not np.all(np.isfinite(runs["10"])) or abs(over["10"]) > 100:
+@dataclass(frozen=True)
+class Reading:
+    """A student's reading of a Lab 3 run's first pulse: the angle, how far it goes past the
+    pulse [deg] (the page's pulseOvershoot × amplitude) and when it last leaves the 1° band
+    around it [s] (how long it rings)."""
+
+    y: np.ndarray
+    r: np.ndarray
+    over_deg: float
+    rings_s: float
+
+    @classmethod
+    def of(cls, y: np.ndarray, page: Lab3Page) -> Reading:
+        n = round(page.pulse.width_s * 1000 / page.ts_ms)
+        on = y[:n]
+        outside = np.flatnonzero(np.abs(on - page.pulse.amplitude) > SAME_DEG)
+        rings = (outside[-1] + 1) * page.ts_ms / 1000 if len(outside) else 0.0
+        r = np.array([page.pulse.value(i * page.ts_ms / 1000) for i in range(len(y))])
+        return cls(y, r, float(np.max(on) - page.pulse.amplitude), float(rings))
+
+    @property
+    def error_deg(self) -> float:
+        """The mean distance from the pulse over the whole run [deg]."""
+        return float(np.mean(np.abs(self.y - self.r)))
+
+    def alike(self, other: Reading) -> bool:
+        """The two runs' plots look the same (never more than one encoder step apart)."""
+        return bool(np.max(np.abs(self.y - other.y)) <= SAME_DEG)
+
+    def against(self, other: Reading) -> str:
+        """``same`` (alike), ``worse`` (overshoots more and rings longer), ``better``
+        (overshoots less) or ``mixed`` (no clear reading) than ``other``."""
+        if self.alike(other):
+            return "same"
+        if self.over_deg > other.over_deg and self.rings_s > other.rings_s:
+            return "worse"
+        return "better" if self.over_deg < other.over_deg else "mixed"
+
+
+GAMMA084 = {"same": "same", "worse": "degraded", "better": "better"}
+"""Experiment (b) against (a), in the gamma084 question's words."""
+
+
+def lab3(db: Session, user: User, settings: Settings, st: Station, page: Lab3Page) -> Answers:
+    """Lab 3 read off the Lab 3 page's designs for the team's model (the page's default plant),
+    the three experiments of Fig. 11 and the γ experiment, all with the page's defaults."""
+    args = (db, user, settings, page)
+    continuous = _ss_design(*args, st.model, ts_ms=None, gamma=page.gamma)
+    fast = _ss_design(*args, st.model, ts_ms=page.ts_ms, gamma=page.gamma)
+    slow = _ss_design(*args, st.model, ts_ms=page.ts_ms, gamma=page.gamma_b)
+    a, b, c = (
+        Reading.of(_ss_run(st, page, st.model, gamma=gamma, output_only=gamma is None), page)
+        for gamma in (page.gamma, page.gamma_b, None)
+    )
+    if not np.all(np.isfinite(a.y)) or abs(a.over_deg) > 10 * page.pulse.amplitude:
         gamma10 = "unstable"
     else:
-        gamma10 = "designed" if abs(over["10"] - designed) < abs(over["10"]) else "critical"
-    diff = over["0.84"] - over["10"]
-    gamma084 = "degraded" if diff > 3.0 else "better" if diff < -3.0 else "same"
-    error = {name: float(np.mean(np.abs(LAB3_PULSE.amplitude - y))) for name, y in runs.items()}
+        gamma10 = "designed" if a.over_deg <= SMALL_DEG else "rings"
+    # The γ experiment: both designs for the model with k × the page's factor, on the motor.
+    wrong = replace(st.model, k=st.model.k * page.mistune)
+    m1, m2 = (
+        Reading.of(_ss_run(st, page, wrong, gamma=gamma, output_only=False), page)
+        for gamma in (page.gamma, page.gamma_b)
+    )
+    slow_wrong = _ss_design(*args, wrong, ts_ms=page.ts_ms, gamma=page.gamma_b)
+    assert slow_wrong.gain_margin is not None
     return {
         "kp_continuous": [continuous.kp],
         "k2_continuous": [continuous.K[0][1]],
-        "kp_discrete": [discrete.kp],
+        "kp_discrete": [fast.kp],
         "gamma10": [gamma10],
-        "gamma084": [gamma084],
-        "output_only": ["missed" if over["K=0"] > over["10"] + 5.0 else "met"],
-        "which_better": ["state" if error["10"] < error["K=0"] else "output"],
+        "gamma084": [GAMMA084.get(b.against(a), "mixed")],
+        "gm_gamma10": [fast.gain_margin],
+        "gm_gamma084": [slow.gain_margin],
+        "gamma_mistuned": [m2.against(m1)],
+        # the page: "on the motor about GM × factor"
+        "gm_left_gamma084": [slow_wrong.gain_margin * page.mistune],
+        "output_only": ["missed" if c.against(a) == "worse" else "met"],
+        "which_better": ["state" if a.error_deg < c.error_deg else "output"],
     }

@@ -5,8 +5,9 @@ automatic check accepts it: the paper's forms (``PAPER_LABS``) give the expectat
 truths of ``truth.quantity_value`` from the station's calibrated baseline (``plant.*``) or the
 team's saved model (``model.*``), as ``truth.check`` takes them.
 
-Known failures are strict xfails naming why, to be dropped as the fixes land (the Lab 1
-friction fit and calibration of worktree ``fit``, the Lab 3 form of worktree ``lab3``).
+Lab 3 runs with the Lab 3 page's defaults, read off the page itself (``GET /labs/3``). Known
+failures are strict xfails naming why, to be dropped as the fixes land (the Lab 1 friction fit
+and calibration of worktree ``fit``).
 """
 
 from __future__ import annotations
@@ -15,12 +16,14 @@ from collections.abc import Iterator
 from typing import Any
 
 import pytest
+from fastapi.testclient import TestClient
 from sqlalchemy import select
 from sqlalchemy.orm import Session
 
 from app.core.db import make_engine, make_sessionmaker
 from app.core.settings import Settings
 from app.demo import N_STATIONS
+from app.main import create_app
 from app.users.models import User
 from app.worksheets import truth
 from app.worksheets.papers import PAPER_LABS
@@ -34,6 +37,7 @@ from app.worksheets.questions import (
 from tests.app.worksheets import honest_student as hs
 from tests.support import databases
 from tests.support.factories import make_lab
+from tests.support.forms import log_in
 from tests.support.live import settings_for
 
 SEEDS = range(1, N_STATIONS + 1)
@@ -43,25 +47,8 @@ ZETA = (
     "these stations; the honest student assumes ζ = 1 as told (the page's friction fit): "
     "worktree fit's calibration"
 )
-LAB3_NUMBERS = (
-    "paper_lab3.py expects the paper's K, kp (2 %) where the student designs for the team's "
-    "model: worktree lab3"
-)
-LAB3_GAMMA10 = (
-    "the 90° pulse saturates the feedforward: the γ = 10 run overshoots a few % where the "
-    "design says 12 %, and the form expects 'damping close to 0.5': worktree lab3"
-)
-LAB3_GAMMA084 = (
-    "γ = 0.84 behaves like γ = 10 on a model without error (separation principle); the form "
-    "expects 'degrades': worktree lab3"
-)
 KNOWN: dict[tuple[int, str], tuple[set[int], str]] = {
     (1, "zeta"): ({1, 3, 4, 6, 7, 8, 10, 11, 13, 15}, ZETA),
-    (3, "kp_continuous"): (set(SEEDS), LAB3_NUMBERS),
-    (3, "k2_continuous"): (set(SEEDS) - {1, 3, 9}, LAB3_NUMBERS),
-    (3, "kp_discrete"): (set(SEEDS) - {15}, LAB3_NUMBERS),
-    (3, "gamma10"): (set(SEEDS) - {5, 6}, LAB3_GAMMA10),
-    (3, "gamma084"): (set(SEEDS), LAB3_GAMMA084),
 }
 """(lab, question) → (the seeds whose honest answer is marked wrong today, why)."""
 
@@ -87,8 +74,8 @@ def _cases() -> Iterator[Any]:
 class Course:
     """A real (migrated SQLite) database with a student, for the API's design functions."""
 
-    def __init__(self, db: Session, user: User, settings: Settings) -> None:
-        self.db, self.user, self.settings = db, user, settings
+    def __init__(self, db: Session, user: User, settings: Settings, page: hs.Lab3Page) -> None:
+        self.db, self.user, self.settings, self.page = db, user, settings, page
         self.answers: dict[tuple[int, int], hs.Answers] = {}
         self.stations: dict[int, hs.Station] = {}
 
@@ -100,8 +87,13 @@ class Course:
     def answers_of(self, lab: int, seed: int) -> hs.Answers:
         if (lab, seed) not in self.answers:
             st, args = self.station(seed), (self.db, self.user, self.settings)
-            derived = {1: lambda: hs.lab1(st), 2: lambda: hs.lab2(*args, st)}
-            self.answers[lab, seed] = derived.get(lab, lambda: hs.lab3(*args, st))()
+            if lab == 1:
+                found = hs.lab1(st)
+            elif lab == 2:
+                found = hs.lab2(*args, st)
+            else:
+                found = hs.lab3(*args, st, self.page)
+            self.answers[lab, seed] = found
         return self.answers[lab, seed]
 
 
@@ -109,11 +101,21 @@ class Course:
 def course(sqlite_factory: databases.SqliteFactory) -> Iterator[Course]:
     url = sqlite_factory.new()
     engine = make_engine(url)
+    settings = settings_for(url)
     with make_sessionmaker(engine)() as db:
         make_lab(db)
         student = db.scalars(select(User).where(User.username == "alice")).one()
-        yield Course(db, student, settings_for(url))
+        yield Course(db, student, settings, lab3_page(settings))
     engine.dispose()
+
+
+def lab3_page(settings: Settings) -> hs.Lab3Page:
+    """The Lab 3 page's defaults, as alice's browser gets the page."""
+    with TestClient(create_app(settings)) as client:
+        log_in(client, "alice", "pw-alice")
+        reply = client.get("/labs/3")
+        assert reply.status_code == 200, reply.text
+        return hs.Lab3Page.of_html(reply.text)
 
 
 @pytest.mark.parametrize(("lab", "key", "seed"), list(_cases()))
