@@ -6,7 +6,8 @@ Station ``seed`` is ``NxtPlant.from_seed(seed)`` (S01–S15), calibrated the way
 The student's Lab 1 model is the Lab 1 page's default fit of their pulse run (``auto``: the
 friction model for a stored run), saved as the team's model; Labs 2 and 3 design for it with
 the API's own functions (``design_pid``, ``design_state_space``, ``compile_controller``) and run
-the designs on the same simulated motor.
+the designs on the same simulated motor. Lab 3 uses the Lab 3 page's defaults as the page
+renders them (:class:`Lab3Page`): the 10° pulse, γ = 10 and 0.84, the γ experiment's factor.
 """
 
 from __future__ import annotations
