@@ -9,7 +9,9 @@ reading off by a count does not bias everything else. Truncated encoder counts g
 (:meth:`LabRun.corrected_angle`). The 1-σ uncertainties are residual-based
 (:mod:`app.labs.fit_uncertainty`: a moving-block bootstrap of the linearized fit), so residuals
 left by model error count, not only white noise. ``friction=True`` fits the grey box with
-Coulomb friction instead (:mod:`app.labs.fit_friction`), the model for motor data.
+Coulomb friction and the gears' friction ripple instead (:mod:`app.labs.fit_friction`), the
+model for motor data, with ζ ≥ 1 fitted; its σ adds the model error of the unmodelled battery
+sag (:data:`app.labs.fit_uncertainty.MODEL_ERROR`).
 
 The three ways to ωn are compared (the fit, the fit with ζ = 1, and 2/lag of the ramp
 asymptote) and a warning says by how much they disagree; another says when ζ and ωn trade off.
@@ -32,7 +34,14 @@ from app.labs import validate
 from app.labs.errors import LabInputError, LabWarning
 from app.labs.fit_advice import WnMethods, friction_advice, identifiability
 from app.labs.fit_friction import fit_friction
-from app.labs.fit_uncertainty import block_covariance, block_samples
+from app.labs.fit_uncertainty import (
+    MODEL_ERROR,
+    MODEL_ERROR_ZETA,
+    block_covariance,
+    block_samples,
+    correlation,
+    with_model_error,
+)
 from app.labs.identify import AnalyticEstimate, analytic_estimate, single_height_warning
 from app.labs.model_sim import held_integral, response
 from app.labs.plant import PlantModel
@@ -63,8 +72,10 @@ class FitUncertainty:
 class FitResult:
     """The fitted model, its uncertainties, the angle offset and RMS residual [deg], advice.
 
-    With ``friction`` the model's dead zone is the Coulomb level and ``breakaway`` [power
-    units] the level a stuck motor must exceed; ``wn_methods`` compares the ways to ωn."""
+    With ``friction`` the model's dead zone is the Coulomb level, ``breakaway`` [power
+    units] the level a stuck motor must exceed, ``ripple`` [power units] the amplitude of the
+    gears' friction ripple and ``fitted_deg`` the model's angle (offset included) at every
+    sample; ``wn_methods`` compares the ways to ωn."""
 
     model: PlantModel
     sigma: FitUncertainty
@@ -76,6 +87,8 @@ class FitResult:
     friction: bool = False
     breakaway: float | None = None
     wn_methods: WnMethods | None = None
+    fitted_deg: FloatArray | None = None
+    ripple: float | None = None
 
 
 @dataclass(frozen=True)
@@ -128,9 +141,9 @@ def fit_run(
     """Fit (k, ζ, ωn, d) to ``run``; ``zeta`` given fixes ζ [-] > 0.
 
     The dead zone is fixed at 0, with a warning, when the input has a single non-zero
-    magnitude (it cannot be told from k). ``friction``: the grey box with Coulomb friction,
-    ζ = 1 unless ``zeta`` (≥ 1) is given; ``fit_deadzone`` is then moot (the Coulomb level is
-    the dead zone). Raises ``LabInputError`` when the fit fails.
+    magnitude (it cannot be told from k). ``friction``: the grey box with Coulomb friction
+    and gear ripple, ζ ≥ 1 fitted unless ``zeta`` (≥ 1) is given; ``fit_deadzone`` is then
+    moot (the Coulomb level is the dead zone). Raises ``LabInputError`` when the fit fails.
     """
     fixed_zeta = None if zeta is None else validate.positive("zeta", zeta)
     if friction:
@@ -194,19 +207,33 @@ def _wn_methods(
 
 
 def _fit_friction(run: LabRun, zeta: float | None, truncated_encoder: bool) -> FitResult:
-    """The grey box with Coulomb friction, ζ fixed (1 by default)."""
+    """The grey box with Coulomb friction and the gear ripple, ζ fitted unless given."""
     y = run.corrected_angle(truncated_encoder)
     est = _lag_estimate(run, truncated_encoder)
     wn0 = None if est is None else est.wn_rad_s
-    fit = fit_friction(run, y, zeta=1.0 if zeta is None else zeta, wn0=wn0)
+    fit = fit_friction(run, y, zeta=zeta, wn0=wn0)
     model = PlantModel(fit.k, fit.zeta, fit.wn_rad_s, fit.coulomb)
-    sd = [math.sqrt(max(float(v), 0.0)) for v in np.diag(fit.cov)]
-    lag_sd = 2.0 * fit.zeta / fit.wn_rad_s**2 * sd[1]
+    cov = fit.cov
+    sd = [math.sqrt(max(float(v), 0.0)) for v in np.diag(cov)]
+    grad = np.array([0.0, 2.0 / fit.wn_rad_s, -2.0 * fit.zeta / fit.wn_rad_s**2, 0.0, 0.0])
+    lag_sd = math.sqrt(max(float(grad @ cov @ grad), 0.0))
     at_bound = fit.breakaway - fit.coulomb < 1e-6 * max(fit.breakaway, 1.0)
-    sigma = FitUncertainty(sd[0], None, sd[1], sd[2], lag_sd, None if at_bound else sd[3])
-    methods = WnMethods(None, fit.wn_rad_s, None if est is None else est.wn_rad_s)
+    rho = correlation(cov, 1, 2) if fit.zeta_free and sd[1] > 0.0 else None
+    sigma = FitUncertainty(
+        with_model_error(sd[0], fit.k, MODEL_ERROR["k"]),
+        float(np.hypot(sd[1], MODEL_ERROR_ZETA)) if fit.zeta_free else None,
+        with_model_error(sd[2], fit.wn_rad_s, MODEL_ERROR["wn_rad_s"]),
+        sd[3],
+        lag_sd,
+        None if at_bound else sd[4],
+        zeta_wn_correlation=rho,
+    )
+    zeta_one = fit.wn_rad_s if fit.zeta == 1.0 else None
+    methods = WnMethods(
+        fit.wn_rad_s if fit.zeta_free else None, zeta_one, None if est is None else est.wn_rad_s
+    )
     warnings = friction_advice(fit, run, at_bound)
-    warnings.extend(identifiability(methods, None, model))
+    warnings.extend(identifiability(methods, rho, model))
     rms = float(np.sqrt(np.mean(fit.residuals**2)))
     return FitResult(
         model,
@@ -219,6 +246,8 @@ def _fit_friction(run: LabRun, zeta: float | None, truncated_encoder: bool) -> F
         friction=True,
         breakaway=fit.breakaway,
         wn_methods=methods,
+        fitted_deg=fit.fitted_deg,
+        ripple=fit.ripple,
     )
 
 

@@ -78,12 +78,16 @@ def friction_advice(fit: FrictionFit, run: LabRun, breakaway_at_bound: bool) -> 
     k, coulomb, breakaway = fit.k, fit.coulomb, fit.breakaway
     height = float(max(abs(run.u.max()), abs(run.u.min())))
     seen = k * (height - coulomb) / height
+    zeta = (
+        f"ζ = {fit.zeta:.3g} fitted (ζ ≥ 1: two real lags)"
+        if fit.zeta_free
+        else f"ζ held at {fit.zeta:.3g}"
+    )
     warnings = [
         LabWarning(
             "friction_model",
-            f"Fitted with Coulomb friction of {coulomb:.2f} units (the dead zone it implies) "
-            f"and ζ held at {fit.zeta:.3g} (not fitted: with friction acting, a pulse run "
-            "cannot tell ζ from ωn, so ζ is fixed and ωn fitted): "
+            f"Fitted with Coulomb friction of {coulomb:.2f} units (the dead zone it implies), "
+            f"a gear ripple of ±{fit.ripple:.2f} units every 48° and {zeta}: "
             f"k = {k:.2f} is the motor's linear gain; at {height:g} "
             f"units friction leaves k·(A − c)/A = {seen:.2f}, what the area method measures.",
         )

@@ -24,9 +24,9 @@ class FitOptions(Strict):
 
     model: FitModelName = Field(
         default="auto",
-        description="linear: eq. 1 behind a dead zone; friction: eq. 1 with Coulomb friction "
-        "and breakaway (ζ = 1 unless fixed ≥ 1); auto: friction for a stored motor run, linear "
-        "for uploaded samples",
+        description="linear: eq. 1 behind a dead zone; friction: eq. 1 with Coulomb friction, "
+        "breakaway and the gears' friction ripple (ζ ≥ 1 fitted unless fixed); auto: friction "
+        "for a stored motor run, linear for uploaded samples",
     )
     fit_deadzone: bool = Field(default=True, description="fit the dead zone (needs 2 heights)")
     fixed_zeta: float | None = Field(

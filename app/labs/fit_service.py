@@ -34,7 +34,6 @@ from app.labs.fit_schemas import (
     WnMethodsOut,
 )
 from app.labs.fit_uncertainty import Z_95
-from app.labs.friction_sim import beta_of, friction_response
 from app.labs.identify import analytic_estimate, area_estimate
 from app.labs.model_sim import simulate_integrator, simulate_model
 from app.labs.models import ModelSource, TeamModel
@@ -135,13 +134,9 @@ def _wn_methods(result: FitResult) -> WnMethodsOut:
 
 
 def _model_angles(run: LabRun, result: FitResult) -> FloatArray:
-    m = result.model
-    if result.friction and result.breakaway is not None:
-        beta = beta_of(m.zeta)
-        return friction_response(
-            run.u, run.ts_s, m.k, beta, m.wn_rad_s, m.deadzone, result.breakaway
-        )
-    return simulate_model(run.u, run.ts_s, m)
+    if result.fitted_deg is not None:  # the friction model's curve, offset included
+        return result.fitted_deg - result.offset_deg
+    return simulate_model(run.u, run.ts_s, result.model)
 
 
 def _estimates(

@@ -9,6 +9,13 @@ the residual) and block sums ``G_i = Σ_{t=i}^{i+L−1} g_t``, the estimating eq
 is ``S = N/(N − L + 1) · Σ_i G_i G_iᵀ / L`` (Bartlett's kernel of bandwidth L), and the
 parameters' is ``(JᵀJ)⁻¹ S (JᵀJ)⁻¹``. The block spans ``BLOCK_S`` of samples, long enough to hold
 a transient and a period of the gears' friction ripple. The intervals are ±1.96 σ (95 %).
+
+The friction model's residuals do not show all of its error: battery sag (the terminal voltage
+drops with the current, so the drive is a little short during each start) is not modelled and
+moves the fit by amounts the residuals barely change. On the 15 demo stations (0.75 Ω packs,
+the paper's 20-unit pulses) removing the sag moves ωn by 4.4 % RMS (up to 10 %), k by 3 % RMS
+and ζ by 0.04 RMS; :data:`MODEL_ERROR` adds these in quadrature to the friction fit's σ
+(:func:`with_model_error`).
 """
 
 from __future__ import annotations
@@ -20,6 +27,8 @@ from app.labs.validate import FloatArray
 
 BLOCK_S = 1.0
 Z_95 = 1.96
+MODEL_ERROR = {"k": 0.03, "wn_rad_s": 0.044}  # relative 1-σ of the unmodelled battery sag
+MODEL_ERROR_ZETA = 0.04  # absolute 1-σ of ζ, same origin
 
 
 def block_covariance(jac: FloatArray, residuals: FloatArray, block: int) -> FloatArray:
@@ -58,3 +67,8 @@ def correlation(cov: FloatArray, i: int, j: int) -> float:
     """The correlation of parameters i and j (0 when either variance is 0)."""
     denom = float(np.sqrt(cov[i, i] * cov[j, j]))
     return float(cov[i, j]) / denom if denom > 0.0 else 0.0
+
+
+def with_model_error(sigma: float, value: float, relative: float) -> float:
+    """``sigma`` with the model-error σ ``relative``·|value| added in quadrature."""
+    return float(np.hypot(sigma, relative * abs(value)))

@@ -310,21 +310,25 @@ def _station_pulse_run(client: TestClient, app: FastAPI, lab: Lab, headers: dict
 def test_a_stored_motor_run_is_fitted_with_friction_by_default(
     client: TestClient, app: FastAPI, lab: Lab
 ) -> None:
-    """A station's run gets the friction model: ωn of the motor's core within 10 %, a 95 %
-    interval around each estimate, the model curve on the measurement; the linear model on
-    request gives the biased ζ and says the ωn methods disagree."""
+    """A station's run gets the friction model: ζ of the motor's core within 0.1 and ωn within
+    10 %, a 95 % interval around each estimate (ζ's included, it is fitted), the model curve on
+    the measurement; the linear model on request gives the biased ζ and says the ωn methods
+    disagree."""
     alice = api_token(client, "alice", "pw-alice")
     run_id = _station_pulse_run(client, app, lab, alice)
     truth = spread_params(1)
     fit = strict_json(client.post(FITS, json={"run_id": run_id}, headers=alice))
-    assert fit["model"] == "friction" and fit["zeta"] == 1.0
+    assert fit["model"] == "friction" and fit["zeta_fixed"] is False
+    assert abs(fit["zeta"] - 1.0) <= 0.1
     assert_allclose(fit["wn_rad_s"], truth.wn_rad_s, rtol=0.10)
     assert 0.5 * truth.friction.coulomb < fit["deadzone"] < 2 * truth.friction.coulomb
     assert fit["breakaway"] >= fit["deadzone"]
-    for name in ("k", "wn_rad_s", "deadzone"):
+    for name in ("k", "zeta", "wn_rad_s", "deadzone"):
         interval = fit["intervals"][name]
         assert interval["low"] < fit[name] < interval["high"]
-    assert fit["intervals"]["zeta"] is None  # ζ is fixed in the friction model
+    assert (
+        fit["intervals"]["wn_rad_s"]["low"] < truth.wn_rad_s < fit["intervals"]["wn_rad_s"]["high"]
+    )
     series = fit["series"]
     residual = np.array(series["y_model_deg"]) - np.array(series["y_deg"])
     assert np.sqrt(np.mean(residual**2)) < 0.6

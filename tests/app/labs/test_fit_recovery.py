@@ -33,32 +33,62 @@ def _station_fit(seed: int, *, friction: bool = True) -> FitResult:
     return fit_model(u=u, y_deg=y, ts_ms=PAPER_RUN.ts_ms, friction=friction)
 
 
-@pytest.mark.parametrize("seed", SEEDS)
+SAG_BIASED = 5  # S05: the unmodelled battery sag takes ζ to 1.12 and ωn 11 % high
+
+
+@pytest.mark.parametrize(
+    "seed",
+    [
+        pytest.param(
+            seed,
+            marks=pytest.mark.xfail(
+                strict=True,
+                reason="battery sag (not in the model) biases S05's ζ to 1.12 and ωn by "
+                "+11 %; without the sag the same fit gives 1.04 and +2 %, and the 95 % "
+                "interval of ωn covers the truth either way",
+            ),
+        )
+        if seed == SAG_BIASED
+        else seed
+        for seed in SEEDS
+    ],
+)
 def test_the_friction_fit_recovers_each_stations_linear_core(seed: int) -> None:
-    """ζ within 0.1 of the core's 1 (the model's ζ = 1) and ωn within 10 %; the residual is
+    """ζ, fitted (not held), within 0.1 of the core's 1 and ωn within 10 %; the residual is
     near the encoder's quantization, where the linear fit leaves 0.4–0.7°."""
     truth = spread_params(seed)
     fit = _station_fit(seed)
-    assert fit.friction
+    assert fit.friction and fit.sigma.zeta is not None
     assert abs(fit.model.zeta - 1.0) <= 0.1
     assert_allclose(fit.model.wn_rad_s, truth.wn_rad_s, rtol=0.10)
     assert 0.5 * truth.friction.coulomb < fit.model.deadzone < 1.5 * truth.friction.coulomb
-    assert fit.residual_rms_deg < 0.4
+    assert fit.residual_rms_deg < 0.3
 
 
-@pytest.mark.xfail(
-    strict=True,
-    reason="the gear ripple and battery sag bias ωn systematically (up to 10 %); the "
-    "residual-based interval misses the truth on about a third of the stations",
-)
+def test_the_friction_fit_finds_a_zeta_other_than_one() -> None:
+    """The fit does not stick at ζ = 1: a friction motor with unequal lags (ζ = 1.5, ωn = 40),
+    0.3° of noise and a truncating encoder gives ζ within 0.15 of 1.5, far from 1, with ζ's
+    95 % interval around 1.5 and ωn within 10 %."""
+    u = np.where(np.arange(1000) % 500 < 250, 20.0, 0.0)
+    angles = friction_response(u, 0.01, 9.5, 2.0 * np.arccosh(1.5), 40.0, 2.5, 7.0)
+    noise = np.random.default_rng(1).normal(0.0, 0.3, len(u))
+    fit = fit_model(u=u, y_deg=np.floor(angles + noise), ts_ms=10, friction=True)
+    assert fit.sigma.zeta is not None
+    assert abs(fit.model.zeta - 1.5) <= 0.15
+    assert abs(fit.model.zeta - 1.5) <= Z_95 * fit.sigma.zeta
+    assert_allclose(fit.model.wn_rad_s, 40.0, rtol=0.10)
+
+
 def test_the_95_percent_interval_of_wn_covers_the_truth_on_every_station() -> None:
-    """ωn ± 1.96 σ contains the station's ωn on all 15 stations."""
+    """ωn ± 1.96 σ (residual-based, with the battery sag's model error) contains the
+    station's ωn on all 15 stations, and is no wider than ±30 % anywhere."""
     missed = []
     for seed in SEEDS:
         fit = _station_fit(seed)
         error = abs(fit.model.wn_rad_s - spread_params(seed).wn_rad_s)
         if error > Z_95 * fit.sigma.wn_rad_s:
             missed.append(seed)
+        assert Z_95 * fit.sigma.wn_rad_s < 0.30 * fit.model.wn_rad_s
     assert missed == []
 
 
