@@ -28,7 +28,7 @@ from scipy.optimize import least_squares
 
 from app.labs.errors import LabInputError
 from app.labs.fit_uncertainty import block_covariance, block_samples
-from app.labs.friction_ripple import ripple_regressors
+from app.labs.friction_ripple import ripple_forces, ripple_regressors
 from app.labs.friction_sim import beta_of, friction_response, poles, zeta_of
 from app.labs.run_data import LabRun
 from app.labs.validate import FloatArray
@@ -63,6 +63,7 @@ class _Problem:
     run: LabRun
     y: FloatArray  # corrected angle
     beta: float | None  # fixed β, None: searched
+    forces: FloatArray  # the ripple's sine and cosine at the measured angle
 
     def split(self, x: FloatArray) -> tuple[float, float, float, float]:
         """(β, ωn, c, s) from the searched values."""
@@ -78,13 +79,20 @@ class _Problem:
         beta, wn, c, s = self.split(x)
         run = self.run
         shape = friction_response(run.u, run.ts_s, 1.0, beta, wn, c, s)
-        ripple = ripple_regressors(shape, self.y, run.ts_s, poles(beta, wn)[1])
+        ripple = ripple_regressors(shape, self.forces, run.ts_s, poles(beta, wn)[1])
         return np.column_stack([shape, np.ones(len(shape)), ripple])
 
     def linear(self, columns: FloatArray) -> FloatArray:
         """(k, offset, −k·A, −k·B) by least squares."""
-        coef, *_ = np.linalg.lstsq(columns, self.y, rcond=None)
-        return np.asarray(coef, dtype=np.float64)
+        gram = columns.T @ columns
+        scale = np.sqrt(np.diag(gram))
+        scale[scale == 0.0] = 1.0
+        try:  # the normal equations, equilibrated: 4 columns, far from collinear
+            coef = np.linalg.solve(gram / np.outer(scale, scale), columns.T @ self.y / scale)
+            return np.asarray(coef / scale, dtype=np.float64)
+        except np.linalg.LinAlgError:
+            found, *_ = np.linalg.lstsq(columns, self.y, rcond=None)
+            return np.asarray(found, dtype=np.float64)
 
     def residual(self, x: FloatArray) -> FloatArray:
         columns = self.columns(x)
@@ -105,7 +113,7 @@ def fit_friction(
             raise LabInputError(
                 "zeta", "the friction model has two real lags: ζ must be ≥ 1"
             ) from err
-    problem = _Problem(run, y, fixed_beta)
+    problem = _Problem(run, y, fixed_beta, ripple_forces(y))
     height = float(np.max(np.abs(run.u)))
     lower = [1e-2, 0.0, 0.0]
     upper = [20.0 / run.ts_s, 0.5 * height, 0.45 * height]
@@ -121,7 +129,7 @@ def fit_friction(
     x0 = min(starts, key=lambda x: float(np.sum(problem.residual(x) ** 2)))
     try:
         best = least_squares(
-            problem.residual, x0, bounds=(lower, upper), x_scale="jac", ftol=1e-6, xtol=1e-6
+            problem.residual, x0, bounds=(lower, upper), x_scale="jac", ftol=1e-4, xtol=1e-4
         )
     except (ValueError, np.linalg.LinAlgError) as err:
         raise LabInputError("y_deg", f"the fit did not converge: {err}") from err

@@ -26,33 +26,41 @@ from app.labs.validate import FloatArray
 RIPPLE_PERIOD_DEG = 48.0
 
 
-def ripple_regressors(shape: FloatArray, y: FloatArray, ts_s: float, p_m: float) -> FloatArray:
-    """(N × 2) angle responses [deg] to a unit sine and cosine ripple of the friction.
-
-    ``shape``: the model's angle for k = 1 (where it moves, and in which direction); ``y``: the
-    measured angle [deg] (where the gears are); ``p_m`` [rad/s]: the mechanical lag's pole.
-    """
-    n = len(shape)
-    step = np.diff(shape)
-    moving = np.concatenate([step != 0.0, [False]])
-    edges = np.flatnonzero(np.diff(np.concatenate([[0], moving.astype(np.int8), [0]])))
-    mid = np.empty(n)
+def ripple_forces(y: FloatArray) -> FloatArray:
+    """(N × 2) sine and cosine of the ripple at the measured angle ``y`` [deg], each sample's
+    middle (the last sample's end)."""
+    mid = np.empty(len(y))
     mid[:-1] = 0.5 * (y[:-1] + y[1:])
     mid[-1] = y[-1]
     phase = (2.0 * math.pi / RIPPLE_PERIOD_DEG) * mid
-    force = np.column_stack([np.sin(phase), np.cos(phase)])
+    return np.column_stack([np.sin(phase), np.cos(phase)])
+
+
+def ripple_regressors(shape: FloatArray, forces: FloatArray, ts_s: float, p_m: float) -> FloatArray:
+    """(N × 2) angle responses [deg] to a unit sine and cosine ripple of the friction.
+
+    ``shape``: the model's angle for k = 1 (where it moves, and in which direction);
+    ``forces``: :func:`ripple_forces` of the measured angle (where the gears are); ``p_m``
+    [rad/s]: the mechanical lag's pole.
+    """
+    n = len(shape)
+    moving = np.zeros(n + 1, dtype=np.int8)
+    moving[1:n] = shape[1:] != shape[:-1]
+    edges = np.flatnonzero(moving[1:] != moving[:-1])
     em = math.exp(-p_m * ts_s)
     h = -math.expm1(-p_m * ts_s) / p_m
-    out = np.zeros((n, 2))
+    out = np.empty((n, 2))
     added = np.zeros(2)
+    last = 0
     for start, end in zip(edges[::2], edges[1::2], strict=True):
-        out[start] = added
-        direction = 1.0 if shape[end] >= shape[start] else -1.0
-        d = direction * force[start:end]
-        speed = np.zeros((end - start + 1, 2))
-        speed[1:] = scipy.signal.lfilter([1.0 - em], [1.0, -em], d, axis=0)
-        gains = speed[:-1] * h + d * (ts_s - h)
-        out[start + 1 : end + 1] = added + np.cumsum(gains, axis=0)
-        added = out[end].copy()
-        out[end + 1 :] = added
+        out[last : start + 1] = added
+        d = forces[start:end] if shape[end] >= shape[start] else -forces[start:end]
+        speed = scipy.signal.lfilter([1.0 - em], [1.0, -em], d, axis=0)
+        gains = d * (ts_s - h)
+        gains[1:] += speed[:-1] * h
+        np.cumsum(gains, axis=0, out=out[start + 1 : end + 1])
+        out[start + 1 : end + 1] += added
+        added = out[end]
+        last = end + 1
+    out[last:] = added
     return out
