@@ -1,7 +1,10 @@
 """Calibration and health-check runs: queueing them, and what their results do to a station.
 
 A calibration is the standard Lab 1 pulse run (20 units, 2.5 s on / 2.5 s off, Ts 10 ms, 10 s);
-its fit becomes the station's baseline (a new :class:`StationCalibration` row, the history kept).
+its fits become the station's baseline (a new :class:`StationCalibration` row, the history
+kept): the linear eq. 1, which health checks compare with and twins run, and the fit with
+Coulomb friction that the Lab 1 page makes by default, which worksheets check answers against
+(:func:`lab1_model_of`), so that a student who fits as the page does is compared like with like.
 A health check is a short pulse test (1.5 s on, 2.5 s in all) judged against the baseline
 (:mod:`app.stations.health`). Both are runs with a ``purpose`` other than ``experiment``: the
 dispatcher gives them to their station before students' runs, also while the station is faulted
@@ -72,8 +75,23 @@ def history(db: Session, *, station_id: int) -> list[StationCalibration]:
 
 
 def model_of(row: StationCalibration) -> PlantModel:
-    """The baseline as a plant model."""
+    """The baseline's linear eq. 1 fit as a plant model."""
     return PlantModel(row.k, row.zeta, row.wn_rad_s, row.deadzone)
+
+
+def lab1_model_of(row: StationCalibration) -> PlantModel:
+    """The baseline as the Lab 1 page's default fit gives it: the fit with Coulomb friction
+    (its dead zone the Coulomb level), or the linear fit for a row without it."""
+    if (
+        row.friction_k is None
+        or row.friction_zeta is None
+        or row.friction_wn_rad_s is None
+        or row.friction_coulomb is None
+    ):
+        return model_of(row)
+    return PlantModel(
+        row.friction_k, row.friction_zeta, row.friction_wn_rad_s, row.friction_coulomb
+    )
 
 
 def auto_cleared(fault_reason: str | None) -> bool:
@@ -236,6 +254,7 @@ def _calibrated(db: Session, station: Station, run: Run, u: np.ndarray, y: np.nd
         _record_health(db, station, run, False, f"{CALIBRATION_FAULT}{err}")
         return
     m = fitted.model
+    lab1 = _friction_fit(u, y, run.ts_ms)
     db.add(
         StationCalibration(
             station_id=station.id,
@@ -246,13 +265,30 @@ def _calibrated(db: Session, station: Station, run: Run, u: np.ndarray, y: np.nd
             deadzone=m.deadzone,
             residual_rms_deg=fitted.residual_rms_deg,
             fitted_at=utcnow(),
+            friction_k=None if lab1 is None else lab1.k,
+            friction_zeta=None if lab1 is None else lab1.zeta,
+            friction_wn_rad_s=None if lab1 is None else lab1.wn_rad_s,
+            friction_coulomb=None if lab1 is None else lab1.deadzone,
         )
     )
     if station.fault_reason and station.fault_reason.startswith((CALIBRATION_FAULT, *AUTO_CLEARED)):
         station.fault_reason = None
-    _record_health(
-        db, station, run, True, f"calibrated: k = {m.k:.3f} °/(s·unit), ωn = {m.wn_rad_s:.1f}"
-    )
+    detail = f"calibrated: k = {m.k:.3f} °/(s·unit), ωn = {m.wn_rad_s:.1f}"
+    if lab1 is not None:
+        detail += (
+            f"; with friction (the Lab 1 fit): k = {lab1.k:.3f}, ζ = {lab1.zeta:.2f}, "
+            f"ωn = {lab1.wn_rad_s:.1f}, Coulomb {lab1.deadzone:.2f}"
+        )
+    _record_health(db, station, run, True, detail)
+
+
+def _friction_fit(u: np.ndarray, y: np.ndarray, ts_ms: int) -> PlantModel | None:
+    """The Lab 1 page's default fit of the calibration run; None (logged) when it fails."""
+    try:
+        return health.fit_pulse_test(u, y, ts_ms, friction=True).model
+    except health.PulseTestFailed as err:
+        log.warning("the friction fit of a calibration failed: %s", err)
+        return None
 
 
 def _health_checked(db: Session, station: Station, run: Run, u: np.ndarray, y: np.ndarray) -> None:

@@ -1,6 +1,7 @@
 """Judging a station's pulse test against its baseline (pure numerics, no database).
 
-A calibration fits the Lab 1 model to the standard pulse run; a health check repeats a short
+A calibration fits the Lab 1 models to the standard pulse run (the linear eq. 1, and the fit
+with Coulomb friction the Lab 1 page makes by default); a health check repeats a short
 pulse test and compares two figures with the baseline: the fitted gain k, and the angle reached
 at the end against the baseline model's prediction for the same input. A connectivity check
 alone would miss a motor that is unplugged or blocked while the brick still answers; these
@@ -29,7 +30,8 @@ class PulseTestFailed(Exception):
 
 @dataclass(frozen=True)
 class Fitted:
-    """A pulse test's fitted model and RMS residual [deg]."""
+    """A pulse test's fitted model and RMS residual [deg]; with friction, the model's dead
+    zone is the Coulomb level and its k the linear core's."""
 
     model: PlantModel
     residual_rms_deg: float
@@ -44,10 +46,16 @@ class Verdict:
 
 
 def fit_pulse_test(
-    u: FloatArray, y_deg: FloatArray, ts_ms: int, *, zeta: float | None = None
+    u: FloatArray,
+    y_deg: FloatArray,
+    ts_ms: int,
+    *,
+    zeta: float | None = None,
+    friction: bool = False,
 ) -> Fitted:
-    """The Lab 1 fit of a pulse test (``zeta`` given: ζ fixed); raises ``PulseTestFailed``
-    for no motion or a failed fit."""
+    """The Lab 1 fit of a pulse test (``zeta`` given: ζ fixed; ``friction``: the model with
+    Coulomb friction, the Lab 1 page's default for motor runs); raises ``PulseTestFailed`` for
+    no motion or a failed fit."""
     moved = float(np.max(y_deg) - np.min(y_deg)) if len(y_deg) else 0.0
     if moved < MIN_MOTION_DEG:
         raise PulseTestFailed(
@@ -55,7 +63,7 @@ def fit_pulse_test(
             "(motor unplugged or blocked?)"
         )
     try:
-        result = fit_model(u=u, y_deg=y_deg, ts_ms=ts_ms, zeta=zeta)
+        result = fit_model(u=u, y_deg=y_deg, ts_ms=ts_ms, zeta=zeta, friction=friction)
     except (LabInputError, ValueError, ArithmeticError) as err:
         raise PulseTestFailed(f"the fit failed: {err}") from err
     return Fitted(result.model, result.residual_rms_deg)

@@ -53,7 +53,11 @@ class StationCalibration(Base):
 
     The station's baseline is its newest calibration (highest id); older rows are its history.
     ``k`` [°/(s·power unit)], ``zeta`` [-], ``wn_rad_s`` [rad/s], ``deadzone`` [power units],
-    ``residual_rms_deg`` [deg].
+    ``residual_rms_deg`` [deg]: the linear eq. 1 fit (what the health checks compare and the
+    twins run). ``friction_*``: the fit with Coulomb friction the Lab 1 page makes by default
+    (its k is the linear core's, ``friction_coulomb`` the dead zone it implies), which
+    worksheets check students' answers against; None for a calibration made before it existed
+    or when that fit failed.
     """
 
     __tablename__ = "station_calibrations"
@@ -71,6 +75,10 @@ class StationCalibration(Base):
     deadzone: Mapped[float] = mapped_column(Float)
     residual_rms_deg: Mapped[float] = mapped_column(Float)
     fitted_at: Mapped[datetime] = mapped_column(UtcDateTime, default=utcnow)
+    friction_k: Mapped[float | None] = mapped_column(Float, nullable=True, default=None)
+    friction_zeta: Mapped[float | None] = mapped_column(Float, nullable=True, default=None)
+    friction_wn_rad_s: Mapped[float | None] = mapped_column(Float, nullable=True, default=None)
+    friction_coulomb: Mapped[float | None] = mapped_column(Float, nullable=True, default=None)
 
 
 class StationCheck(Base):

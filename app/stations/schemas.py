@@ -25,7 +25,10 @@ class BaselineRead(BaseModel):
     """A calibration: the Lab 1 fit of the standard pulse run ``run_id`` on the station.
 
     ``k`` [°/(s·power unit)], ``zeta`` [-], ``wn_rad_s`` [rad/s], ``deadzone`` [power units],
-    ``residual_rms_deg`` [deg].
+    ``residual_rms_deg`` [deg] of the linear eq. 1 (health checks compare with it); the
+    ``friction_*`` figures are the Lab 1 page's default fit, with Coulomb friction (its k the
+    linear core's, the Coulomb level its dead zone), which worksheets check answers against;
+    null for a calibration made without it.
     """
 
     id: int
@@ -36,6 +39,10 @@ class BaselineRead(BaseModel):
     deadzone: float
     residual_rms_deg: float
     fitted_at: datetime
+    friction_k: float | None = None
+    friction_zeta: float | None = None
+    friction_wn_rad_s: float | None = None
+    friction_coulomb: float | None = None
 
 
 class HealthRead(BaseModel):

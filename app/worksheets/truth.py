@@ -25,7 +25,9 @@ def station_value(db: Session, *, worksheet: Worksheet, quantity: TruthSource) -
 
     The station is the one of the team's newest completed experiment (a simulated twin's run
     counts for the station it is the twin of, whose baseline it ran); its current calibration
-    baseline (app/stations/calibration.py) gives k, ωn, ζ or the lag 2ζ/ωn. None when the team
+    baseline (app/stations/calibration.py) gives k, ωn, ζ or the lag 2ζ/ωn, as the Lab 1
+    page's default fit (with Coulomb friction) gives them, so that a student who fits as the
+    page does is compared like with like (:func:`calibration.lab1_model_of`). None when the team
     has no such run or the station was never calibrated: the question's ``expected`` applies.
     """
     row = db.execute(
@@ -42,9 +44,10 @@ def station_value(db: Session, *, worksheet: Worksheet, quantity: TruthSource) -
     if row is None:
         return None
     station_id = row.twin_of_station_id if row.twin_of_station_id is not None else row.station_id
-    model = calibration.baseline(db, station_id=station_id)
-    if model is None:
+    calibrated = calibration.baseline(db, station_id=station_id)
+    if calibrated is None:
         return None
+    model = calibration.lab1_model_of(calibrated)
     values = {
         TruthSource.PLANT_K: model.k,
         TruthSource.PLANT_WN: model.wn_rad_s,

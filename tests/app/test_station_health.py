@@ -98,7 +98,9 @@ def _wait_station(
 
 
 def test_calibration_stores_the_fitted_baseline(station: tuple[LiveServer, Lab]) -> None:
-    """The standard pulse test on the nominal motor fits k ≈ 8.34; the list shows it."""
+    """The standard pulse test on the nominal motor fits k ≈ 8.34 with the linear model and
+    the core's k ≈ 9.64, ζ ≈ 1, ωn ≈ 40 (within the fit's 95 % interval) with friction (the
+    Lab 1 page's default fit, which worksheets compare with); the list shows it."""
     server, lab = station
     teacher = bearer(server.base_url, "instructor", "instructor")
     s01 = lab.station_ids["S01"]
@@ -116,6 +118,11 @@ def test_calibration_stores_the_fitted_baseline(station: tuple[LiveServer, Lab])
     assert baseline["k"] == pytest.approx(PAPER_K, rel=0.02)
     assert baseline["wn_rad_s"] == pytest.approx(40.0, rel=0.15)
     assert baseline["residual_rms_deg"] < 2.0
+    assert baseline["friction_k"] == pytest.approx(9.64, rel=0.05)
+    # the nominal motor's battery sag takes ζ to 1.11 and ωn 10 % high (as on S05)
+    assert abs(baseline["friction_zeta"] - 1.0) <= 0.15
+    assert baseline["friction_wn_rad_s"] == pytest.approx(40.0, rel=0.15)
+    assert 1.0 < baseline["friction_coulomb"] < 4.0
     assert [c["id"] for c in detail["calibrations"]] == [baseline["id"]]
     assert detail["health"]["ok"] is True
     assert (detail["status"], detail["fault_reason"]) == ("idle", None)
@@ -284,6 +291,7 @@ def test_the_history_lists_every_verdict_newest_first_and_plots_the_fit(
     ]
     assert checks[0]["detail"].startswith("health check: no motion")
     assert checks[2]["detail"].startswith("calibrated: k = 8.")
+    assert "; with friction (the Lab 1 fit): k = 9." in checks[2]["detail"]
     assert _get(server, teacher, f"/stations/{s01}/checks?limit=1&offset=1") == [checks[1]]
     [calibration] = _get(server, teacher, f"/stations/{s01}/calibrations")
     assert calibration["run_id"] == calibrated["id"]
