@@ -62,17 +62,25 @@ def test_pulse_fit_trial_and_error_and_save(page: Page) -> None:
 
     expect(page.locator("#fit-section")).to_be_visible()
     expect(page.locator("#fit-run-id")).to_have_text(f"#{run_id}")
-    # A motor run is fitted with friction by default: the linear model's options do not apply.
+    # A motor run is fitted with friction by default: ζ fitted with its 95 % interval, the
+    # three ways to ωn, the friction model's advice; the dead-zone option is the linear one's.
     expect(page.locator("#fit-model")).to_have_value("friction")
     expect(page.locator("#fit-deadzone")).to_be_disabled()
-    expect(page.locator("#fit-fixed-zeta")).to_be_disabled()
+    expect(page.locator("#fit-fixed-zeta")).to_be_enabled()
+    page.locator("#fit").click()
+    expect(page.locator("#fit-state")).to_have_text("Fitted", timeout=60_000)
+    zeta, sigma_zeta, _, low, high = numbers(page.locator("#fit-zeta").inner_text())
+    assert 1.0 <= zeta < 1.6 and sigma_zeta > 0 and low < zeta < high
+    expect(page.locator("#fit-zeta")).to_contain_text("95 %")
+    expect(page.locator("#fit-wn-methods")).to_contain_text("2/lag")
+    expect(page.locator('#fit-warnings li[data-code="friction_model"]')).to_have_count(1)
     page.locator("#fit-model").select_option("linear")  # the paper's eq. 1, from here on
     expect(page.locator("#fit-deadzone")).to_be_enabled()
     expect(page.locator("#fit-deadzone")).not_to_be_checked()  # one pulse height: no dead zone
     expect(page.locator("#fit-deadzone-why")).to_contain_text("this run has one")
     page.locator("#fit").click()
     expect(page.locator("#fit-state")).to_have_text("Fitted", timeout=60_000)
-    k, sigma_k = numbers(page.locator("#fit-k").inner_text())
+    k, sigma_k = numbers(page.locator("#fit-k").inner_text())[:2]
     assert 7.5 < k < 9.2, k  # the simulated motor: 8.34 by the area method, friction aside
     assert 0 < sigma_k < 0.1
     assert 0.4 < numbers(page.locator("#fit-zeta").inner_text())[0] < 1.6

@@ -80,12 +80,11 @@ document.addEventListener("lab:data", (event) => {
   setState("none", "Not fitted");
 });
 
-/** The friction model fits its own dead zone (the Coulomb level) with ζ held at 1: the linear
- * model's options do not apply to it. */
+/** The friction model fits its own dead zone (the Coulomb level): the dead-zone option is the
+ * linear model's; ζ = 1 may be assumed in either. */
 function showModelOptions() {
   const linear = $("fit-model").value === "linear";
   $("fit-deadzone").disabled = !linear;
-  $("fit-fixed-zeta").disabled = !linear;
 }
 $("fit-model").addEventListener("change", showModelOptions);
 showModelOptions();
@@ -96,7 +95,7 @@ function fitBody(extra = {}) {
     run_id: shown.run.id,
     model: $("fit-model").value,
     fit_deadzone: linear && $("fit-deadzone").checked,
-    fixed_zeta: linear && $("fit-fixed-zeta").checked ? 1 : null,
+    fixed_zeta: $("fit-fixed-zeta").checked ? 1 : null,
     ...extra,
   };
 }
@@ -122,9 +121,23 @@ $("fit-form").addEventListener("submit", async (event) => {
   }
 });
 
-function pm(value, sigma, fixedNote = "fixed") {
+function pm(value, sigma, fixedNote = "fixed", interval = null) {
   if (sigma == null) return `${num(value)} (${fixedNote})`;
-  return `${num(value)} ± ${num(sigma, 2)}`;
+  const range = interval ? ` (95 %: ${num(interval.low, 3)} to ${num(interval.high, 3)})` : "";
+  return `${num(value)} ± ${num(sigma, 2)}${range}`;
+}
+
+/** ωn by the free fit, the fit with ζ = 1 and 2/lag, with their spread. */
+function methodsText(methods) {
+  const named = [
+    ["fit, ζ free", methods.free_fit],
+    ["fit, ζ = 1", methods.zeta_fixed],
+    ["2/lag", methods.lag],
+  ].filter(([, value]) => value != null);
+  if (!named.length) return "–";
+  const list = named.map(([name, value]) => `${name} ${num(value, 3)}`).join(", ");
+  const spread = methods.spread != null ? ` (spread ${num(methods.spread * 100, 2)} %)` : "";
+  return list + spread;
 }
 
 function areaText({ k, deadzone, n_pulses: n }) {
@@ -135,9 +148,11 @@ function areaText({ k, deadzone, n_pulses: n }) {
 function showFit(result) {
   fit = result;
   touched = false;
-  $("fit-k").textContent = pm(fit.k, fit.sigma.k);
-  $("fit-zeta").textContent = pm(fit.zeta, fit.sigma.zeta);
-  $("fit-wn").textContent = pm(fit.wn_rad_s, fit.sigma.wn_rad_s);
+  const iv = fit.intervals;
+  $("fit-k").textContent = pm(fit.k, fit.sigma.k, "fixed", iv.k);
+  $("fit-zeta").textContent = pm(fit.zeta, fit.sigma.zeta, "fixed", iv.zeta);
+  $("fit-wn").textContent = pm(fit.wn_rad_s, fit.sigma.wn_rad_s, "fixed", iv.wn_rad_s);
+  $("fit-wn-methods").textContent = methodsText(fit.wn_methods);
   $("fit-deadzone-value").textContent = fit.deadzone_fitted
     ? pm(fit.deadzone, fit.sigma.deadzone)
     : `${num(fit.deadzone)} (not fitted)`;
