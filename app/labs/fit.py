@@ -33,7 +33,7 @@ from scipy.optimize import least_squares
 from app.labs import validate
 from app.labs.errors import LabInputError, LabWarning
 from app.labs.fit_advice import WnMethods, friction_advice, identifiability
-from app.labs.fit_friction import fit_friction
+from app.labs.fit_friction import FrictionFit, fit_friction
 from app.labs.fit_uncertainty import (
     MODEL_ERROR,
     MODEL_ERROR_ZETA,
@@ -228,9 +228,10 @@ def _fit_friction(run: LabRun, zeta: float | None, truncated_encoder: bool) -> F
         None if at_bound else sd[4],
         zeta_wn_correlation=rho,
     )
-    zeta_one = fit.wn_rad_s if fit.zeta == 1.0 else None
     methods = WnMethods(
-        fit.wn_rad_s if fit.zeta_free else None, zeta_one, None if est is None else est.wn_rad_s
+        fit.wn_rad_s if fit.zeta_free else None,
+        _wn_at_zeta_one(fit),
+        None if est is None else est.wn_rad_s,
     )
     warnings = friction_advice(fit, run, at_bound)
     warnings.extend(identifiability(methods, rho, model))
@@ -249,6 +250,16 @@ def _fit_friction(run: LabRun, zeta: float | None, truncated_encoder: bool) -> F
         fitted_deg=fit.fitted_deg,
         ripple=fit.ripple,
     )
+
+
+def _wn_at_zeta_one(fit: FrictionFit) -> float | None:
+    """ωn of the friction fit with ζ = 1: the fit's own where ζ came out 1 or was fixed there,
+    else the linearized fit's ωn given ζ = 1 (the conditional mean, ωn + ρ·σ_ωn/σ_ζ·(1 − ζ))."""
+    if fit.zeta == 1.0 or abs(fit.zeta - 1.0) < 1e-6:
+        return fit.wn_rad_s
+    if not fit.zeta_free or fit.cov[1, 1] <= 0.0:
+        return None
+    return fit.wn_rad_s + float(fit.cov[1, 2] / fit.cov[1, 1]) * (1.0 - fit.zeta)
 
 
 def _starts(

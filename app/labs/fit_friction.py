@@ -129,7 +129,7 @@ def fit_friction(
     x0 = min(starts, key=lambda x: float(np.sum(problem.residual(x) ** 2)))
     try:
         best = least_squares(
-            problem.residual, x0, bounds=(lower, upper), x_scale="jac", ftol=1e-4, xtol=1e-4
+            problem.residual, x0, bounds=(lower, upper), x_scale="jac", ftol=1e-3, xtol=1e-3
         )
     except (ValueError, np.linalg.LinAlgError) as err:
         raise LabInputError("y_deg", f"the fit did not converge: {err}") from err

@@ -13,9 +13,9 @@ a transient and a period of the gears' friction ripple. The intervals are ±1.96
 The friction model's residuals do not show all of its error: battery sag (the terminal voltage
 drops with the current, so the drive is a little short during each start) is not modelled and
 moves the fit by amounts the residuals barely change. On the 15 demo stations (0.75 Ω packs,
-the paper's 20-unit pulses) removing the sag moves ωn by 4.4 % RMS (up to 10 %), k by 3 % RMS
-and ζ by 0.04 RMS; :data:`MODEL_ERROR` adds these in quadrature to the friction fit's σ
-(:func:`with_model_error`).
+the paper's 20-unit pulses) removing the sag moves ωn by 5.2 % RMS (up to 11 %), k by 3.1 %
+RMS (up to 6 %) and ζ by 0.04 RMS (up to 0.1); :data:`MODEL_ERROR` adds these RMS shifts in
+quadrature to the friction fit's σ (:func:`with_model_error`).
 """
 
 from __future__ import annotations
@@ -27,7 +27,7 @@ from app.labs.validate import FloatArray
 
 BLOCK_S = 1.0
 Z_95 = 1.96
-MODEL_ERROR = {"k": 0.03, "wn_rad_s": 0.044}  # relative 1-σ of the unmodelled battery sag
+MODEL_ERROR = {"k": 0.031, "wn_rad_s": 0.052}  # relative 1-σ of the unmodelled battery sag
 MODEL_ERROR_ZETA = 0.04  # absolute 1-σ of ζ, same origin
 
 

@@ -33,7 +33,7 @@ from scipy.optimize import brentq
 from app.labs.validate import FloatArray
 
 SMALL_X = 1e-4  # below this (p_d − p_m)·τ the divided differences use their series
-FIRST_CHUNK = 256  # samples of a moving stretch computed at once (doubled while it moves)
+FIRST_CHUNK = 1024  # samples of a moving stretch computed at once (doubled while it moves)
 
 
 def poles(beta: float, wn_rad_s: float) -> tuple[float, float]:
