@@ -21,7 +21,7 @@ response is smooth in ζ at 1, where it is flat in β), so ωn's σ includes its
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 from scipy.optimize import least_squares
@@ -64,6 +64,7 @@ class _Problem:
     y: FloatArray  # corrected angle
     beta: float | None  # fixed β, None: searched
     forces: FloatArray  # the ripple's sine and cosine at the measured angle
+    cache: dict[bytes, FloatArray] = field(default_factory=dict)  # the last columns, by x
 
     def split(self, x: FloatArray) -> tuple[float, float, float, float]:
         """(β, ωn, c, s) from the searched values."""
@@ -75,12 +76,22 @@ class _Problem:
         return beta, wn, c, c + excess
 
     def columns(self, x: FloatArray) -> FloatArray:
-        """The linear parameters' columns: the response for k = 1, 1, the ripple's two."""
+        """The linear parameters' columns: the response for k = 1, 1, the ripple's two (the
+        last point's kept: the search evaluates its start and its end twice)."""
+        key = np.asarray(x, dtype=np.float64).tobytes()
+        found = self.cache.get(key)
+        if found is not None:
+            return found
         beta, wn, c, s = self.split(x)
         run = self.run
         shape = friction_response(run.u, run.ts_s, 1.0, beta, wn, c, s)
-        ripple = ripple_regressors(shape, self.forces, run.ts_s, poles(beta, wn)[1])
-        return np.column_stack([shape, np.ones(len(shape)), ripple])
+        columns = np.empty((len(shape), 4))
+        columns[:, 0] = shape
+        columns[:, 1] = 1.0
+        columns[:, 2:] = ripple_regressors(shape, self.forces, run.ts_s, poles(beta, wn)[1])
+        self.cache.clear()
+        self.cache[key] = columns
+        return columns
 
     def linear(self, columns: FloatArray) -> FloatArray:
         """(k, offset, −k·A, −k·B) by least squares."""

@@ -17,8 +17,9 @@ the angle, backlash (the encoder does not see it), battery sag.
 
 Between events everything is in closed form (exponentials, with stable divided differences
 when the poles nearly coincide): whole samples by a first-order recursion (``lfilter``) and a
-cumulative sum, the breakaway and the stop at their exact instants inside a sample (the stop by
-Brent's method). A run costs a few vector operations per stick-slip episode.
+cumulative sum, the breakaway and the stop at their exact instants inside a sample (the stop
+by Newton's method, safeguarded by bisection). A run costs a few vector operations per
+stick-slip episode.
 """
 
 from __future__ import annotations
@@ -28,12 +29,13 @@ from dataclasses import dataclass
 
 import numpy as np
 import scipy.signal
-from scipy.optimize import brentq
 
 from app.labs.validate import FloatArray
 
 SMALL_X = 1e-4  # below this (p_d − p_m)·τ the divided differences use their series
 FIRST_CHUNK = 1024  # samples of a moving stretch computed at once (doubled while it moves)
+MAX_NEWTON = 60  # iterations for a stop instant (Newton, bisection as the safeguard)
+TAU_TOL_S = 1e-13  # [s] a stop instant's tolerance
 
 
 def poles(beta: float, wn_rad_s: float) -> tuple[float, float]:
@@ -63,6 +65,16 @@ class _Terms:
     h: float
     d: float
     g: float
+
+
+def _speed_terms(p_d: float, p_m: float, tau: float) -> tuple[float, float]:
+    """(e^(−p_m τ), D) of :class:`_Terms`, all that the speed needs."""
+    em = math.exp(-p_m * tau)
+    delta = p_d - p_m
+    x = delta * tau
+    if abs(x) > SMALL_X:
+        return em, (em - math.exp(-p_d * tau)) / delta
+    return em, em * tau * (1.0 - 0.5 * x)
 
 
 def _terms(p_d: float, p_m: float, tau: float) -> _Terms:
@@ -193,7 +205,8 @@ class _Run:
             if crossed.size:
                 c = int(crossed[0])
                 self.theta[i : i + c + 1] = angles[: c + 1]
-                return self._stop_in(i + c, float(speeds[c]), float(angles[c]), f)
+                end = float(speeds[c + 1])
+                return self._stop_in(i + c, float(speeds[c]), end, float(angles[c]), f)
             self.theta[i:last] = angles[:-1]
             i, w, th, chunk = last, float(speeds[-1]), float(angles[-1]), 2 * chunk
         return None
@@ -217,13 +230,33 @@ class _Run:
         angles[1:] += th0
         return speeds, angles
 
-    def _stop_in(self, i: int, w0: float, th0: float, f: float) -> tuple[int, float, float]:
-        """The instant in sample i (speed ``w0``, angle ``th0`` at its start) at which the
-        speed reaches 0, and the angle there."""
+    def _stop_in(
+        self, i: int, w0: float, w_end: float, th0: float, f: float
+    ) -> tuple[int, float, float]:
+        """The instant in sample i (speed ``w0`` at its start, ``w_end`` of the other sign at
+        its end, angle ``th0`` at its start) at which the speed reaches 0, and the angle there.
+
+        Newton's method on ω(τ) with ω' = p_m·(k·(a(τ) − f) − ω), kept inside the bracket
+        (bisection when a step leaves it), from the secant through the sample's ends."""
         m, v, a0 = self.m, self.u[i], self.a[i]
-
-        def speed(tau: float) -> float:
-            return m.speed(a0, w0, v, f, _terms(m.p_d, m.p_m, tau))
-
-        tau = float(brentq(speed, 0.0, m.ts_s, xtol=1e-13))
+        lo, hi = 0.0, m.ts_s
+        sign = 1.0 if w0 > 0.0 else -1.0
+        tau = m.ts_s * w0 / (w0 - w_end) if w0 != w_end else 0.5 * m.ts_s
+        k, p_d, p_m = m.k, m.p_d, m.p_m
+        for _ in range(MAX_NEWTON):
+            em, d = _speed_terms(p_d, p_m, tau)
+            w = em * w0 + k * (v - f) * (1.0 - em) + k * p_m * (a0 - v) * d
+            if sign * w > 0.0:
+                lo = tau
+            else:
+                hi = tau
+            slope = p_m * (k * (v + (a0 - v) * math.exp(-p_d * tau) - f) - w)
+            step = w / slope if slope != 0.0 else 0.0
+            moved = tau - step
+            if not lo < moved < hi:
+                moved = 0.5 * (lo + hi)
+            if abs(moved - tau) <= TAU_TOL_S or hi - lo <= TAU_TOL_S:
+                tau = moved
+                break
+            tau = moved
         return i, tau, th0 + m.turn(a0, w0, v, f, tau, _terms(m.p_d, m.p_m, tau))
