@@ -7,8 +7,13 @@ Run from the repository root::
 Fit: ``app.labs.fit.fit_model`` on 10 s of a two-height pulse train (20 and 40 units, 2.5 s
 on / 2.5 s off) through a motor with k = 8.34, ζ = 1, ωn = 40, a dead zone of 3 units,
 0.3° of noise and 1° truncation, at 100 Hz and at 1 kHz (targets ≤ 20 ms and ≤ 200 ms); and
-the friction model (``friction=True``, what a stored motor run gets) on the paper's pulse run
-(20 units, 2.5 s on / 2.5 s off) of demo station S01's simulated motor, same targets.
+the friction model (``friction=True``, what a stored motor run gets: ζ ≥ 1 fitted with Coulomb
+friction, breakaway and the gears' ripple) on the paper's pulse run (20 units, 2.5 s on / 2.5 s
+off) of demo station S01's simulated motor, same targets. Beside each fit, as a reference
+measured in the same run (the machine may be loaded), ``control.forced_response`` of the
+paper's eq. 1 (zoh) on the same input: "×ref" is the fit's time in units of it. The fits'
+targets are judged on their CPU time (``time.process_time``), which others' load on a shared
+machine inflates far less than the wall time.
 
 Prediction: ``app.labs.predict.predict`` (the universal runtime via ``hardware.sim.loop``)
 for 10 s of closed loop, on the model plant and on the faithful plant, against
@@ -54,14 +59,17 @@ TARGET_RATIO = 5.0
 PAPER = PlantModel.paper()
 
 
-def median_ms(run: Callable[[], object], repeat: int) -> float:
-    """Median wall time [ms] of ``repeat`` calls of ``run`` (after one warm-up call)."""
+def median_ms(
+    run: Callable[[], object], repeat: int, clock: Callable[[], float] = time.perf_counter
+) -> float:
+    """Median time [ms] by ``clock`` (wall by default) of ``repeat`` calls of ``run`` (after
+    one warm-up call)."""
     run()
     times = []
     for _ in range(repeat):
-        start = time.perf_counter()
+        start = clock()
         run()
-        times.append(time.perf_counter() - start)
+        times.append(clock() - start)
     return statistics.median(times) * 1e3
 
 
@@ -84,6 +92,13 @@ def station_run(ts_ms: int) -> tuple[np.ndarray, np.ndarray]:
     spec = RunSpec(ts_ms, DURATION_S, Pulse(20.0, 2.5, 5.0))
     _, _, y, u = simulate(spec, NxtPlant.from_seed(1)).columns
     return u, y
+
+
+def reference_ms(u: np.ndarray, ts_ms: int, repeat: int) -> float:
+    """Median time [ms] of control.forced_response of eq. 1 (zoh) on ``u``: the yardstick."""
+    system = PAPER.zoh(ts_ms).state_space()
+    t = np.arange(len(u)) * ts_ms / 1000.0
+    return median_ms(lambda: control.forced_response(system, t, u), repeat)
 
 
 def linear_loop(controller: LtiController, ts_ms: int) -> control.StateSpace:
@@ -119,6 +134,26 @@ def controllers(ts_ms: int) -> list[tuple[str, LtiController, Reference]]:
     ]
 
 
+def fit_times(run: Callable[[], object], repeat: int) -> tuple[float, float]:
+    """(wall, CPU) median times [ms] of a fit."""
+    return median_ms(run, repeat), median_ms(run, repeat, time.process_time)
+
+
+def fit_row(
+    ts_ms: int, times: tuple[float, float], target: float, ref_ms: float, found: str
+) -> str:
+    """One fit's line: rate, wall and CPU time, target (judged on the CPU time, which a loaded
+    machine inflates less), the reference's wall time and the ratio of wall times, values."""
+    wall, cpu = times
+    mark = "" if cpu <= target else "  (above target)"
+    rate = 1000 // ts_ms
+    ratio = f"ref {ref_ms:6.2f} ms = {wall / ref_ms:4.1f}×ref"
+    return (
+        f"  {rate:>5} Hz  {wall:7.2f} ms (CPU {cpu:6.2f})  target ≤ {target:g} ms{mark}  "
+        f"{ratio}   ({found})"
+    )
+
+
 def main(argv: list[str] | None = None) -> int:
     """Print the figures; returns the exit code (always 0)."""
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
@@ -127,22 +162,17 @@ def main(argv: list[str] | None = None) -> int:
     print(f"median of {repeat} runs\n\nLab 1 fit, 10 s of data (k, ζ, ωn, dead zone)")
     for ts_ms, target in FIT_TARGET_MS.items():
         u, y = lab1_run(ts_ms)
-        fit_ms = median_ms(functools.partial(fit_model, u=u, y_deg=y, ts_ms=ts_ms), repeat)
-        mark = "" if fit_ms <= target else "  (above target)"
-        m = fit_model(u=u, y_deg=y, ts_ms=ts_ms).model
+        run = functools.partial(fit_model, u=u, y_deg=y, ts_ms=ts_ms)
+        m = run().model
         found = f"k {m.k:.4f} ζ {m.zeta:.3f} ωn {m.wn_rad_s:.2f} d {m.deadzone:.3f}"
-        rate = 1000 // ts_ms
-        print(f"  {rate:>5} Hz  {fit_ms:7.2f} ms  target ≤ {target:g} ms{mark}   ({found})")
-    print("\nLab 1 fit with friction, S01's motor (k, ωn, Coulomb, breakaway; ζ = 1)")
+        print(fit_row(ts_ms, fit_times(run, repeat), target, reference_ms(u, ts_ms, repeat), found))
+    print("\nLab 1 fit with friction, S01's motor (k, ζ, ωn, Coulomb, breakaway, ripple)")
     for ts_ms, target in FIT_TARGET_MS.items():
         u, y = station_run(ts_ms)
         run = functools.partial(fit_model, u=u, y_deg=y, ts_ms=ts_ms, friction=True)
-        fit_ms = median_ms(run, repeat)
-        mark = "" if fit_ms <= target else "  (above target)"
         m = run().model
-        found = f"k {m.k:.4f} ωn {m.wn_rad_s:.2f} c {m.deadzone:.3f}"
-        rate = 1000 // ts_ms
-        print(f"  {rate:>5} Hz  {fit_ms:7.2f} ms  target ≤ {target:g} ms{mark}   ({found})")
+        found = f"k {m.k:.4f} ζ {m.zeta:.3f} ωn {m.wn_rad_s:.2f} c {m.deadzone:.3f}"
+        print(fit_row(ts_ms, fit_times(run, repeat), target, reference_ms(u, ts_ms, repeat), found))
     print(f"\nPrediction, 10 s of closed loop; target ratio ≥ {TARGET_RATIO:g}×")
     print("reference: control.forced_response on the same linear loop at the same Ts\n")
     header = f"{'experiment':<22} {'Ts':>5} {'plant':<9} {'predict':>9} {'forced_resp.':>13}"
@@ -152,8 +182,8 @@ def main(argv: list[str] | None = None) -> int:
             base = median_ms(forced(controller, ts_ms, reference), repeat)
             spec = RunSpec(ts_ms, DURATION_S, reference, controller)
             for label, faithful in (("model", False), ("faithful", True)):
-                run = functools.partial(predict, spec, PAPER, faithful=faithful)
-                ours = median_ms(run, repeat)
+                prediction = functools.partial(predict, spec, PAPER, faithful=faithful)
+                ours = median_ms(prediction, repeat)
                 ratio = base / ours
                 mark = "" if ratio >= TARGET_RATIO else "  (below target)"
                 row = f"{name:<22} {ts_ms:>3}ms {label:<9} {ours:7.2f}ms {base:11.2f}ms"

@@ -5,8 +5,10 @@ a breakaway level between them) with the gears' friction ripple of
 :mod:`app.labs.friction_ripple` taken to first order. The gain k, the angle offset and the
 ripple's sine and cosine amplitudes enter linearly once ζ, ωn and the friction levels are given
 (the instants of breakaway and stop do not depend on k), so they are projected out (variable
-projection); least squares searches β = 2·acosh ζ ≥ 0 (ζ ≥ 1: two real lags), ωn, the Coulomb
-level c and the breakaway excess s − c ≥ 0.
+projection); least squares searches ζ ≥ 1 (two real lags), ωn, the Coulomb level c and the
+breakaway excess s − c ≥ 0, with Kaufman's Jacobian (the model's forward differences at fixed
+linear parameters, projected off their columns), whose unprojected form at the solution gives
+the covariance without further simulations.
 
 Why the ripple: without it, on the paper's pulse run, a free ζ trades against ωn (ζ from 1.0 to
 3.0 on the simulated demo stations, ωn up to 3× too high, even from noise-free angles: the
@@ -15,7 +17,8 @@ stations' 1 and the residual falls to the encoder's quantization. ζ can still b
 
 The covariance is the block one of :mod:`app.labs.fit_uncertainty` over (k, ζ, ωn, c, s) with
 the offset and ripple amplitudes as nuisance parameters, differentiated in ζ itself (the
-response is smooth in ζ at 1, where it is flat in β), so ωn's σ includes its trade with ζ.
+response is smooth in ζ at 1, where it is flat in β = 2·acosh ζ), so ωn's σ includes its trade
+with ζ.
 """
 
 from __future__ import annotations
@@ -29,14 +32,18 @@ from scipy.optimize import least_squares
 from app.labs.errors import LabInputError
 from app.labs.fit_uncertainty import block_covariance, block_samples
 from app.labs.friction_ripple import ripple_forces, ripple_regressors
-from app.labs.friction_sim import beta_of, friction_response, poles, zeta_of
+from app.labs.friction_sim import beta_of, friction_response, poles
 from app.labs.run_data import LabRun
 from app.labs.validate import FloatArray
 
 START_COULOMB = 2.5  # power units: the simulator's and a typical NXT's levels
 START_BREAKAWAY = (7.0, 14.0)  # the breakaway level has local optima: two starts
 FALLBACK_WN = 40.0  # rad/s, without an analytic estimate
-BETA_MAX = 6.0  # ζ ≤ cosh 3 ≈ 10
+ZETA_MAX = 10.0
+START_ZETA = 1.0 + 1e-9  # strictly inside the bound (the search would move a start on it)
+ZETA_STEP = 1e-3  # relative forward-difference steps: ζ (stepped up, ζ ≥ 1), the others
+STEP = 1e-4
+CACHED = 8  # columns kept
 
 
 @dataclass(frozen=True)
@@ -62,35 +69,36 @@ class FrictionFit:
 class _Problem:
     run: LabRun
     y: FloatArray  # corrected angle
-    beta: float | None  # fixed β, None: searched
+    zeta: float | None  # fixed ζ, None: searched
     forces: FloatArray  # the ripple's sine and cosine at the measured angle
-    cache: dict[bytes, FloatArray] = field(default_factory=dict)  # the last columns, by x
+    cache: dict[bytes, FloatArray] = field(default_factory=dict)  # recent columns, by x
+    jacobians: dict[bytes, FloatArray] = field(default_factory=dict)  # unprojected, by x
 
     def split(self, x: FloatArray) -> tuple[float, float, float, float]:
-        """(β, ωn, c, s) from the searched values."""
-        if self.beta is None:
-            beta, wn, c, excess = (float(v) for v in x)
+        """(ζ, ωn, c, s) from the searched values."""
+        if self.zeta is None:
+            zeta, wn, c, excess = (float(v) for v in x)
         else:
-            beta = self.beta
+            zeta = self.zeta
             wn, c, excess = (float(v) for v in x)
-        return beta, wn, c, c + excess
+        return zeta, wn, c, c + excess
 
     def columns(self, x: FloatArray) -> FloatArray:
         """The linear parameters' columns: the response for k = 1, 1, the ripple's two (the
-        last point's kept: the search evaluates its start and its end twice)."""
+        last few kept: the start chosen and the solution are evaluated again)."""
         key = np.asarray(x, dtype=np.float64).tobytes()
         found = self.cache.get(key)
         if found is not None:
             return found
-        beta, wn, c, s = self.split(x)
+        zeta, wn, c, s = self.split(x)
+        beta = beta_of(max(zeta, 1.0))
         run = self.run
         shape = friction_response(run.u, run.ts_s, 1.0, beta, wn, c, s)
         columns = np.empty((len(shape), 4))
         columns[:, 0] = shape
         columns[:, 1] = 1.0
         columns[:, 2:] = ripple_regressors(shape, self.forces, run.ts_s, poles(beta, wn)[1])
-        self.cache.clear()
-        self.cache[key] = columns
+        _remember(self.cache, key, columns)
         return columns
 
     def linear(self, columns: FloatArray) -> FloatArray:
@@ -109,6 +117,39 @@ class _Problem:
         columns = self.columns(x)
         return columns @ self.linear(columns) - self.y
 
+    def unprojected(self, x: FloatArray) -> FloatArray:
+        """∂(model)/∂(searched values) at fixed linear parameters, by forward differences."""
+        key = np.asarray(x, dtype=np.float64).tobytes()
+        found = self.jacobians.get(key)
+        if found is not None:
+            return found
+        columns = self.columns(x)
+        coef = self.linear(columns)
+        fitted = columns @ coef
+        out = np.empty((len(fitted), len(x)))
+        for i in range(len(x)):
+            relative = ZETA_STEP if i == 0 and self.zeta is None else STEP
+            step = relative * max(abs(float(x[i])), 1e-2)
+            moved = np.array(x, dtype=np.float64)
+            moved[i] += step
+            out[:, i] = (self.columns(moved) @ coef - fitted) / step
+        _remember(self.jacobians, key, out)
+        return out
+
+    def kaufman(self, x: FloatArray) -> FloatArray:
+        """The residual's Jacobian as Kaufman's variable projection takes it: the unprojected
+        one with its part in the linear parameters' columns removed."""
+        columns = self.columns(x)
+        jac = self.unprojected(x)
+        coef, *_ = np.linalg.lstsq(columns, jac, rcond=None)
+        return np.asarray(jac - columns @ coef, dtype=np.float64)
+
+
+def _remember(cache: dict[bytes, FloatArray], key: bytes, value: FloatArray) -> None:
+    if len(cache) >= CACHED:
+        del cache[next(iter(cache))]
+    cache[key] = value
+
 
 def fit_friction(
     run: LabRun, y: FloatArray, *, zeta: float | None, wn0: float | None
@@ -116,21 +157,15 @@ def fit_friction(
     """Fit the friction model to the corrected angle ``y`` [deg]; ``zeta`` None: ζ ≥ 1 is
     fitted, else fixed (≥ 1); ``wn0`` [rad/s] starts the search (None: 40). Raises
     ``LabInputError`` (field ``zeta`` for ζ < 1, ``y_deg`` when the fit fails)."""
-    fixed_beta = None
-    if zeta is not None:
-        try:
-            fixed_beta = beta_of(zeta)
-        except ValueError as err:
-            raise LabInputError(
-                "zeta", "the friction model has two real lags: ζ must be ≥ 1"
-            ) from err
-    problem = _Problem(run, y, fixed_beta, ripple_forces(y))
+    if zeta is not None and zeta < 1.0:
+        raise LabInputError("zeta", "the friction model has two real lags: ζ must be ≥ 1")
+    problem = _Problem(run, y, zeta, ripple_forces(y))
     height = float(np.max(np.abs(run.u)))
     lower = [1e-2, 0.0, 0.0]
     upper = [20.0 / run.ts_s, 0.5 * height, 0.45 * height]
     head: list[float] = []
-    if fixed_beta is None:
-        lower, upper, head = [0.0, *lower], [BETA_MAX, *upper], [0.0]
+    if zeta is None:
+        lower, upper, head = [1.0, *lower], [ZETA_MAX, *upper], [START_ZETA]
     ceiling = np.multiply(upper, 0.999)
     starts = [
         np.clip([*head, wn0 or FALLBACK_WN, START_COULOMB, s - START_COULOMB], lower, ceiling)
@@ -140,7 +175,13 @@ def fit_friction(
     x0 = min(starts, key=lambda x: float(np.sum(problem.residual(x) ** 2)))
     try:
         best = least_squares(
-            problem.residual, x0, bounds=(lower, upper), x_scale="jac", ftol=1e-3, xtol=1e-3
+            problem.residual,
+            x0,
+            jac=problem.kaufman,
+            bounds=(lower, upper),
+            x_scale="jac",
+            ftol=1e-3,
+            xtol=1e-3,
         )
     except (ValueError, np.linalg.LinAlgError) as err:
         raise LabInputError("y_deg", f"the fit did not converge: {err}") from err
@@ -153,15 +194,15 @@ def _result(problem: _Problem, x: FloatArray) -> FrictionFit:
     k = float(coef[0])
     if k <= 0.0:
         raise LabInputError("y_deg", "the angle does not follow the input (gain ≤ 0)")
-    beta, wn, c, s = problem.split(x)
+    zeta, wn, c, s = problem.split(x)
     fitted = columns @ coef
     residuals = fitted - problem.y
-    jac = _jacobian(problem, x, coef, fitted, columns)
+    jac = np.column_stack([columns, problem.unprojected(x)])
     block = block_samples(problem.run.ts_s, len(residuals))
     cov = _physical(block_covariance(jac, residuals, block), problem)
     return FrictionFit(
         k=k,
-        zeta=zeta_of(beta),
+        zeta=zeta,
         wn_rad_s=wn,
         coulomb=c,
         breakaway=s,
@@ -170,45 +211,20 @@ def _result(problem: _Problem, x: FloatArray) -> FrictionFit:
         residuals=residuals,
         fitted_deg=fitted,
         cov=cov,
-        zeta_free=problem.beta is None,
+        zeta_free=problem.zeta is None,
     )
 
 
-def _jacobian(
-    problem: _Problem, x: FloatArray, coef: FloatArray, fitted: FloatArray, columns: FloatArray
-) -> FloatArray:
-    """∂(model)/∂(k, offset, ripple ×2, [ζ,] ωn, c, s) by forward differences for the last.
-
-    ζ is stepped up (ζ ≥ 1): the response is even in β to first order, so at ζ = 1 a step in β
-    would see no change, while the response is smooth in ζ itself."""
-    beta, wn, c, s = problem.split(x)
-    physical = [wn, c, s] if problem.beta is not None else [zeta_of(beta), wn, c, s]
-    moved_columns = []
-    for i, value in enumerate(physical):
-        step = (1e-3 if i == 0 and problem.beta is None else 1e-4) * max(abs(value), 1e-2)
-        moved = list(physical)
-        moved[i] += step
-        moved_columns.append((problem.columns(_searched(problem, moved)) @ coef - fitted) / step)
-    return np.column_stack([columns, *moved_columns])
-
-
-def _searched(problem: _Problem, physical: list[float]) -> FloatArray:
-    """The searched values for ([ζ,] ωn, c, s)."""
-    if problem.beta is not None:
-        wn, c, s = physical
-        return np.array([wn, c, s - c])
-    zeta, wn, c, s = physical
-    return np.array([beta_of(max(zeta, 1.0)), wn, c, s - c])
-
-
 def _physical(cov: FloatArray, problem: _Problem) -> FloatArray:
-    """The covariance of (k, ζ, ωn, c, s) from that of (k, offset, ripple ×2, [ζ,] ωn, c, s):
-    the nuisance parameters dropped, ζ's row and column 0 when it was fixed."""
-    keep = [0, 4, 5, 6, 7] if problem.beta is None else [0, 4, 5, 6]
-    inner = cov[np.ix_(keep, keep)]
-    if problem.beta is None:
-        return np.asarray(inner, dtype=np.float64)
-    out = np.zeros((5, 5))
-    index = [0, 2, 3, 4]
-    out[np.ix_(index, index)] = inner
-    return out
+    """The covariance of (k, ζ, ωn, c, s) from that of (k, offset, ripple ×2, [ζ,] ωn, c,
+    s − c): the nuisance parameters dropped, s = c + (s − c), ζ's row and column 0 when it
+    was fixed."""
+    n = cov.shape[0]
+    t = np.zeros((5, n))
+    t[0, 0] = 1.0
+    if problem.zeta is None:
+        t[1, n - 4] = 1.0
+    t[2, n - 3] = 1.0
+    t[3, n - 2] = 1.0
+    t[4, n - 2] = t[4, n - 1] = 1.0
+    return np.asarray(t @ cov @ t.T, dtype=np.float64)

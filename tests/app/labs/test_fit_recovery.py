@@ -44,7 +44,7 @@ SAG_BIASED = 5  # S05: the unmodelled battery sag takes ζ to 1.11 and ωn 10 % 
             marks=pytest.mark.xfail(
                 strict=True,
                 reason="battery sag (not in the model) biases S05's ζ to 1.11 and ωn by "
-                "+10.2 %; without the sag the same fit gives 1.02 and −0.5 %, and the 95 % "
+                "+10 %; without the sag the same fit gives 1.04 and +2 %, and the 95 % "
                 "intervals of ζ and ωn cover the truth either way",
             ),
         )
