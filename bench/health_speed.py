@@ -4,7 +4,8 @@ Run from the repository root::
 
     .venv/bin/python bench/health_speed.py [--repeat 15]
 
-A calibration verdict is the Lab 1 fit of the standard 10 s pulse run (1000 samples at 10 ms);
+A calibration verdict is the Lab 1 fits of the standard 10 s pulse run (1000 samples at 10 ms),
+the linear one and the one with friction that the Lab 1 page makes by default;
 a health verdict the fit of the 2.5 s test with ζ fixed plus the baseline's prediction. Both run
 in the worker thread that stores the station's result. An unpaced twin run is the 10 s pulse on
 a ``SimDevice`` in its own event loop, as ``app.runs.twin_runner`` executes it with
@@ -58,8 +59,9 @@ def main() -> None:
         return asyncio.run(device.run(CALIBRATION, 1, lambda _batch: None, asyncio.Event()))
 
     figures = {
-        "calibration verdict (fit of 1000 samples)": lambda: health.fit_pulse_test(
-            cal[3], cal[2], 10
+        "calibration verdict (2 fits of 1000 samples)": lambda: (
+            health.fit_pulse_test(cal[3], cal[2], 10),
+            health.fit_pulse_test(cal[3], cal[2], 10, friction=True),
         ),
         "health verdict (fit of 250 samples + prediction)": lambda: health.judge(
             baseline=baseline, u=check[3], y_deg=check[2], ts_ms=10, tolerance=0.25
