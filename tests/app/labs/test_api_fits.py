@@ -332,7 +332,12 @@ def test_a_stored_motor_run_is_fitted_with_friction_by_default(
     series = fit["series"]
     residual = np.array(series["y_model_deg"]) - np.array(series["y_deg"])
     assert np.sqrt(np.mean(residual**2)) < 0.6
-    assert "friction_model" in [w["code"] for w in fit["warnings"]]
+    codes = [w["code"] for w in fit["warnings"]]
+    assert "friction_model" in codes
+    methods = fit["wn_methods"]  # ζ free, ζ = 1, 2/lag
+    assert methods["free_fit"] == fit["wn_rad_s"] and methods["lag"] is not None
+    assert methods["zeta_fixed"] is not None
+    assert ("wn_methods_disagree" in codes) == (methods["spread"] > 0.10)
     linear = strict_json(
         client.post(FITS, json={"run_id": run_id, "model": "linear"}, headers=alice)
     )
