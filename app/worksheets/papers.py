@@ -88,9 +88,11 @@ LAB1: dict[str, Any] = {
                     "°/s per power unit",
                     8.34,
                     0.15,
-                    truth="plant.k",
+                    truth="plant.area_gain",
                     help="k = angle / (area of the pulse) = angle / (2.5 · 20); the Lab 1 page "
-                    "shows it under the area method. Checked against your station's calibration.",
+                    "shows it under the area method. Checked against what the area method gives "
+                    "on your station's calibrated motor: it is below the fitted k, because at "
+                    "t = 2.5 s the motor still lags the input and friction eats part of it.",
                 ),
                 choice(
                     "integrator_match",

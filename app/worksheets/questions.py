@@ -49,6 +49,10 @@ class TruthSource(StrEnum):
     PLANT_PULSE_ANGLE = "plant.pulse_angle_deg"
     """The angle gained by t = 2.5 s in the paper's first pulse (20 units from t = 0, Ts 10 ms)
     [deg]: the motor is still turning then, so this is below the pulse's total gain."""
+    PLANT_AREA_GAIN = "plant.area_gain"
+    """The area method's k on the station: the angle gained by t = 2.5 s of the paper's first
+    pulse over the pulse's area (20 · 2.5) [deg/s per power unit]; below the fitted k, since
+    the motor lags and (with friction) loses its dead zone's share of the input."""
     MODEL_RAMP_ERROR_KP_0_1 = "model.ramp_error_kp_0.1_s"
     """e_ss/R of P control with kp = 0.1 on the team's model: 1/(k·kp) [s]."""
     MODEL_RAMP_ERROR_KP_0_5 = "model.ramp_error_kp_0.5_s"

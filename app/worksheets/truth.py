@@ -38,7 +38,9 @@ def station_value(db: Session, *, worksheet: Worksheet, quantity: TruthSource) -
 
     The station is the one of the team's newest completed experiment (a simulated twin's run
     counts for the station it is the twin of, whose baseline it ran); its current calibration
-    baseline (app/stations/calibration.py) gives k, ωn, ζ or the lag 2ζ/ωn. None when the team
+    baseline (app/stations/calibration.py) gives k, ωn, ζ or the lag 2ζ/ωn, as the Lab 1
+    page's default fit (with Coulomb friction) gives them, so that a student who fits as the
+    page does is compared like with like (:func:`calibration.lab1_model_of`). None when the team
     has no such run or the station was never calibrated: the question's ``expected`` applies.
     """
     row = db.execute(
@@ -56,7 +58,7 @@ def station_value(db: Session, *, worksheet: Worksheet, quantity: TruthSource) -
         return None
     station_id = row.twin_of_station_id if row.twin_of_station_id is not None else row.station_id
     found = calibration.baseline(db, station_id=station_id)
-    return None if found is None else quantity_value(quantity, calibration.model_of(found))
+    return None if found is None else quantity_value(quantity, calibration.lab1_model_of(found))
 
 
 def team_value(db: Session, *, worksheet: Worksheet, quantity: TruthSource) -> float | None:
@@ -97,6 +99,9 @@ def quantity_value(quantity: TruthSource, model: PlantModel) -> float | None:
             return 2.0 / lag
         case TruthSource.PLANT_PULSE_ANGLE:
             return pulse_angle(model)
+        case TruthSource.PLANT_AREA_GAIN:
+            height, at_s, _ = PULSE
+            return pulse_angle(model) / (height * at_s)
         case TruthSource.MODEL_RAMP_ERROR_KP_0_1:
             return ramp_error_per_slope(model, PidGains(0.1))
         case TruthSource.MODEL_RAMP_ERROR_KP_0_5:

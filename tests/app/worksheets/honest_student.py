@@ -2,7 +2,8 @@
 worksheets' instructions say, and each answer read from the data and from what the pages show.
 
 Station ``seed`` is ``NxtPlant.from_seed(seed)`` (S01–S15), calibrated the way the system does
-(the calibration request of app/stations/calibration.py, fitted by ``health.fit_pulse_test``).
+(the calibration request of app/stations/calibration.py, fitted by ``health.fit_pulse_test``
+with friction, the baseline ``calibration.lab1_model_of`` gives the worksheet's truths).
 The student's Lab 1 model is the Lab 1 page's default fit of their pulse run (``auto``: the
 friction model for a stored run), saved as the team's model; Labs 2 and 3 design for it with
 the API's own functions (``design_pid``, ``design_state_space``, ``compile_controller``) and run
@@ -73,7 +74,8 @@ def station(seed: int) -> Station:
     """Calibrate station ``seed`` as the system does; run and fit the student's pulse run."""
     calibration = spec_from_dict(dict(REQUESTS[RunPurpose.CALIBRATION]))
     _, _, y_cal, u_cal = columns(calibration, seed)
-    baseline = health.fit_pulse_test(u_cal, y_cal, calibration.ts_ms).model
+    # the calibration's Lab 1 baseline (calibration.lab1_model_of): the friction fit
+    baseline = health.fit_pulse_test(u_cal, y_cal, calibration.ts_ms, friction=True).model
     _, _, y, u = columns(PULSE_RUN, seed)
     run = lab_run(u=u, y_deg=y, ts_ms=PULSE_RUN.ts_ms)
     return Station(seed, baseline, run, fit_run(run, friction=True))

@@ -5,9 +5,8 @@ automatic check accepts it: the paper's forms (``PAPER_LABS``) give the expectat
 truths of ``truth.quantity_value`` from the station's calibrated baseline (``plant.*``) or the
 team's saved model (``model.*``), as ``truth.check`` takes them.
 
-Lab 3 runs with the Lab 3 page's defaults, read off the page itself (``GET /labs/3``). Known
-failures are strict xfails naming why, to be dropped as the fixes land (the Lab 1 friction fit
-and calibration of worktree ``fit``).
+Lab 3 runs with the Lab 3 page's defaults, read off the page itself (``GET /labs/3``). A known
+failure would be a strict xfail naming why (``KNOWN``); there is none.
 """
 
 from __future__ import annotations
@@ -42,14 +41,7 @@ from tests.support.live import settings_for
 
 SEEDS = range(1, N_STATIONS + 1)
 
-ZETA = (
-    "the station's calibration fits the linear model, whose ζ friction biases to 0.64–0.74 on "
-    "these stations; the honest student assumes ζ = 1 as told (the page's friction fit): "
-    "worktree fit's calibration"
-)
-KNOWN: dict[tuple[int, str], tuple[set[int], str]] = {
-    (1, "zeta"): ({1, 3, 4, 6, 7, 8, 10, 11, 13, 15}, ZETA),
-}
+KNOWN: dict[tuple[int, str], tuple[set[int], str]] = {}
 """(lab, question) → (the seeds whose honest answer is marked wrong today, why)."""
 
 
