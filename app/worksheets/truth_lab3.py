@@ -48,12 +48,14 @@ def kp_discrete(model: PlantModel) -> float:
 
 def gain_margin(model: PlantModel, gamma: float, *, factor: float = 1.0) -> float | None:
     """The gain margin of the loop cut at y (estimator included) of the γ design at 10 ms for
-    ``model`` with its k times ``factor``, run on ``model`` itself: the design's own margin
-    for factor 1; for another factor what is left of it on the motor (the design's × factor,
-    since K, kp and L scale with 1/k). None when the loop has no finite margin."""
+    ``model`` with its k times ``factor``: the design's own margin for factor 1; for another
+    factor what is left of it on the motor, the design's margin × factor (K, kp and L scale
+    with 1/k), as the Lab 3 page prints it. None when the design has no finite margin."""
     zeta, wn, p = POLES
     choice = PoleChoiceIn(zeta_cl=zeta, wn_cl_rad_s=wn, p=p, gamma=gamma)
     wrong = PlantModel(model.k * factor, model.zeta, model.wn_rad_s, model.deadzone)
     controller = design_state_space(choice, wrong, TS_MS).controller
-    found = loop_margins(controller, model.zoh(TS_MS)).gain_margin
-    return found if math.isfinite(found) else None
+    # The design's margin on its own model, times the factor: what the page prints (a margin
+    # left below 1, an unstable loop on the motor, has no margin of its own to compute).
+    found = loop_margins(controller, wrong.zoh(TS_MS)).gain_margin
+    return found * factor if math.isfinite(found) else None

@@ -281,8 +281,10 @@ def _ss_run(
 
 
 SAME_DEG = 1.0
-"""Two runs "look alike" when they never differ by more than one encoder step (1°): the
+"""Two runs "look alike" when their overshoots differ by at most one encoder step (1°): the
 honest student reads plots drawn at the encoder's resolution."""
+SAME_RINGS_S = 0.05
+"""… and they ring for the same time to 50 ms (5 samples at 10 ms)."""
 SMALL_DEG = 2.0
 """The γ = 10 option's "a small overshoot, at most 2°"."""
 
@@ -313,8 +315,13 @@ class Reading:
         return float(np.mean(np.abs(self.y - self.r)))
 
     def alike(self, other: Reading) -> bool:
-        """The two runs' plots look the same (never more than one encoder step apart)."""
-        return bool(np.max(np.abs(self.y - other.y)) <= SAME_DEG)
+        """The two runs' plots look the same: the same overshoot to one encoder step and the
+        same ringing time to ``SAME_RINGS_S`` (a student compares the plots' shapes; stick-slip
+        friction can put single samples of two alike runs 2° apart)."""
+        return (
+            abs(self.over_deg - other.over_deg) <= SAME_DEG
+            and abs(self.rings_s - other.rings_s) <= SAME_RINGS_S
+        )
 
     def against(self, other: Reading) -> str:
         """``same`` (alike), ``worse`` (overshoots more and rings longer), ``better``

@@ -30,7 +30,7 @@ def test_grade_per_question_and_return(client: TestClient, cast: Cast) -> None:
     ws_id = _submitted(client, cast, {"k": 8.3, "why_integrator": "the angle ramps"})
     staff_view = client.get(f"{WORKSHEETS}/{ws_id}", headers=cast["ta"]).json()
     k = next(q for s in staff_view["sections"] for q in s["questions"] if q["key"] == "k")
-    assert k["expected"] == 8.34 and k["truth"] == "plant.k"
+    assert k["expected"] == 8.34 and k["truth"] == "plant.area_gain"
     assert staff_view["answers"]["k"]["correct"] is True  # staff always see the check
     grades = {
         "k": {"points": 1, "comment": "right"},

@@ -70,5 +70,8 @@ def test_a_student_who_fits_as_the_page_does_is_marked_right(
             )
         )
         db.commit()
+    # no friction fit stored: the linear fit's lag gives the ζ = 1 model's ωn, 27 / 0.64 = 42.2
     old = save(client, cast["alice"], ws["id"], {"wn": 27.5}, base=linear["revision"]).json()
-    assert old["answers"]["wn"]["correct"] is True  # no friction fit stored: the linear 27
+    assert old["answers"]["wn"]["correct"] is False
+    old = save(client, cast["alice"], ws["id"], {"wn": 40.0}, base=old["revision"]).json()
+    assert old["answers"]["wn"]["correct"] is True
