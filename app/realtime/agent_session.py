@@ -191,11 +191,17 @@ class AgentSession:
     async def _receive(self) -> None:
         ws, timeout_s = self.conn.websocket, self.settings.agent_timeout_s
         loop = asyncio.get_running_loop()
-        # One timeout re-armed per message: cheaper than a wait_for task per frame.
+        # One timeout, pushed back only once a tenth of it has passed (at most 1 s): a silent
+        # agent is closed after timeout_s to timeout_s + slack. Re-arming it on every frame put
+        # one cancelled timer per frame on the event loop's heap (750/s at full rate).
+        slack = min(timeout_s / 10, 1.0)
+        deadline = loop.time() + timeout_s
         with contextlib.suppress(TimeoutError, WebSocketDisconnect, RuntimeError):
-            async with asyncio.timeout(timeout_s) as silence:
+            async with asyncio.timeout_at(deadline) as silence:
                 while (event := await ws.receive())["type"] != "websocket.disconnect":
-                    silence.reschedule(loop.time() + timeout_s)
+                    if (now := loop.time()) + timeout_s > deadline:
+                        deadline = now + timeout_s + slack
+                        silence.reschedule(deadline)
                     if event.get("bytes") is not None:
                         await self._on_bytes(event["bytes"])
                     elif event.get("text") is not None:

@@ -106,9 +106,12 @@ class Viewer:
 
 
 def fan_out(viewers: set[Viewer], payload: Payload) -> None:
-    """Hand ``payload`` to every viewer, framed once for those with a prepared writer."""
-    wire = prepare(payload) if any(v.writer for v in viewers) else None
+    """Hand ``payload`` to every viewer, framed once (on the first viewer with a prepared
+    writer) for all those that have one."""
+    wire: bytes | None = None
     for viewer in viewers:
+        if wire is None and viewer.writer is not None:
+            wire = prepare(payload)
         viewer.push(payload, wire)
 
 
@@ -173,13 +176,17 @@ class Hub:
 
     def channel(self, run_id: int) -> RunChannel:
         """The run's channel, created on first use."""
-        return self._runs.setdefault(run_id, RunChannel())
+        chan = self._runs.get(run_id)
+        if chan is None:
+            chan = self._runs[run_id] = RunChannel()
+        return chan
 
     def publish(self, run_id: int, frame: bytes) -> None:
         """Record a live frame and hand the same bytes to every viewer of the run."""
         chan = self.channel(run_id)
         chan.frames.append(frame)
-        self._fan_out(chan.viewers, frame)
+        if chan.viewers:
+            self._fan_out(chan.viewers, frame)
 
     @staticmethod
     def _fan_out(viewers: set[Viewer], payload: Payload) -> None:

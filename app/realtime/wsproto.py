@@ -14,21 +14,38 @@ ASGI sends only.
 
 from __future__ import annotations
 
+import struct
 from typing import Any
 
 from uvicorn.protocols.websockets.websockets_sansio_impl import WebSocketsSansIOProtocol
-from websockets.frames import Frame, Opcode
 
 EXTENSION = "nxtlab.prepared_send"
 PROTOCOL = "app.realtime.wsproto:PreparedSendProtocol"
 PAUSE_AT = 8
 
 
+_FIN_TEXT, _FIN_BINARY = 0x81, 0x82  # FIN bit + opcode (RFC 6455 §5.2)
+_SHORT = struct.Struct("!BB").pack
+_MEDIUM = struct.Struct("!BBH").pack
+_LONG = struct.Struct("!BBQ").pack
+
+
 def prepare(payload: bytes | str) -> bytes:
-    """The wire bytes of one unfragmented, unmasked, uncompressed server→client message."""
+    """The wire bytes of one unfragmented, unmasked, uncompressed server→client message.
+
+    The header is packed here (RFC 6455 §5.2: FIN + opcode, then the 7-bit, 16-bit or 64-bit
+    length): the same bytes as ``websockets.frames.Frame(...).serialize(mask=False)``, about
+    8× cheaper, since this runs once per live frame."""
     if isinstance(payload, str):
-        return Frame(Opcode.TEXT, payload.encode()).serialize(mask=False)
-    return Frame(Opcode.BINARY, payload).serialize(mask=False)
+        first, data = _FIN_TEXT, payload.encode()
+    else:
+        first, data = _FIN_BINARY, payload
+    n = len(data)
+    if n < 126:
+        return _SHORT(first, n) + data
+    if n < 65536:
+        return _MEDIUM(first, 126, n) + data
+    return _LONG(first, 127, n) + data
 
 
 class PreparedWriter:
@@ -36,6 +53,8 @@ class PreparedWriter:
 
     def __init__(self, protocol: WebSocketsSansIOProtocol) -> None:
         self._protocol = protocol
+        self._plain = False
+        """Handshake done without an extension: fixed for the connection once True."""
 
     def ready(self) -> bool:
         """True when a write goes straight out: open, handshake done, transport not paused.
@@ -43,12 +62,14 @@ class PreparedWriter:
         Never with a negotiated extension (per-message deflate): prepared frames are plain.
         """
         p = self._protocol
+        if not self._plain:
+            if not p.handshake_complete or p.conn.extensions:
+                return False
+            self._plain = True
         return (
-            p.handshake_complete
-            and not p.conn.extensions
+            p.writable.is_set()
             and not p.close_sent
             and not p.disconnected
-            and p.writable.is_set()
             and not p.transport.is_closing()
         )
 
