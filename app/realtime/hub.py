@@ -23,8 +23,9 @@ from typing import Protocol
 
 import numpy as np
 
+from app.realtime.partial import body_of
 from app.realtime.wsproto import prepare
-from hardware.station.frames import Frame, FrameError, decode_frame, encode_frame
+from hardware.station.frames import FrameError, FrameHeader, encode_frame, peek_header
 
 log = logging.getLogger(__name__)
 MERGE_AFTER = 64
@@ -119,27 +120,27 @@ def merge_frames(frames: list[bytes]) -> tuple[int, bytes] | None:
     """(how many leading frames, one frame of their samples) for the longest run of ``frames``
     from the first on that follow each other without a gap (same run and columns, each starting
     where the previous ended), keeping the last one's ``seq`` so that the next live frame follows
-    it; None when fewer than two do."""
-    kept: list[Frame] = []
+    it; None when fewer than two do. The bodies are read in place, not decoded one by one."""
+    kept: list[tuple[bytes, FrameHeader]] = []
     for payload in frames:
         try:
-            frame = decode_frame(payload)
+            header = peek_header(payload)
         except FrameError:
             break
         if kept:
-            last = kept[-1]
-            follows = frame.first_index == last.first_index + last.n_samples
-            if not follows or frame.run_id != last.run_id or frame.is_log:
+            last = kept[-1][1]
+            follows = header.first_index == last.first_index + last.n_samples
+            if not follows or header.run_id != last.run_id or header.is_log:
                 break
-            if frame.columns.shape[0] != last.columns.shape[0]:
+            if header.n_columns != last.n_columns:
                 break
-        kept.append(frame)
+        kept.append((payload, header))
     if len(kept) < 2:
         return None
-    columns = np.concatenate([frame.columns for frame in kept], axis=1)
-    last = kept[-1]
+    columns = np.concatenate([body_of(payload, header) for payload, header in kept], axis=1)
+    first, last = kept[0][1], kept[-1][1]
     merged = encode_frame(
-        run_id=last.run_id, seq=last.seq, first_index=kept[0].first_index, columns=columns
+        run_id=last.run_id, seq=last.seq, first_index=first.first_index, columns=columns
     )
     return len(kept), merged
 
