@@ -18,7 +18,8 @@ def pack(*, run_id: int, names: list[str], columns: FloatArray, complete: bool) 
     """A ``RunData`` row holding ``columns`` (shape (len(names), N))."""
     if columns.ndim != 2 or columns.shape[0] != len(names):
         raise ValueError(f"expected {len(names)} columns, got array of shape {columns.shape}")
-    raw = np.ascontiguousarray(columns, dtype="<f8").tobytes()
+    # Compressed and hashed from the array's own buffer: no bytes copy of the whole run.
+    raw = np.ascontiguousarray(columns, dtype="<f8").reshape(-1).view(np.uint8).data
     return RunData(
         run_id=run_id,
         columns=list(names),

@@ -7,6 +7,7 @@ worker thread, then the one event it emits (``events.RunChanged``).
 
 from __future__ import annotations
 
+import asyncio
 import logging
 from collections.abc import Callable
 
@@ -22,6 +23,12 @@ from app.runs.models import Run
 from app.stations import calibration
 
 log = logging.getLogger(__name__)
+PARTIALS_AT_ONCE = 2
+"""Interrupted runs whose partial result is assembled and stored at the same time. When a lab's
+agents all drop together (a network cut, the benchmark's end) every running run is interrupted
+at once; each holds its samples as float64 plus their compressed copy (≈ 2.5 MB a minute at
+1 kHz) until stored, and doing them all together raised the process's resident set by tens of MB
+that glibc then kept. The stores share the database's write lock anyway (SQLite)."""
 
 
 class Transitions:
@@ -36,6 +43,14 @@ class Transitions:
         wake: Callable[[], None],
     ) -> None:
         self.sessions, self.live, self.settings, self._wake = sessions, live, settings, wake
+        self._partials: tuple[asyncio.AbstractEventLoop, asyncio.Semaphore] | None = None
+
+    def _partial_slot(self) -> asyncio.Semaphore:
+        """``PARTIALS_AT_ONCE`` slots, on the running event loop."""
+        loop = asyncio.get_running_loop()
+        if self._partials is None or self._partials[0] is not loop:
+            self._partials = loop, asyncio.Semaphore(PARTIALS_AT_ONCE)
+        return self._partials[1]
 
     def emit(self, event: RunChanged) -> None:
         """Tell the lab what a transition did (call on the event loop)."""
@@ -80,8 +95,11 @@ class Transitions:
         """RUNNING/ASSIGNED → INTERRUPTED with the live samples received so far (on any
         process); the run as it then is. A calibrated station that lost a run is faulted until
         a health check passes (when health checks are on)."""
-        frames = await self.live.frames(run_id)
-        moved, run = await run_in_threadpool(self._interrupt, run_id, reason, station_id, frames)
+        async with self._partial_slot():
+            frames = await self.live.frames(run_id)
+            moved, run = await run_in_threadpool(
+                self._interrupt, run_id, reason, station_id, frames
+            )
         if moved:
             self.emit_run(run)
         return run
