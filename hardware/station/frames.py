@@ -22,6 +22,7 @@ from __future__ import annotations
 
 import struct
 from dataclasses import dataclass
+from typing import NamedTuple
 
 import numpy as np
 import numpy.typing as npt
@@ -80,9 +81,11 @@ def encode_frame(
     return HEADER.pack(FORMAT_VERSION, flags, n_cols, run_id, seq, first_index, n_samples) + body
 
 
-@dataclass(frozen=True, slots=True)
-class FrameHeader:
-    """A checked frame header (the body is not decoded)."""
+class FrameHeader(NamedTuple):
+    """A checked frame header (the body is not decoded).
+
+    A named tuple rather than a frozen dataclass: one is built for every frame the server
+    relays, and a frozen dataclass costs three times as much to build."""
 
     flags: int
     n_columns: int
