@@ -7,8 +7,11 @@ its sender task drains it with ordinary sends, which wait while the socket is ba
 stalled viewer only loses its own oldest frames; nobody else waits for it.
 
 A viewer who joins late gets the run so far first: more than ``MERGE_AFTER`` live frames are sent
-as one frame of the same samples (merged once per channel, shared by the joiners), since
-thousands of small sends per joiner starved a busy process.
+as a few frames of the same samples, at most ``MERGED_BYTES`` each (merged once per channel,
+shared by the joiners), since thousands of small sends per joiner starved a busy process. They
+are bounded because each joiner's sender waits for its socket between two messages but not
+within one: a whole run as one message sat in the transport's buffer of every joiner whose
+socket was not draining yet (≈ 0.7 MB each for a 45 s run at 1 kHz, growing with the run).
 """
 
 from __future__ import annotations
@@ -25,10 +28,18 @@ import numpy as np
 
 from app.realtime.partial import body_of
 from app.realtime.wsproto import prepare
-from hardware.station.frames import FrameError, FrameHeader, encode_frame, peek_header
+from hardware.station.frames import (
+    HEADER_SIZE,
+    FrameError,
+    FrameHeader,
+    encode_frame,
+    peek_header,
+)
 
 log = logging.getLogger(__name__)
 MERGE_AFTER = 64
+MERGED_BYTES = 64 * 1024
+"""The most sample bytes of one merged frame for late joiners (a frame is never split)."""
 
 Payload = bytes | str
 Sender = Callable[[Payload], Awaitable[None]]
@@ -116,11 +127,14 @@ def fan_out(viewers: set[Viewer], payload: Payload) -> None:
         viewer.push(payload, wire)
 
 
-def merge_frames(frames: list[bytes]) -> tuple[int, bytes] | None:
-    """(how many leading frames, one frame of their samples) for the longest run of ``frames``
-    from the first on that follow each other without a gap (same run and columns, each starting
-    where the previous ended), keeping the last one's ``seq`` so that the next live frame follows
-    it; None when fewer than two do. The bodies are read in place, not decoded one by one."""
+def merge_frames(frames: list[bytes]) -> tuple[int, list[bytes]] | None:
+    """(how many leading frames, a few frames of their samples) for the longest run of
+    ``frames`` from the first on that follow each other without a gap (same run and columns,
+    each starting where the previous ended); None when fewer than two do.
+
+    Consecutive frames are merged up to ``MERGED_BYTES`` of samples each. Every merged frame
+    carries the last merged frame's ``seq``, so that the next live frame follows them and a
+    viewer that checks ``seq`` sees no gap. The bodies are read in place, not decoded."""
     kept: list[tuple[bytes, FrameHeader]] = []
     for payload in frames:
         try:
@@ -137,11 +151,25 @@ def merge_frames(frames: list[bytes]) -> tuple[int, bytes] | None:
         kept.append((payload, header))
     if len(kept) < 2:
         return None
-    columns = np.concatenate([body_of(payload, header) for payload, header in kept], axis=1)
-    first, last = kept[0][1], kept[-1][1]
-    merged = encode_frame(
-        run_id=last.run_id, seq=last.seq, first_index=first.first_index, columns=columns
-    )
+    seq = kept[-1][1].seq
+    groups: list[list[tuple[bytes, FrameHeader]]] = [[]]
+    size = 0
+    for payload, header in kept:
+        body = len(payload) - HEADER_SIZE
+        if groups[-1] and size + body > MERGED_BYTES:
+            groups.append([])
+            size = 0
+        groups[-1].append((payload, header))
+        size += body
+    merged = [
+        encode_frame(
+            run_id=group[0][1].run_id,
+            seq=seq,
+            first_index=group[0][1].first_index,
+            columns=np.concatenate([body_of(p, h) for p, h in group], axis=1),
+        )
+        for group in groups
+    ]
     return len(kept), merged
 
 
@@ -151,8 +179,8 @@ class RunChannel:
 
     frames: list[bytes] = field(default_factory=list)
     viewers: set[Viewer] = field(default_factory=set)
-    merged: tuple[int, bytes] | None = None
-    """The first frames merged into one, for late joiners (see ``merge_frames``)."""
+    merged: tuple[int, list[bytes]] | None = None
+    """The first frames merged into a few, for late joiners (see ``merge_frames``)."""
     merged_at: int = 0
     """How many frames there were when they were last merged."""
 
@@ -163,7 +191,7 @@ class RunChannel:
         if self.merged is None:
             return list(self.frames)
         count, merged = self.merged
-        return [merged, *self.frames[count:]]
+        return [*merged, *self.frames[count:]]
 
 
 class Hub:

@@ -3,10 +3,11 @@
 from __future__ import annotations
 
 import asyncio
+from itertools import pairwise
 
 import numpy as np
 
-from app.realtime.hub import Hub, Payload
+from app.realtime.hub import MERGED_BYTES, Hub, Payload
 from hardware.station.frames import decode_frame, encode_frame
 
 
@@ -110,10 +111,10 @@ def test_prepared_writes_fall_back_to_the_queue_while_the_socket_is_backed_up() 
     assert {kind for kind, _ in wire[10:20]} == {"asgi"}
 
 
-def test_a_late_joiner_gets_the_run_so_far_as_one_frame_then_the_live_ones() -> None:
-    """After 500 live frames a joiner gets one frame with all their samples (the last one's
-    seq, so the next live frame follows without a gap), then the next live frames; a second
-    joiner shares the same merged frame."""
+def test_a_late_joiner_gets_the_run_so_far_in_a_few_frames_then_the_live_ones() -> None:
+    """After 500 live frames (160 kB of samples) a joiner gets them merged into three frames of
+    at most 64 KiB, in order and without a gap (each with the last one's seq, so the next live
+    frame follows), then the next live frames; a second joiner shares the same merged frames."""
 
     def frame(seq: int) -> bytes:
         columns = np.arange(4 * 20, dtype=np.float64).reshape(4, 20) + 1000 * seq
@@ -142,9 +143,12 @@ def test_a_late_joiner_gets_the_run_so_far_as_one_frame_then_the_live_ones() -> 
     got, other = asyncio.run(scenario())
     assert got[0] == "hello" and got[-1] == "end"
     frames = [decode_frame(p) for p in got[1:-1] if isinstance(p, bytes)]
-    assert [f.seq for f in frames] == [499, 500, 501, 502]
-    assert frames[0].first_index == 0 and frames[0].n_samples == 500 * 20
+    assert [f.seq for f in frames] == [499, 499, 499, 500, 501, 502]
+    history = frames[:3]
+    assert history[0].first_index == 0 and sum(f.n_samples for f in history) == 500 * 20
+    assert all(f.columns.size * 4 <= MERGED_BYTES for f in history)
+    assert all(b.first_index == a.first_index + a.n_samples for a, b in pairwise(frames))
     everything = np.concatenate([f.columns for f in frames], axis=1)
     expected = np.concatenate([decode_frame(frame(s)).columns for s in range(503)], axis=1)
     assert np.array_equal(everything, expected)
-    assert other[0] == got[1]
+    assert other[:3] == got[1:4]
