@@ -7,8 +7,11 @@ its sender task drains it with ordinary sends, which wait while the socket is ba
 stalled viewer only loses its own oldest frames; nobody else waits for it.
 
 A viewer who joins late gets the run so far first: more than ``MERGE_AFTER`` live frames are sent
-as one frame of the same samples (merged once per channel, shared by the joiners), since
-thousands of small sends per joiner starved a busy process.
+as a few frames of the same samples, at most ``MERGED_BYTES`` each (merged once per channel,
+shared by the joiners), since thousands of small sends per joiner starved a busy process. They
+are bounded because each joiner's sender waits for its socket between two messages but not
+within one: a whole run as one message sat in the transport's buffer of every joiner whose
+socket was not draining yet (≈ 0.7 MB each for a 45 s run at 1 kHz, growing with the run).
 """
 
 from __future__ import annotations
@@ -23,11 +26,20 @@ from typing import Protocol
 
 import numpy as np
 
+from app.realtime.partial import body_of
 from app.realtime.wsproto import prepare
-from hardware.station.frames import Frame, FrameError, decode_frame, encode_frame
+from hardware.station.frames import (
+    HEADER_SIZE,
+    FrameError,
+    FrameHeader,
+    encode_frame,
+    peek_header,
+)
 
 log = logging.getLogger(__name__)
 MERGE_AFTER = 64
+MERGED_BYTES = 64 * 1024
+"""The most sample bytes of one merged frame for late joiners (a frame is never split)."""
 
 Payload = bytes | str
 Sender = Callable[[Payload], Awaitable[None]]
@@ -106,38 +118,58 @@ class Viewer:
 
 
 def fan_out(viewers: set[Viewer], payload: Payload) -> None:
-    """Hand ``payload`` to every viewer, framed once for those with a prepared writer."""
-    wire = prepare(payload) if any(v.writer for v in viewers) else None
+    """Hand ``payload`` to every viewer, framed once (on the first viewer with a prepared
+    writer) for all those that have one."""
+    wire: bytes | None = None
     for viewer in viewers:
+        if wire is None and viewer.writer is not None:
+            wire = prepare(payload)
         viewer.push(payload, wire)
 
 
-def merge_frames(frames: list[bytes]) -> tuple[int, bytes] | None:
-    """(how many leading frames, one frame of their samples) for the longest run of ``frames``
-    from the first on that follow each other without a gap (same run and columns, each starting
-    where the previous ended), keeping the last one's ``seq`` so that the next live frame follows
-    it; None when fewer than two do."""
-    kept: list[Frame] = []
+def merge_frames(frames: list[bytes]) -> tuple[int, list[bytes]] | None:
+    """(how many leading frames, a few frames of their samples) for the longest run of
+    ``frames`` from the first on that follow each other without a gap (same run and columns,
+    each starting where the previous ended); None when fewer than two do.
+
+    Consecutive frames are merged up to ``MERGED_BYTES`` of samples each. Every merged frame
+    carries the last merged frame's ``seq``, so that the next live frame follows them and a
+    viewer that checks ``seq`` sees no gap. The bodies are read in place, not decoded."""
+    kept: list[tuple[bytes, FrameHeader]] = []
     for payload in frames:
         try:
-            frame = decode_frame(payload)
+            header = peek_header(payload)
         except FrameError:
             break
         if kept:
-            last = kept[-1]
-            follows = frame.first_index == last.first_index + last.n_samples
-            if not follows or frame.run_id != last.run_id or frame.is_log:
+            last = kept[-1][1]
+            follows = header.first_index == last.first_index + last.n_samples
+            if not follows or header.run_id != last.run_id or header.is_log:
                 break
-            if frame.columns.shape[0] != last.columns.shape[0]:
+            if header.n_columns != last.n_columns:
                 break
-        kept.append(frame)
+        kept.append((payload, header))
     if len(kept) < 2:
         return None
-    columns = np.concatenate([frame.columns for frame in kept], axis=1)
-    last = kept[-1]
-    merged = encode_frame(
-        run_id=last.run_id, seq=last.seq, first_index=kept[0].first_index, columns=columns
-    )
+    seq = kept[-1][1].seq
+    groups: list[list[tuple[bytes, FrameHeader]]] = [[]]
+    size = 0
+    for payload, header in kept:
+        body = len(payload) - HEADER_SIZE
+        if groups[-1] and size + body > MERGED_BYTES:
+            groups.append([])
+            size = 0
+        groups[-1].append((payload, header))
+        size += body
+    merged = [
+        encode_frame(
+            run_id=group[0][1].run_id,
+            seq=seq,
+            first_index=group[0][1].first_index,
+            columns=np.concatenate([body_of(p, h) for p, h in group], axis=1),
+        )
+        for group in groups
+    ]
     return len(kept), merged
 
 
@@ -147,8 +179,8 @@ class RunChannel:
 
     frames: list[bytes] = field(default_factory=list)
     viewers: set[Viewer] = field(default_factory=set)
-    merged: tuple[int, bytes] | None = None
-    """The first frames merged into one, for late joiners (see ``merge_frames``)."""
+    merged: tuple[int, list[bytes]] | None = None
+    """The first frames merged into a few, for late joiners (see ``merge_frames``)."""
     merged_at: int = 0
     """How many frames there were when they were last merged."""
 
@@ -159,7 +191,7 @@ class RunChannel:
         if self.merged is None:
             return list(self.frames)
         count, merged = self.merged
-        return [merged, *self.frames[count:]]
+        return [*merged, *self.frames[count:]]
 
 
 class Hub:
@@ -173,13 +205,17 @@ class Hub:
 
     def channel(self, run_id: int) -> RunChannel:
         """The run's channel, created on first use."""
-        return self._runs.setdefault(run_id, RunChannel())
+        chan = self._runs.get(run_id)
+        if chan is None:
+            chan = self._runs[run_id] = RunChannel()
+        return chan
 
     def publish(self, run_id: int, frame: bytes) -> None:
         """Record a live frame and hand the same bytes to every viewer of the run."""
         chan = self.channel(run_id)
         chan.frames.append(frame)
-        self._fan_out(chan.viewers, frame)
+        if chan.viewers:
+            self._fan_out(chan.viewers, frame)
 
     @staticmethod
     def _fan_out(viewers: set[Viewer], payload: Payload) -> None:
