@@ -28,6 +28,10 @@ from app.courses.router import router as courses_router
 from app.courses.team_router import router as teams_router
 from app.labs import fit_csv
 from app.labs.router import router as labs_router
+from app.lti import api as lti_api
+from app.lti import pages as lti_pages
+from app.lti import router as lti_router
+from app.lti.frames import LtiFrames
 from app.ops.router import router as ops_router
 from app.realtime import agent_ws, viewer_ws, wall_ws
 from app.realtime.bus import EventBus, LocalBus
@@ -65,6 +69,7 @@ def _api_router() -> APIRouter:
         authenticated.include_router(router)
     authenticated.include_router(sessions_router)
     authenticated.include_router(planner_router)
+    authenticated.include_router(lti_api.router)
     for router in (worksheets_router, worksheets_review_router):
         authenticated.include_router(router)
     return authenticated
@@ -124,6 +129,8 @@ def create_app(settings: Settings) -> FastAPI:
     app.add_middleware(BodySizeLimit, default_bytes=settings.max_body_bytes, caps=BODY_CAPS)
     # Outside the size limit: its 413s get them too.
     app.add_middleware(SecurityHeaders, https_only=settings.secure_cookies)
+    # Outside both: a session launched from an LMS may be framed by it (app/lti/frames.py).
+    app.add_middleware(LtiFrames, https_only=settings.secure_cookies)
     install_error_handlers(app)
     app.include_router(api_docs.router)
     app.include_router(ops_router)
@@ -135,6 +142,8 @@ def create_app(settings: Settings) -> FastAPI:
     app.include_router(web_router)
     app.include_router(people_pages_router)
     app.include_router(calendar_pages_router)
+    app.include_router(lti_router.router)
+    app.include_router(lti_pages.router)
     app.mount("/static", StaticFiles(directory=FRONTEND / "static"), name="static")
     openapi_errors.install(app)
     return app

@@ -10,6 +10,14 @@ from app.courses.models import (
     TeamMember,
 )
 from app.labs.models import TeamModel
+from app.lti.models import (
+    LtiContext,
+    LtiDeployment,
+    LtiLogin,
+    LtiPlatform,
+    LtiToolKey,
+    LtiUser,
+)
 from app.runs.models import Run, RunData
 from app.scheduling.models import LabSession, SessionAssignment
 from app.stations.models import Station, StationCalibration
@@ -24,6 +32,12 @@ __all__ = [
     "CourseStaff",
     "CourseStudent",
     "LabSession",
+    "LtiContext",
+    "LtiDeployment",
+    "LtiLogin",
+    "LtiPlatform",
+    "LtiToolKey",
+    "LtiUser",
     "Run",
     "RunData",
     "SessionAssignment",

@@ -1,0 +1,44 @@
+"""The LTI 1.3 claim names nxtlab reads, and the roles it maps to course roles."""
+
+from __future__ import annotations
+
+from enum import StrEnum
+
+LTI = "https://purl.imsglobal.org/spec/lti/claim/"
+MESSAGE_TYPE = LTI + "message_type"
+VERSION = LTI + "version"
+DEPLOYMENT_ID = LTI + "deployment_id"
+TARGET_LINK_URI = LTI + "target_link_uri"
+RESOURCE_LINK = LTI + "resource_link"
+ROLES = LTI + "roles"
+CONTEXT = LTI + "context"
+RESOURCE_LINK_REQUEST = "LtiResourceLinkRequest"
+LTI_VERSION = "1.3.0"
+
+MEMBERSHIP = "http://purl.imsglobal.org/vocab/lis/v2/membership#"
+TEACHING_ASSISTANT = (
+    "http://purl.imsglobal.org/vocab/lis/v2/membership/Instructor#TeachingAssistant"
+)
+
+
+class CourseRole(StrEnum):
+    """What an LMS user is in the nxtlab course of the launch's context."""
+
+    INSTRUCTOR = "instructor"
+    ASSISTANT = "assistant"
+    STUDENT = "student"
+
+
+def course_role(roles: list[str]) -> CourseRole | None:
+    """The course role of an LTI ``roles`` claim: TeachingAssistant → assistant, Instructor →
+    instructor, Learner → student (the first that applies, in that order); None when the claim
+    holds none of them (e.g. only institution roles). Context roles may be written in full or
+    as their short names (``Instructor``), as the standard allows."""
+    names = set(roles)
+    if TEACHING_ASSISTANT in names or "Instructor#TeachingAssistant" in names:
+        return CourseRole.ASSISTANT
+    if {MEMBERSHIP + "Instructor", "Instructor"} & names:
+        return CourseRole.INSTRUCTOR
+    if {MEMBERSHIP + "Learner", "Learner"} & names:
+        return CourseRole.STUDENT
+    return None
