@@ -51,15 +51,14 @@ def refused_page(request: Request, err: LaunchRefused) -> HTMLResponse:
 
 
 def _state_cookie(response: Response, state: str, *, secure: bool) -> None:
-    response.set_cookie(
-        login.STATE_COOKIE,
-        state,
-        max_age=int(login.LOGIN_TTL.total_seconds()),
-        path="/lti",
-        httponly=True,
-        secure=secure,
-        samesite="none" if secure else "lax",
-        partitioned=secure,
+    """The state for this browser: ``SameSite=None; Secure; Partitioned`` behind HTTPS, so it
+    comes back in the LMS's frame too (written out: Python's cookie module before 3.14 has no
+    ``Partitioned``); ``Lax`` over plain HTTP (a platform on the same site only)."""
+    max_age = int(login.LOGIN_TTL.total_seconds())
+    flags = "SameSite=None; Secure; Partitioned" if secure else "SameSite=Lax"
+    response.headers.append(
+        "Set-Cookie",
+        f"{login.STATE_COOKIE}={state}; Max-Age={max_age}; Path=/lti; HttpOnly; {flags}",
     )
 
 

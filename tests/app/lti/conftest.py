@@ -6,6 +6,7 @@ from collections.abc import Iterator
 from urllib.parse import urlsplit
 
 import httpx
+import httpx2
 import pytest
 from fastapi.testclient import TestClient
 from sqlalchemy import func, select
@@ -53,14 +54,14 @@ def authorize(
     return TestPlatform.parse_form(answer.text)
 
 
-def post_launch(client: TestClient, form: Authorization) -> httpx.Response:
+def post_launch(client: TestClient, form: Authorization) -> httpx2.Response:
     """The browser posting the LMS's form to the tool (redirects not followed)."""
     return client.post(urlsplit(form.action).path, data=form.form, follow_redirects=False)
 
 
 def launch(
     client: TestClient, lms: TestPlatform, login_hint: str, *, forge: Forgery | None = None
-) -> httpx.Response:
+) -> httpx2.Response:
     """A whole launch of ``login_hint`` (the tool's reply to the launch itself)."""
     return post_launch(client, authorize(client, lms, login_hint, forge=forge))
 
