@@ -29,6 +29,7 @@ from app.courses.team_router import router as teams_router
 from app.labs import fit_csv
 from app.labs.router import router as labs_router
 from app.lti import api as lti_api
+from app.lti import deep_links as lti_deep_links
 from app.lti import pages as lti_pages
 from app.lti import router as lti_router
 from app.lti.frames import LtiFrames
@@ -144,6 +145,7 @@ def create_app(settings: Settings) -> FastAPI:
     app.include_router(calendar_pages_router)
     app.include_router(lti_router.router)
     app.include_router(lti_pages.router)
+    app.include_router(lti_deep_links.router)
     app.mount("/static", StaticFiles(directory=FRONTEND / "static"), name="static")
     openapi_errors.install(app)
     return app

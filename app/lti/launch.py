@@ -47,6 +47,14 @@ class Launch:
         return self.platform.issuer
 
     @property
+    def deep_linking(self) -> dict[str, Any] | None:
+        """The deep-linking settings of a deep-linking request (None for a resource link)."""
+        if self.claims[claims.MESSAGE_TYPE] != claims.DEEP_LINKING_REQUEST:
+            return None
+        settings: dict[str, Any] = self.claims[claims.DEEP_LINKING_SETTINGS]
+        return settings
+
+    @property
     def subject(self) -> str:
         """The LMS's id of the user."""
         return str(self.claims["sub"])
@@ -255,10 +263,11 @@ def _check_lti_claims(db: Session, values: dict[str, Any], *, platform: LtiPlatf
             detail=f"version {values.get(claims.VERSION)!r}",
         )
     message_type = values.get(claims.MESSAGE_TYPE)
-    if message_type != claims.RESOURCE_LINK_REQUEST:
+    if message_type not in (claims.RESOURCE_LINK_REQUEST, claims.DEEP_LINKING_REQUEST):
         raise LaunchRefused(
             f"The LMS sent a message nxtlab does not handle ({message_type!r}).",
-            "Add nxtlab in the LMS as a resource link (an activity or external tool link).",
+            "Add nxtlab in the LMS as a resource link (an activity or external tool link), or "
+            "pick a lab through its content selection (deep linking).",
             detail=f"message_type {message_type!r}",
         )
     deployment_id = values.get(claims.DEPLOYMENT_ID)
@@ -275,9 +284,14 @@ def _check_lti_claims(db: Session, values: dict[str, Any], *, platform: LtiPlatf
         )
     if not isinstance(values.get(claims.TARGET_LINK_URI), str):
         raise _missing(claims.TARGET_LINK_URI, "the page to open (its target link URI)")
-    link = values.get(claims.RESOURCE_LINK)
-    if not isinstance(link, dict) or not isinstance(link.get("id"), str) or not link["id"]:
-        raise _missing(claims.RESOURCE_LINK, "the link it was launched from (its resource link)")
+    if message_type == claims.DEEP_LINKING_REQUEST:
+        _check_deep_linking(values)
+    else:
+        link = values.get(claims.RESOURCE_LINK)
+        if not isinstance(link, dict) or not isinstance(link.get("id"), str) or not link["id"]:
+            raise _missing(
+                claims.RESOURCE_LINK, "the link it was launched from (its resource link)"
+            )
     roles = values.get(claims.ROLES)
     if not isinstance(roles, list) or not all(isinstance(r, str) for r in roles):
         raise _missing(claims.ROLES, "the user's roles")
@@ -286,3 +300,18 @@ def _check_lti_claims(db: Session, values: dict[str, Any], *, platform: LtiPlatf
         raise _missing(claims.CONTEXT, "the course it was launched from (its context)")
     if not isinstance(values["sub"], str) or not values["sub"]:
         raise _missing("sub", "the user's id (sub)")
+
+
+def _check_deep_linking(values: dict[str, Any]) -> None:
+    settings = values.get(claims.DEEP_LINKING_SETTINGS)
+    if not isinstance(settings, dict) or not isinstance(settings.get("deep_link_return_url"), str):
+        raise _missing(claims.DEEP_LINKING_SETTINGS, "where to send the chosen lab back to")
+    accepted = settings.get("accept_types")
+    if not isinstance(accepted, list) or "ltiResourceLink" not in accepted:
+        raise LaunchRefused(
+            "The LMS's content selection does not accept links (ltiResourceLink), and a lab is "
+            "one.",
+            "Add nxtlab through the LMS's content selection for external tool links (Moodle: "
+            "Select content; Canvas: the Link Selection placement).",
+            detail=f"accept_types {accepted!r}",
+        )

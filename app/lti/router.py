@@ -15,7 +15,7 @@ from sqlalchemy.orm import Session
 from app.core.deps import SessionDep, SettingsDep
 from app.core.security import new_csrf_token
 from app.core.settings import Settings
-from app.lti import claims, keys, launch, login
+from app.lti import claims, deep_links, keys, launch, login
 from app.lti.frames import SESSION_KEY, frame_origins
 from app.lti.provision import Provisioned, provision
 from app.lti.refusal import LaunchRefused
@@ -162,9 +162,15 @@ def _launch(
         state=state, cookie=request.cookies.get(login.STATE_COOKIE), login=found, retry_url=retry
     )
     verified = launch.verify(db, id_token=id_token, login=found)
+    deep_linking = verified.deep_linking
+    if deep_linking is not None:
+        deep_links.refuse_students(verified)
     made = provision(db, verified)
     _sign_in(request, db, made, verified, max_age_s)
     db.commit()
+    if deep_linking is not None:
+        request.session[deep_links.SESSION_KEY] = deep_links.pending(verified, deep_linking)
+        return deep_links.PICK_PATH
     log.info(
         "LTI launch: %s (%s) in %s as %s",
         made.user.username,

@@ -30,6 +30,7 @@ from jwt.algorithms import RSAAlgorithm
 from tests.support.live import free_port
 
 LTI = "https://purl.imsglobal.org/spec/lti/claim/"
+DEEP_LINKING_SETTINGS = "https://purl.imsglobal.org/spec/lti-dl/claim/deep_linking_settings"
 MEMBERSHIP = "http://purl.imsglobal.org/vocab/lis/v2/membership#"
 ROLES = {
     "learner": [MEMBERSHIP + "Learner"],
@@ -116,6 +117,10 @@ class TestPlatform:
         self.users: dict[str, LmsUser] = {}
         self.context = {"id": "course-42", "label": "CTRL301", "title": "Control Engineering 3"}
         self.forge: Forgery | None = None
+        self.tool_jwks: dict[str, Any] = {"keys": []}
+        """The tool's key set, for checking its deep-linking responses (the test sets it)."""
+        self.deep_links: list[dict[str, Any]] = []
+        """The verified claims of every deep-linking response the tool's browser posted."""
         self.received: list[tuple[str, str, dict[str, list[str]]]] = []
         self._server = ThreadingHTTPServer(("127.0.0.1", self.port), self._handler())
         self._thread = threading.Thread(target=self._server.serve_forever, daemon=True)
@@ -145,13 +150,16 @@ class TestPlatform:
         self.users[login_hint] = user
         return user
 
-    def initiation(self, login_hint: str, target: str = "") -> dict[str, str]:
-        """The parameters of a third-party login initiation for ``login_hint``."""
+    def initiation(
+        self, login_hint: str, target: str = "", *, deep_linking: bool = False
+    ) -> dict[str, str]:
+        """The parameters of a third-party login initiation for ``login_hint`` (from a link,
+        or from the course editor's content selection: ``deep_linking``)."""
         return {
             "iss": self.issuer,
             "login_hint": login_hint,
             "target_link_uri": target or self.tool_url,
-            "lti_message_hint": f"link-1:{login_hint}",
+            "lti_message_hint": f"{'deep-link' if deep_linking else 'link-1'}:{login_hint}",
             "client_id": self.client_id,
             "lti_deployment_id": self.deployment_id,
         }
@@ -213,7 +221,43 @@ class TestPlatform:
                 self.end_headers()
                 self.wfile.write(data)
 
+            def do_POST(self) -> None:
+                length = int(self.headers.get("Content-Length", "0"))
+                form = parse_qs(self.rfile.read(length).decode())
+                platform.received.append(("POST", self.path, form))
+                status, body = platform._deep_link_return(self.path, form)
+                data = body.encode()
+                self.send_response(status)
+                self.send_header("Content-Type", "text/plain")
+                self.send_header("Content-Length", str(len(data)))
+                self.end_headers()
+                self.wfile.write(data)
+
         return Handler
+
+    def _deep_link_return(self, path: str, form: dict[str, list[str]]) -> tuple[int, str]:
+        """The deep-linking return URL: the tool's response, verified as an LMS does (the
+        tool's key by its kid, issuer = our client id, audience = our issuer)."""
+        if path != "/deep-link-return" or "JWT" not in form:
+            return 400, "no JWT"
+        token = form["JWT"][0]
+        kid = jwt.get_unverified_header(token).get("kid")
+        jwks = [k for k in self.tool_jwks["keys"] if k["kid"] == kid]
+        if not jwks:
+            return 400, f"unknown tool key {kid!r}"
+        try:
+            values = jwt.decode(
+                token,
+                jwt.PyJWK(jwks[0]),
+                algorithms=["RS256"],
+                audience=self.issuer,
+                issuer=self.client_id,
+                options={"require": ["exp", "iat", "nonce"]},
+            )
+        except jwt.PyJWTError as err:
+            return 400, f"refused: {err}"
+        self.deep_links.append(values)
+        return 200, "link added"
 
     def _jwks(self, _query: dict[str, list[str]]) -> tuple[int, str, str]:
         return 200, "application/json", json.dumps({"keys": [self.key.jwk()]})
@@ -235,6 +279,15 @@ class TestPlatform:
         if wrong or user is None:
             return 400, "text/plain", f"bad authentication request: {wrong or 'login_hint'}"
         claims = self.claims_for(user, nonce=one["nonce"], target=self.tool_url)
+        if one.get("lti_message_hint", "").startswith("deep-link:"):
+            del claims[LTI + "resource_link"]
+            claims[LTI + "message_type"] = "LtiDeepLinkingRequest"
+            claims[DEEP_LINKING_SETTINGS] = {
+                "deep_link_return_url": f"{self.base_url}/deep-link-return",
+                "accept_types": ["ltiResourceLink"],
+                "accept_presentation_document_targets": ["iframe", "window"],
+                "data": "opaque-data-42",
+            }
         token = self.sign(claims, self.forge)
         fields = {"id_token": token, "state": one["state"]}
         inputs = "".join(
