@@ -21,6 +21,10 @@ CONTENT_ITEMS = LTI_DL + "content_items"
 DEEP_LINKING_DATA = LTI_DL + "data"
 LTI_VERSION = "1.3.0"
 
+NRPS = "https://purl.imsglobal.org/spec/lti-nrps/claim/namesroleservice"
+NRPS_SCOPE = "https://purl.imsglobal.org/spec/lti-nrps/scope/contextmembership.readonly"
+NRPS_MEDIA_TYPE = "application/vnd.ims.lti-nrps.v2.membershipcontainer+json"
+
 MEMBERSHIP = "http://purl.imsglobal.org/vocab/lis/v2/membership#"
 TEACHING_ASSISTANT = (
     "http://purl.imsglobal.org/vocab/lis/v2/membership/Instructor#TeachingAssistant"

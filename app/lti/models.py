@@ -101,3 +101,5 @@ class LtiContext(Base):
     context_id: Mapped[str] = mapped_column(String(255))
     course_id: Mapped[int] = mapped_column(ForeignKey("courses.id", ondelete="CASCADE"), index=True)
     title: Mapped[str] = mapped_column(String(255), default="")
+    memberships_url: Mapped[str | None] = mapped_column(String(500), nullable=True)
+    """The LMS's names-and-roles (NRPS) service for this context, from its latest launch."""

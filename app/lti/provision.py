@@ -53,27 +53,38 @@ def provision(db: Session, launch: Launch) -> Provisioned:
         )
     user = _user(db, launch, role)
     course = _course(db, launch)
-    _enrol(db, user=user, course=course, role=role)
+    enrol(db, user=user, course=course, role=role)
     return Provisioned(user=user, course=course, role=role)
 
 
 def _user(db: Session, launch: Launch, role: CourseRole) -> User:
+    user = lms_user(
+        db, issuer=launch.issuer, subject=launch.subject, values=launch.claims, role=role
+    )
+    if not user.is_active:
+        raise LaunchRefused(
+            "This user's nxtlab account is disabled.",
+            "Ask the lab staff to enable the account.",
+            detail=f"user {user.id} is inactive",
+            status=403,
+        )
+    return user
+
+
+def lms_user(
+    db: Session, *, issuer: str, subject: str, values: dict[str, Any], role: CourseRole
+) -> User:
+    """The nxtlab user of the LMS's (``issuer``, ``subject``), made on first sight with a free
+    username and an unusable password; its name and e-mail follow the LMS's (``values``: the
+    ``name``, ``given_name`` and ``email`` of a launch or a roster member). Flushed."""
     link = db.scalars(
-        select(LtiUser).where(LtiUser.issuer == launch.issuer, LtiUser.subject == launch.subject)
+        select(LtiUser).where(LtiUser.issuer == issuer, LtiUser.subject == subject)
     ).first()
-    values = launch.claims
     name = str(values.get("name") or "").strip()[:128]
     email = str(values.get("email") or "").strip()[:254] or None
     if link is not None:
         user = db.get(User, link.user_id)
         assert user is not None  # the link is deleted with its user
-        if not user.is_active:
-            raise LaunchRefused(
-                "This user's nxtlab account is disabled.",
-                "Ask the lab staff to enable the account.",
-                detail=f"user {user.id} is inactive",
-                status=403,
-            )
         user.display_name = name or user.display_name
         user.email = email or user.email
         return user
@@ -86,7 +97,7 @@ def _user(db: Session, launch: Launch, role: CourseRole) -> User:
     )
     db.add(user)
     db.flush()
-    db.add(LtiUser(issuer=launch.issuer, subject=launch.subject, user_id=user.id))
+    db.add(LtiUser(issuer=issuer, subject=subject, user_id=user.id))
     db.flush()
     return user
 
@@ -114,9 +125,13 @@ def _course(db: Session, launch: Launch) -> Course:
             LtiContext.platform_id == launch.platform.id, LtiContext.context_id == context["id"]
         )
     ).first()
+    service = launch.claims.get(claims.NRPS)
+    memberships_url = service.get("context_memberships_url") if isinstance(service, dict) else None
+    memberships_url = memberships_url if isinstance(memberships_url, str) else None
     if link is not None:
         course = db.get(Course, link.course_id)
         assert course is not None  # the link is deleted with its course
+        link.memberships_url = memberships_url or link.memberships_url
         return course
     title = str(context.get("title") or context.get("label") or "LMS course").strip()[:200]
     label = str(context.get("label") or context.get("title") or "LMS")
@@ -128,6 +143,7 @@ def _course(db: Session, launch: Launch) -> Course:
             context_id=context["id"],
             course_id=course.id,
             title=title,
+            memberships_url=memberships_url,
         )
     )
     db.flush()
@@ -143,7 +159,9 @@ def _free_code(db: Session, base: str) -> str:
     return candidate
 
 
-def _enrol(db: Session, *, user: User, course: Course, role: CourseRole) -> None:
+def enrol(db: Session, *, user: User, course: Course, role: CourseRole) -> None:
+    """Put ``user`` in ``course`` as ``role``: on its class list, or on its staff (flushed);
+    ``LaunchRefused`` for one of its students the LMS now calls a teacher."""
     staff = db.get(CourseStaff, (course.id, user.id))
     if role is CourseRole.STUDENT:
         if staff is None:

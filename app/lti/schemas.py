@@ -4,13 +4,14 @@ from __future__ import annotations
 
 import ipaddress
 from datetime import datetime
-from typing import Annotated
+from typing import Annotated, Literal
 from urllib.parse import urlsplit
 
 from pydantic import AfterValidator, BaseModel, Field
 from pydantic_core import PydanticCustomError
 
 from app.core.inputs import Text
+from app.courses.import_schemas import ImportRowRead
 
 LOOPBACK_NAMES = frozenset({"localhost"})
 
@@ -88,3 +89,22 @@ class KeyRotated(BaseModel):
 
     key_id: str
     published_kids: list[str] = Field(description="Every key id the JWKS endpoint now serves")
+
+
+class StaffSynced(BaseModel):
+    """A teacher of the LMS course, on the nxtlab course's staff."""
+
+    username: str
+    role: Literal["instructor", "assistant"]
+
+
+class RosterSynced(BaseModel):
+    """A class list synchronised from the LMS: the CSV import's report, plus the staff set
+    and the LMS members left out (inactive, or without a course role)."""
+
+    created: int = Field(description="new accounts (they sign in through the LMS)")
+    updated: int = Field(description="students whose name, e-mail or place changed")
+    unchanged: int = Field(description="students already as the LMS lists them")
+    rows: list[ImportRowRead] = Field(description="one per LMS learner, as an import's rows")
+    staff: list[StaffSynced]
+    skipped: list[str] = Field(description="members left out, by name")

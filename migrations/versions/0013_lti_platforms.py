@@ -50,6 +50,7 @@ def upgrade() -> None:
         sa.Column("context_id", sa.String(length=255), nullable=False),
         sa.Column("course_id", sa.Integer(), nullable=False),
         sa.Column("title", sa.String(length=255), nullable=False),
+        sa.Column("memberships_url", sa.String(length=500), nullable=True),
         sa.ForeignKeyConstraint(
             ["course_id"],
             ["courses.id"],

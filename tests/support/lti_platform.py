@@ -31,6 +31,9 @@ from tests.support.live import free_port
 
 LTI = "https://purl.imsglobal.org/spec/lti/claim/"
 DEEP_LINKING_SETTINGS = "https://purl.imsglobal.org/spec/lti-dl/claim/deep_linking_settings"
+NRPS = "https://purl.imsglobal.org/spec/lti-nrps/claim/namesroleservice"
+NRPS_SCOPE = "https://purl.imsglobal.org/spec/lti-nrps/scope/contextmembership.readonly"
+NRPS_MEDIA_TYPE = "application/vnd.ims.lti-nrps.v2.membershipcontainer+json"
 MEMBERSHIP = "http://purl.imsglobal.org/vocab/lis/v2/membership#"
 ROLES = {
     "learner": [MEMBERSHIP + "Learner"],
@@ -120,6 +123,13 @@ class TestPlatform:
         self.tool_jwks: dict[str, Any] = {"keys": []}
         """The tool's key set, for checking its deep-linking responses (the test sets it)."""
         self.deep_links: list[dict[str, Any]] = []
+        self.access_tokens: dict[str, str] = {}
+        """Access tokens the token endpoint issued, with their scopes."""
+        self.down = False
+        """True: the services (token, memberships) answer 503, as an LMS being upgraded."""
+        self.statuses: dict[str, str] = {}
+        """Members' NRPS status other than Active, by login hint."""
+        self.page_size = 2
         """The verified claims of every deep-linking response the tool's browser posted."""
         self.received: list[tuple[str, str, dict[str, list[str]]]] = []
         self._server = ThreadingHTTPServer(("127.0.0.1", self.port), self._handler())
@@ -186,6 +196,10 @@ class TestPlatform:
             LTI + "roles": user.roles,
             LTI + "context": dict(self.context),
             LTI + "launch_presentation": {"return_url": f"{self.base_url}/course/42"},
+            NRPS: {
+                "context_memberships_url": f"{self.base_url}/memberships",
+                "service_versions": ["2.0"],
+            },
         }
 
     def sign(self, claims: dict[str, Any], forgery: Forgery | None = None) -> str:
@@ -211,12 +225,18 @@ class TestPlatform:
                 routes: dict[str, Callable[[dict[str, list[str]]], tuple[int, str, str]]] = {
                     "/jwks": platform._jwks,
                     "/auth": platform._authorize,
+                    "/memberships": lambda q: platform._memberships(q, dict(self.headers)),
                 }
                 route = routes.get(parts.path)
                 status, kind, body = route(query) if route else (404, "text/plain", "no such page")
                 data = body.encode()
                 self.send_response(status)
                 self.send_header("Content-Type", kind)
+                if parts.path == "/memberships" and status == 200:
+                    page = int(query.get("page", ["1"])[0])
+                    if page * platform.page_size < len(platform.users):
+                        link = f"<{platform.base_url}/memberships?page={page + 1}>"
+                        self.send_header("Link", f'{link}; rel="next"')
                 self.send_header("Content-Length", str(len(data)))
                 self.end_headers()
                 self.wfile.write(data)
@@ -225,15 +245,85 @@ class TestPlatform:
                 length = int(self.headers.get("Content-Length", "0"))
                 form = parse_qs(self.rfile.read(length).decode())
                 platform.received.append(("POST", self.path, form))
-                status, body = platform._deep_link_return(self.path, form)
+                if self.path == "/token":
+                    status, body = platform._token(form)
+                else:
+                    status, body = platform._deep_link_return(self.path, form)
                 data = body.encode()
                 self.send_response(status)
-                self.send_header("Content-Type", "text/plain")
+                kind = "application/json" if self.path == "/token" else "text/plain"
+                self.send_header("Content-Type", kind)
                 self.send_header("Content-Length", str(len(data)))
                 self.end_headers()
                 self.wfile.write(data)
 
         return Handler
+
+    def _verify_tool_jwt(self, token: str, *, audience: str, issuer: str) -> dict[str, Any]:
+        """Claims of a JWT the tool signed, checked against its published key set."""
+        kid = jwt.get_unverified_header(token).get("kid")
+        jwks = [k for k in self.tool_jwks["keys"] if k["kid"] == kid]
+        if not jwks:
+            raise jwt.InvalidKeyError(f"unknown tool key {kid!r}")
+        values: dict[str, Any] = jwt.decode(
+            token,
+            jwt.PyJWK(jwks[0]),
+            algorithms=["RS256"],
+            audience=audience,
+            issuer=issuer,
+            options={"require": ["exp", "iat"]},
+        )
+        return values
+
+    def _token(self, form: dict[str, list[str]]) -> tuple[int, str]:
+        """The client-credentials token endpoint (RFC 7523 client assertion)."""
+        if self.down:
+            return 503, json.dumps({"error": "temporarily_unavailable"})
+        one = {k: v[0] for k, v in form.items()}
+        if one.get("grant_type") != "client_credentials" or one.get("client_assertion_type") != (
+            "urn:ietf:params:oauth:client-assertion-type:jwt-bearer"
+        ):
+            return 400, json.dumps({"error": "unsupported_grant_type"})
+        try:
+            values = self._verify_tool_jwt(
+                one.get("client_assertion", ""),
+                audience=f"{self.base_url}/token",
+                issuer=self.client_id,
+            )
+        except jwt.PyJWTError as err:
+            return 401, json.dumps({"error": "invalid_client", "error_description": str(err)})
+        if values.get("sub") != self.client_id or "jti" not in values:
+            return 401, json.dumps({"error": "invalid_client"})
+        token = uuid.uuid4().hex
+        self.access_tokens[token] = one.get("scope", "")
+        reply = {"access_token": token, "token_type": "Bearer", "expires_in": 3600}
+        return 200, json.dumps({**reply, "scope": one.get("scope", "")})
+
+    def _memberships(
+        self, query: dict[str, list[str]], headers: dict[str, str]
+    ) -> tuple[int, str, str]:
+        """The names-and-roles service of the one course, ``page_size`` members a page."""
+        if self.down:
+            return 503, "text/plain", "down for maintenance"
+        bearer = headers.get("Authorization", "").removeprefix("Bearer ")
+        if NRPS_SCOPE not in self.access_tokens.get(bearer, "").split():
+            return 401, "text/plain", "no valid access token for the memberships scope"
+        if headers.get("Accept") != NRPS_MEDIA_TYPE:
+            return 406, "text/plain", f"Accept {NRPS_MEDIA_TYPE}"
+        page = int(query.get("page", ["1"])[0])
+        everyone = [
+            {
+                "status": self.statuses.get(hint, "Active"),
+                "name": user.name,
+                "email": user.email,
+                "user_id": user.sub,
+                "roles": user.roles,
+            }
+            for hint, user in self.users.items()
+        ]
+        members = everyone[(page - 1) * self.page_size : page * self.page_size]
+        body = {"id": f"{self.base_url}/memberships", "context": self.context, "members": members}
+        return 200, NRPS_MEDIA_TYPE, json.dumps(body)
 
     def _deep_link_return(self, path: str, form: dict[str, list[str]]) -> tuple[int, str]:
         """The deep-linking return URL: the tool's response, verified as an LMS does (the
