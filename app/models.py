@@ -13,8 +13,10 @@ from app.labs.models import TeamModel
 from app.lti.models import (
     LtiContext,
     LtiDeployment,
+    LtiLineItem,
     LtiLogin,
     LtiPlatform,
+    LtiScore,
     LtiToolKey,
     LtiUser,
 )
@@ -34,8 +36,10 @@ __all__ = [
     "LabSession",
     "LtiContext",
     "LtiDeployment",
+    "LtiLineItem",
     "LtiLogin",
     "LtiPlatform",
+    "LtiScore",
     "LtiToolKey",
     "LtiUser",
     "Run",

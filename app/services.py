@@ -20,6 +20,7 @@ from sqlalchemy import Engine
 from sqlalchemy.orm import Session, sessionmaker
 
 from app.core.settings import Settings
+from app.lti.grade_poster import GradePoster
 from app.realtime.agents import AgentRegistry
 from app.realtime.bus import EventBus, LocalBus, Unsubscribe
 from app.realtime.control import StationControl
@@ -56,6 +57,7 @@ class Services:
     dispatcher: Dispatcher
     twins: TwinRunner
     health: HealthMonitor
+    grade_poster: GradePoster
     wall: LabWall
     station_feed: StationFeed
     forecasts: ForecastFeed
@@ -111,6 +113,7 @@ class Services:
             dispatcher=dispatcher,
             twins=twins,
             health=health,
+            grade_poster=GradePoster(sessions, tick_s=settings.lti_grade_interval_s),
             wall=LabWall(hub=hub, live=live, sessions=sessions, settings=settings),
             station_feed=StationFeed(hub=hub, sessions=sessions, settings=settings),
             forecasts=forecasts,
@@ -152,8 +155,10 @@ class Services:
         self.dispatcher.start()
         await self.twins.start()
         self.health.start()
+        self.grade_poster.start()
 
     async def _step_down(self) -> None:
+        await self.grade_poster.stop()
         await self.health.stop()
         await self.twins.stop()
         await self.dispatcher.stop()

@@ -63,6 +63,9 @@ class Settings(BaseSettings):
     """How soon a station faulted by a health check or a lost connection is checked again [s]."""
     health_tolerance: float = Field(default=0.25, gt=0, lt=1)
     """Largest relative drift of the gain or final angle from the baseline a check accepts."""
+    lti_grade_interval_s: float = Field(default=5.0, ge=0)
+    """How often the leader posts the LMS grades that are due [s] (NXTLAB_LTI_GRADE_INTERVAL_S;
+    app/lti/grades.py); 0 stops the posting."""
     twin_max_concurrent: int = Field(default=2, ge=1, le=64)
     """Simulated-twin runs executing at once on the server; the rest wait queued."""
     twin_realtime: bool = True

@@ -4,8 +4,9 @@ logins in flight (state and nonce), and the links of LMS users and contexts to n
 from __future__ import annotations
 
 from datetime import datetime
+from enum import StrEnum
 
-from sqlalchemy import ForeignKey, String, Text, UniqueConstraint
+from sqlalchemy import Float, ForeignKey, Integer, String, Text, UniqueConstraint
 from sqlalchemy.orm import Mapped, mapped_column
 
 from app.core.db import Base, UtcDateTime, utcnow
@@ -103,3 +104,54 @@ class LtiContext(Base):
     title: Mapped[str] = mapped_column(String(255), default="")
     memberships_url: Mapped[str | None] = mapped_column(String(500), nullable=True)
     """The LMS's names-and-roles (NRPS) service for this context, from its latest launch."""
+    lineitems_url: Mapped[str | None] = mapped_column(String(500), nullable=True)
+    """The LMS's assignment-and-grade (AGS) line items of this context, from its latest launch."""
+
+
+class LtiLineItem(Base):
+    """The LMS's gradebook column of one lab's worksheet in a context."""
+
+    __tablename__ = "lti_line_items"
+    __table_args__ = (UniqueConstraint("context_id", "lab"),)
+
+    id: Mapped[int] = mapped_column(primary_key=True)
+    context_id: Mapped[int] = mapped_column(ForeignKey("lti_contexts.id", ondelete="CASCADE"))
+    lab: Mapped[int] = mapped_column(Integer)
+    url: Mapped[str] = mapped_column(String(500))
+
+
+class ScoreState(StrEnum):
+    """Where a grade on its way to the LMS is."""
+
+    PENDING = "pending"
+    """Not posted yet (never tried, or waiting for its next attempt)."""
+    POSTED = "posted"
+    """The LMS accepted it."""
+    FAILED = "failed"
+    """Given up after every attempt: lab staff post it again from the review page."""
+
+
+class LtiScore(Base):
+    """One member's grade of one return of a worksheet, for the LMS: posted once.
+
+    ``returned_at`` is the return's: returning the worksheet again (regraded) makes a new row,
+    the same return never does."""
+
+    __tablename__ = "lti_scores"
+    __table_args__ = (UniqueConstraint("worksheet_id", "user_id", "returned_at"),)
+
+    id: Mapped[int] = mapped_column(primary_key=True)
+    worksheet_id: Mapped[int] = mapped_column(
+        ForeignKey("worksheets.id", ondelete="CASCADE"), index=True
+    )
+    user_id: Mapped[int] = mapped_column(ForeignKey("users.id", ondelete="CASCADE"))
+    context_id: Mapped[int] = mapped_column(ForeignKey("lti_contexts.id", ondelete="CASCADE"))
+    returned_at: Mapped[datetime] = mapped_column(UtcDateTime)
+    score: Mapped[float] = mapped_column(Float)
+    maximum: Mapped[float] = mapped_column(Float)
+    comment: Mapped[str] = mapped_column(Text, default="")
+    state: Mapped[str] = mapped_column(String(16), default=ScoreState.PENDING, index=True)
+    attempts: Mapped[int] = mapped_column(Integer, default=0)
+    next_attempt_at: Mapped[datetime] = mapped_column(UtcDateTime, default=utcnow)
+    last_error: Mapped[str] = mapped_column(String(500), default="")
+    posted_at: Mapped[datetime | None] = mapped_column(UtcDateTime, nullable=True)

@@ -128,10 +128,14 @@ def _course(db: Session, launch: Launch) -> Course:
     service = launch.claims.get(claims.NRPS)
     memberships_url = service.get("context_memberships_url") if isinstance(service, dict) else None
     memberships_url = memberships_url if isinstance(memberships_url, str) else None
+    grades = launch.claims.get(claims.AGS)
+    lineitems_url = grades.get("lineitems") if isinstance(grades, dict) else None
+    lineitems_url = lineitems_url if isinstance(lineitems_url, str) else None
     if link is not None:
         course = db.get(Course, link.course_id)
         assert course is not None  # the link is deleted with its course
         link.memberships_url = memberships_url or link.memberships_url
+        link.lineitems_url = lineitems_url or link.lineitems_url
         return course
     title = str(context.get("title") or context.get("label") or "LMS course").strip()[:200]
     label = str(context.get("label") or context.get("title") or "LMS")
@@ -144,6 +148,7 @@ def _course(db: Session, launch: Launch) -> Course:
             course_id=course.id,
             title=title,
             memberships_url=memberships_url,
+            lineitems_url=lineitems_url,
         )
     )
     db.flush()

@@ -108,3 +108,18 @@ class RosterSynced(BaseModel):
     rows: list[ImportRowRead] = Field(description="one per LMS learner, as an import's rows")
     staff: list[StaffSynced]
     skipped: list[str] = Field(description="members left out, by name")
+
+
+class ScoreRead(BaseModel):
+    """A member's grade of one return of a worksheet, on its way to (or in) the LMS."""
+
+    username: str
+    display_name: str
+    score: float
+    maximum: float
+    state: Literal["pending", "posted", "failed"]
+    attempts: int
+    next_attempt_at: datetime | None = Field(description="when a pending grade is tried next")
+    last_error: str = Field(description="why the last attempt failed ('' once posted)")
+    returned_at: datetime
+    posted_at: datetime | None

@@ -94,3 +94,34 @@ def _json(reply: httpx.Response, *, platform: LtiPlatform) -> dict[str, Any]:
     if not isinstance(body, dict):
         raise PlatformUnreachable(f"{platform.name} answered JSON that is not an object")
     return body
+
+
+def post_json(
+    url: str, body: dict[str, Any], *, platform: LtiPlatform, token: str, content_type: str
+) -> dict[str, Any]:
+    """POST ``body`` as ``content_type`` to a service with the access token; the reply's JSON
+    object (empty when the service answers without a body)."""
+    headers = {"Authorization": f"Bearer {token}", "Content-Type": content_type}
+    try:
+        reply = httpx.post(url, json=body, headers=headers, timeout=TIMEOUT_S)
+    except httpx.HTTPError as err:
+        raise PlatformUnreachable(f"{platform.name} did not answer ({url}): {err}") from err
+    if reply.status_code < 400 and not reply.content:
+        return {}
+    return _json(reply, platform=platform)
+
+
+def get_list(url: str, *, platform: LtiPlatform, token: str, accept: str) -> list[dict[str, Any]]:
+    """GET a service's JSON array (e.g. line items) with the access token."""
+    headers = {"Authorization": f"Bearer {token}", "Accept": accept}
+    try:
+        reply = httpx.get(url, headers=headers, timeout=TIMEOUT_S)
+    except httpx.HTTPError as err:
+        raise PlatformUnreachable(f"{platform.name} did not answer ({url}): {err}") from err
+    if reply.status_code >= 400:
+        raise PlatformUnreachable(f"{platform.name} refused ({url}): {reply.status_code}")
+    try:
+        body = reply.json()
+    except ValueError as err:
+        raise PlatformUnreachable(f"{platform.name} answered something not JSON") from err
+    return [item for item in body if isinstance(item, dict)] if isinstance(body, list) else []

@@ -12,6 +12,7 @@ from app.core.deps import CurrentUser, FactoryDep, SessionDep
 from app.core.inputs import Id
 from app.core.openapi_errors import errors
 from app.courses import access
+from app.lti import grades as lti_grades
 from app.worksheets import analytics, exports, grading, views
 from app.worksheets.schemas import Analytics, GradesSave, Reopen, WorksheetRead
 from app.worksheets.selection import Selection
@@ -51,8 +52,10 @@ def update_grades(
     "/worksheets/{worksheet_id}/return", response_model=WorksheetRead, responses=errors(409)
 )
 def return_worksheet(worksheet_id: Id, db: SessionDep, user: CurrentUser) -> WorksheetRead:
-    """Return the graded worksheet to its team, who then see the grades and comments."""
+    """Return the graded worksheet to its team, who then see the grades and comments (and, in
+    a course launched from an LMS, its members' LMS gradebook: see /api/v1/lti)."""
     ws = grading.return_to_team(db, user=user, worksheet_id=worksheet_id)
+    lti_grades.queue(db, worksheet=ws)  # to the LMS, for its members who came from it
     db.commit()
     return views.to_read(db, ws=ws, user=user)
 

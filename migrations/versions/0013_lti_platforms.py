@@ -1,5 +1,5 @@
 """lti: registered LMS platforms and deployments, the tool's keys, logins in flight, LMS users
-and contexts linked to nxtlab's
+and contexts linked to nxtlab's, line items and the grades on their way to the LMS
 
 Revision ID: 0013
 Revises: 0012
@@ -51,6 +51,7 @@ def upgrade() -> None:
         sa.Column("course_id", sa.Integer(), nullable=False),
         sa.Column("title", sa.String(length=255), nullable=False),
         sa.Column("memberships_url", sa.String(length=500), nullable=True),
+        sa.Column("lineitems_url", sa.String(length=500), nullable=True),
         sa.ForeignKeyConstraint(
             ["course_id"],
             ["courses.id"],
@@ -132,8 +133,70 @@ def upgrade() -> None:
     with op.batch_alter_table("lti_users", schema=None) as batch_op:
         batch_op.create_index(batch_op.f("ix_lti_users_user_id"), ["user_id"], unique=False)
 
+    op.create_table(
+        "lti_line_items",
+        sa.Column("id", sa.Integer(), nullable=False),
+        sa.Column("context_id", sa.Integer(), nullable=False),
+        sa.Column("lab", sa.Integer(), nullable=False),
+        sa.Column("url", sa.String(length=500), nullable=False),
+        sa.ForeignKeyConstraint(
+            ["context_id"],
+            ["lti_contexts.id"],
+            name=op.f("fk_lti_line_items_context_id_lti_contexts"),
+            ondelete="CASCADE",
+        ),
+        sa.PrimaryKeyConstraint("id", name=op.f("pk_lti_line_items")),
+        sa.UniqueConstraint("context_id", "lab", name=op.f("uq_lti_line_items_context_id")),
+    )
+    op.create_table(
+        "lti_scores",
+        sa.Column("id", sa.Integer(), nullable=False),
+        sa.Column("worksheet_id", sa.Integer(), nullable=False),
+        sa.Column("user_id", sa.Integer(), nullable=False),
+        sa.Column("context_id", sa.Integer(), nullable=False),
+        sa.Column("returned_at", app.core.db.UtcDateTime(timezone=True), nullable=False),
+        sa.Column("score", sa.Float(), nullable=False),
+        sa.Column("maximum", sa.Float(), nullable=False),
+        sa.Column("comment", sa.Text(), nullable=False),
+        sa.Column("state", sa.String(length=16), nullable=False),
+        sa.Column("attempts", sa.Integer(), nullable=False),
+        sa.Column("next_attempt_at", app.core.db.UtcDateTime(timezone=True), nullable=False),
+        sa.Column("last_error", sa.String(length=500), nullable=False),
+        sa.Column("posted_at", app.core.db.UtcDateTime(timezone=True), nullable=True),
+        sa.ForeignKeyConstraint(
+            ["context_id"],
+            ["lti_contexts.id"],
+            name=op.f("fk_lti_scores_context_id_lti_contexts"),
+            ondelete="CASCADE",
+        ),
+        sa.ForeignKeyConstraint(
+            ["user_id"], ["users.id"], name=op.f("fk_lti_scores_user_id_users"), ondelete="CASCADE"
+        ),
+        sa.ForeignKeyConstraint(
+            ["worksheet_id"],
+            ["worksheets.id"],
+            name=op.f("fk_lti_scores_worksheet_id_worksheets"),
+            ondelete="CASCADE",
+        ),
+        sa.PrimaryKeyConstraint("id", name=op.f("pk_lti_scores")),
+        sa.UniqueConstraint(
+            "worksheet_id", "user_id", "returned_at", name=op.f("uq_lti_scores_worksheet_id")
+        ),
+    )
+    with op.batch_alter_table("lti_scores", schema=None) as batch_op:
+        batch_op.create_index(batch_op.f("ix_lti_scores_state"), ["state"], unique=False)
+        batch_op.create_index(
+            batch_op.f("ix_lti_scores_worksheet_id"), ["worksheet_id"], unique=False
+        )
+
 
 def downgrade() -> None:
+    with op.batch_alter_table("lti_scores", schema=None) as batch_op:
+        batch_op.drop_index(batch_op.f("ix_lti_scores_worksheet_id"))
+        batch_op.drop_index(batch_op.f("ix_lti_scores_state"))
+
+    op.drop_table("lti_scores")
+    op.drop_table("lti_line_items")
     with op.batch_alter_table("lti_users", schema=None) as batch_op:
         batch_op.drop_index(batch_op.f("ix_lti_users_user_id"))
 

@@ -34,6 +34,9 @@ DEEP_LINKING_SETTINGS = "https://purl.imsglobal.org/spec/lti-dl/claim/deep_linki
 NRPS = "https://purl.imsglobal.org/spec/lti-nrps/claim/namesroleservice"
 NRPS_SCOPE = "https://purl.imsglobal.org/spec/lti-nrps/scope/contextmembership.readonly"
 NRPS_MEDIA_TYPE = "application/vnd.ims.lti-nrps.v2.membershipcontainer+json"
+AGS = "https://purl.imsglobal.org/spec/lti-ags/claim/endpoint"
+AGS_LINEITEM_SCOPE = "https://purl.imsglobal.org/spec/lti-ags/scope/lineitem"
+AGS_SCORE_SCOPE = "https://purl.imsglobal.org/spec/lti-ags/scope/score"
 MEMBERSHIP = "http://purl.imsglobal.org/vocab/lis/v2/membership#"
 ROLES = {
     "learner": [MEMBERSHIP + "Learner"],
@@ -130,6 +133,10 @@ class TestPlatform:
         self.statuses: dict[str, str] = {}
         """Members' NRPS status other than Active, by login hint."""
         self.page_size = 2
+        self.line_items: list[dict[str, Any]] = []
+        """The course's gradebook columns, as the tool made them."""
+        self.scores: list[tuple[str, dict[str, Any]]] = []
+        """Every score the tool posted: its line item's URL and the score."""
         """The verified claims of every deep-linking response the tool's browser posted."""
         self.received: list[tuple[str, str, dict[str, list[str]]]] = []
         self._server = ThreadingHTTPServer(("127.0.0.1", self.port), self._handler())
@@ -196,6 +203,10 @@ class TestPlatform:
             LTI + "roles": user.roles,
             LTI + "context": dict(self.context),
             LTI + "launch_presentation": {"return_url": f"{self.base_url}/course/42"},
+            AGS: {
+                "scope": [AGS_LINEITEM_SCOPE, AGS_SCORE_SCOPE],
+                "lineitems": f"{self.base_url}/lineitems",
+            },
             NRPS: {
                 "context_memberships_url": f"{self.base_url}/memberships",
                 "service_versions": ["2.0"],
@@ -226,6 +237,7 @@ class TestPlatform:
                     "/jwks": platform._jwks,
                     "/auth": platform._authorize,
                     "/memberships": lambda q: platform._memberships(q, dict(self.headers)),
+                    "/lineitems": lambda q: platform._line_items(q, dict(self.headers)),
                 }
                 route = routes.get(parts.path)
                 status, kind, body = route(query) if route else (404, "text/plain", "no such page")
@@ -243,15 +255,18 @@ class TestPlatform:
 
             def do_POST(self) -> None:
                 length = int(self.headers.get("Content-Length", "0"))
-                form = parse_qs(self.rfile.read(length).decode())
+                form_raw = self.rfile.read(length).decode()
+                form = parse_qs(form_raw)
                 platform.received.append(("POST", self.path, form))
                 if self.path == "/token":
                     status, body = platform._token(form)
+                elif self.path.startswith("/lineitems"):
+                    status, body = platform._ags_post(self.path, form_raw, dict(self.headers))
                 else:
                     status, body = platform._deep_link_return(self.path, form)
                 data = body.encode()
                 self.send_response(status)
-                kind = "application/json" if self.path == "/token" else "text/plain"
+                kind = "text/plain" if self.path == "/deep-link-return" else "application/json"
                 self.send_header("Content-Type", kind)
                 self.send_header("Content-Length", str(len(data)))
                 self.end_headers()
@@ -298,6 +313,45 @@ class TestPlatform:
         self.access_tokens[token] = one.get("scope", "")
         reply = {"access_token": token, "token_type": "Bearer", "expires_in": 3600}
         return 200, json.dumps({**reply, "scope": one.get("scope", "")})
+
+    def _authorized(self, headers: dict[str, str], scope: str) -> bool:
+        bearer = headers.get("Authorization", "").removeprefix("Bearer ")
+        return scope in self.access_tokens.get(bearer, "").split()
+
+    def _line_items(
+        self, query: dict[str, list[str]], headers: dict[str, str]
+    ) -> tuple[int, str, str]:
+        """The line items service: the course's columns (``resource_id`` filters)."""
+        if self.down:
+            return 503, "text/plain", "down for maintenance"
+        if not self._authorized(headers, AGS_LINEITEM_SCOPE):
+            return 401, "text/plain", "no valid access token for the line items scope"
+        wanted = query.get("resource_id", [None])[0]
+        found = [i for i in self.line_items if wanted is None or i["resourceId"] == wanted]
+        return 200, "application/vnd.ims.lis.v2.lineitemcontainer+json", json.dumps(found)
+
+    def _ags_post(self, path: str, body: str, headers: dict[str, str]) -> tuple[int, str]:
+        """A new line item (``/lineitems``) or a score (``/lineitems/N/scores``)."""
+        if self.down:
+            return 503, json.dumps({"error": "down for maintenance"})
+        kind = headers.get("Content-Type", "")
+        if path == "/lineitems":
+            if not self._authorized(headers, AGS_LINEITEM_SCOPE):
+                return 401, json.dumps({"error": "line item scope"})
+            if kind != "application/vnd.ims.lis.v2.lineitem+json":
+                return 415, json.dumps({"error": kind})
+            item = {
+                **json.loads(body),
+                "id": f"{self.base_url}/lineitems/{len(self.line_items) + 1}",
+            }
+            self.line_items.append(item)
+            return 201, json.dumps(item)
+        if not self._authorized(headers, AGS_SCORE_SCOPE):
+            return 401, json.dumps({"error": "score scope"})
+        if kind != "application/vnd.ims.lis.v1.score+json" or not path.endswith("/scores"):
+            return 415, json.dumps({"error": kind})
+        self.scores.append((f"{self.base_url}{path.removesuffix('/scores')}", json.loads(body)))
+        return 200, json.dumps({})
 
     def _memberships(
         self, query: dict[str, list[str]], headers: dict[str, str]

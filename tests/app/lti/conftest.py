@@ -8,17 +8,22 @@ from urllib.parse import urlsplit
 import httpx
 import httpx2
 import pytest
+from fastapi import FastAPI
 from fastapi.testclient import TestClient
 from sqlalchemy import func, select
 from sqlalchemy.orm import Session
 
+from app.courses import service as courses
 from app.courses.models import Course, CourseStaff, CourseStudent
 from app.lti.models import LtiContext, LtiUser
+from app.users import service as users
 from app.users.models import BrowserSession, User
 from tests.conftest import api_token
+from tests.support.forms import PAGE_CSRF
 from tests.support.lti_platform import Authorization, Forgery, TestPlatform
 
 TOOL = "http://testserver"
+WORKSHEETS = "/api/v1/worksheets"
 
 
 @pytest.fixture
@@ -71,3 +76,37 @@ def counts(db: Session) -> dict[str, int]:
     db.expire_all()
     tables = (User, Course, CourseStudent, CourseStaff, BrowserSession, LtiUser, LtiContext)
     return {t.__tablename__: db.scalar(select(func.count()).select_from(t)) or 0 for t in tables}
+
+
+def csrf(client: TestClient) -> dict[str, str]:
+    found = PAGE_CSRF.search(client.get("/settings").text)
+    assert found is not None
+    return {"X-CSRF-Token": found.group(1)}
+
+
+@pytest.fixture
+def returned(app: FastAPI, client: TestClient, platform: TestPlatform, db: Session) -> int:
+    """Lena and Lou (LMS learners) hand in Lab 1 as a team; Ian (the LMS instructor, signed in
+    on ``client``) gives 3 points and returns it. The worksheet's id."""
+    platform.add_user("lou", role="learner", name="Lou Student")
+    lena, lou = TestClient(app), TestClient(app)  # browsers of their own (one lifespan)
+    assert launch(lena, platform, "lena").status_code == 303
+    assert launch(lou, platform, "lou").status_code == 303
+    course = db.scalars(select(Course).where(Course.code == "CTRL301")).one()
+    members = [users.get_by_username(db, username=n) for n in ("lena", "lou")]
+    courses.create_team(db, course=course, name="A", group=None, members=members)  # type: ignore[arg-type]
+    db.commit()
+    opened = lena.post(WORKSHEETS, json={"lab": 1}, headers=csrf(lena))
+    assert opened.status_code in (200, 201), opened.text
+    ws_id = opened.json()["id"]
+    body = {"base_revision": 0, "client_id": "p", "answers": {"k": 8.3}}
+    saved = lena.put(f"{WORKSHEETS}/{ws_id}/answers", json=body, headers=csrf(lena))
+    assert saved.status_code == 200, saved.text
+    assert lou.post(f"{WORKSHEETS}/{ws_id}/submit", headers=csrf(lou)).status_code == 200
+    assert launch(client, platform, "ian").status_code == 303
+    platform.tool_jwks = client.get("/lti/jwks").json()
+    graded = {"grades": {"k": {"points": 1}, "why_integrator": {"points": 2}}}
+    staff = csrf(client)
+    assert client.put(f"{WORKSHEETS}/{ws_id}/grades", json=graded, headers=staff).status_code == 200
+    assert client.post(f"{WORKSHEETS}/{ws_id}/return", headers=staff).status_code == 200
+    return int(ws_id)
