@@ -10,13 +10,14 @@ route rolls the transaction back.
 
 from __future__ import annotations
 
+import logging
 from dataclasses import dataclass, field
 from typing import Any
 
 from sqlalchemy import select
-from sqlalchemy.orm import Session
+from sqlalchemy.orm import Session, sessionmaker
 
-from app.core.errors import Conflict
+from app.core.errors import Conflict, DomainError
 from app.courses import class_import, class_import_apply
 from app.courses.class_list import ClassListRow, RowError
 from app.courses.models import Course
@@ -27,6 +28,7 @@ from app.lti.provision import enrol, lms_user
 from app.lti.refusal import LaunchRefused
 from app.users.models import User
 
+log = logging.getLogger(__name__)
 MAX_PAGES = 100
 """Pages of members followed (``Link: rel="next"``) before the sync stops: a loop guard."""
 
@@ -124,6 +126,27 @@ def sync(db: Session, *, course: Course) -> RosterSync:
         class_import_apply.apply(db, course=course, plan=plan)
         result.plan = plan
     return result
+
+
+def sync_after_launch(factory: sessionmaker[Session], course_id: int) -> None:
+    """The sync an instructor's launch starts, after its reply: committed if the import's
+    rules allow it, else nothing (both logged; the instructor syncs again on demand)."""
+    with factory() as db:
+        course = db.get(Course, course_id)
+        if course is None:
+            return
+        try:
+            result = sync(db, course=course)
+        except DomainError as err:
+            db.rollback()
+            log.warning("LTI roster of %s not synchronised: %s", course.code, err.message)
+            return
+        if result.errors:
+            db.rollback()
+            log.warning("LTI roster of %s refused: %s", course.code, result.errors[0].reason)
+            return
+        db.commit()
+        log.info("LTI roster of %s synchronised (%s new)", course.code, len(result.created))
 
 
 def _linked(db: Session, *, issuer: str, subject: str) -> User | None:

@@ -8,14 +8,15 @@ import logging
 from typing import Annotated
 from urllib.parse import urlsplit
 
-from fastapi import APIRouter, Form, Request
+from fastapi import APIRouter, BackgroundTasks, Form, Request
 from fastapi.responses import HTMLResponse, JSONResponse, RedirectResponse, Response
 from sqlalchemy.orm import Session
 
 from app.core.deps import SessionDep, SettingsDep
 from app.core.security import new_csrf_token
 from app.core.settings import Settings
-from app.lti import claims, deep_links, keys, launch, login
+from app.lti import claims, deep_links, keys, launch, login, roster
+from app.lti.claims import CourseRole
 from app.lti.frames import SESSION_KEY, frame_origins
 from app.lti.provision import Provisioned, provision
 from app.lti.refusal import LaunchRefused
@@ -115,6 +116,7 @@ def resource_launch(
     request: Request,
     db: SessionDep,
     settings: SettingsDep,
+    background: BackgroundTasks,
     id_token: Annotated[str, Form()] = "",
     state: Annotated[str, Form()] = "",
     error: Annotated[str, Form()] = "",
@@ -123,12 +125,15 @@ def resource_launch(
     """The launch the platform's authentication response posts: checked, then the user signed
     in (made on their first launch), in the course of the LMS context, on the linked page."""
     try:
-        landing = _launch(
+        landing, sync_course = _launch(
             request, db, settings.session_max_age_s, id_token, state, error, error_description
         )
     except LaunchRefused as err:
         db.rollback()
         return refused_page(request, err)
+    if sync_course is not None:  # an instructor's launch: the class list follows the LMS's
+        factory = services_of(request.app).sessions
+        background.add_task(roster.sync_after_launch, factory, sync_course)
     return RedirectResponse(landing, status_code=303)
 
 
@@ -140,7 +145,7 @@ def _launch(
     state: str,
     error: str,
     error_description: str,
-) -> str:
+) -> tuple[str, int | None]:
     if error:
         raise LaunchRefused(
             f"The LMS refused to sign the user in: {error_description or error}.",
@@ -168,9 +173,10 @@ def _launch(
     made = provision(db, verified)
     _sign_in(request, db, made, verified, max_age_s)
     db.commit()
+    sync = made.role is CourseRole.INSTRUCTOR and bool(verified.claims.get(claims.NRPS))
     if deep_linking is not None:
         request.session[deep_links.SESSION_KEY] = deep_links.pending(verified, deep_linking)
-        return deep_links.PICK_PATH
+        return deep_links.PICK_PATH, None
     log.info(
         "LTI launch: %s (%s) in %s as %s",
         made.user.username,
@@ -178,7 +184,7 @@ def _launch(
         made.course.code,
         made.role,
     )
-    return _landing(verified, made)
+    return _landing(verified, made), made.course.id if sync else None
 
 
 def _sign_in(

@@ -29,6 +29,7 @@ STAFF_PAGES = [
     "/courses/1/calendar",
     "/courses/1/worksheets",
     "/worksheets/review",
+    "/lti",
 ]
 # Pages a student may not see: the 403 page, itself checked.
 FORBIDDEN = [
@@ -37,6 +38,7 @@ FORBIDDEN = [
     "/worksheets/review",
     "/courses/1/worksheets",
     "/courses/1/calendar",
+    "/lti",
 ]
 USERS = {
     "student": ("student1", "student", STUDENT_PAGES + FORBIDDEN),

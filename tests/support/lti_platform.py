@@ -21,22 +21,23 @@ from contextlib import contextmanager
 from dataclasses import dataclass, field
 from http.server import BaseHTTPRequestHandler, ThreadingHTTPServer
 from typing import Any
-from urllib.parse import parse_qs, urlsplit
+from urllib.parse import parse_qs, urlencode, urlsplit
 
 import jwt
 from cryptography.hazmat.primitives.asymmetric import rsa
 from jwt.algorithms import RSAAlgorithm
 
 from tests.support.live import free_port
+from tests.support.lti_services import (
+    AGS,
+    AGS_LINEITEM_SCOPE,
+    AGS_SCORE_SCOPE,
+    NRPS,
+    PlatformServices,
+)
 
 LTI = "https://purl.imsglobal.org/spec/lti/claim/"
 DEEP_LINKING_SETTINGS = "https://purl.imsglobal.org/spec/lti-dl/claim/deep_linking_settings"
-NRPS = "https://purl.imsglobal.org/spec/lti-nrps/claim/namesroleservice"
-NRPS_SCOPE = "https://purl.imsglobal.org/spec/lti-nrps/scope/contextmembership.readonly"
-NRPS_MEDIA_TYPE = "application/vnd.ims.lti-nrps.v2.membershipcontainer+json"
-AGS = "https://purl.imsglobal.org/spec/lti-ags/claim/endpoint"
-AGS_LINEITEM_SCOPE = "https://purl.imsglobal.org/spec/lti-ags/scope/lineitem"
-AGS_SCORE_SCOPE = "https://purl.imsglobal.org/spec/lti-ags/scope/score"
 MEMBERSHIP = "http://purl.imsglobal.org/vocab/lis/v2/membership#"
 ROLES = {
     "learner": [MEMBERSHIP + "Learner"],
@@ -106,7 +107,7 @@ class Authorization:
         return values
 
 
-class TestPlatform:
+class TestPlatform(PlatformServices):
     """The test LMS (see the module), serving at :attr:`base_url` while running."""
 
     __test__ = False  # not a test class, whatever its name
@@ -238,6 +239,7 @@ class TestPlatform:
                     "/auth": platform._authorize,
                     "/memberships": lambda q: platform._memberships(q, dict(self.headers)),
                     "/lineitems": lambda q: platform._line_items(q, dict(self.headers)),
+                    "/lms": platform._course_page,
                 }
                 route = routes.get(parts.path)
                 status, kind, body = route(query) if route else (404, "text/plain", "no such page")
@@ -274,134 +276,34 @@ class TestPlatform:
 
         return Handler
 
-    def _verify_tool_jwt(self, token: str, *, audience: str, issuer: str) -> dict[str, Any]:
-        """Claims of a JWT the tool signed, checked against its published key set."""
-        kid = jwt.get_unverified_header(token).get("kid")
-        jwks = [k for k in self.tool_jwks["keys"] if k["kid"] == kid]
-        if not jwks:
-            raise jwt.InvalidKeyError(f"unknown tool key {kid!r}")
-        values: dict[str, Any] = jwt.decode(
-            token,
-            jwt.PyJWK(jwks[0]),
-            algorithms=["RS256"],
-            audience=audience,
-            issuer=issuer,
-            options={"require": ["exp", "iat"]},
-        )
-        return values
-
-    def _token(self, form: dict[str, list[str]]) -> tuple[int, str]:
-        """The client-credentials token endpoint (RFC 7523 client assertion)."""
-        if self.down:
-            return 503, json.dumps({"error": "temporarily_unavailable"})
-        one = {k: v[0] for k, v in form.items()}
-        if one.get("grant_type") != "client_credentials" or one.get("client_assertion_type") != (
-            "urn:ietf:params:oauth:client-assertion-type:jwt-bearer"
-        ):
-            return 400, json.dumps({"error": "unsupported_grant_type"})
-        try:
-            values = self._verify_tool_jwt(
-                one.get("client_assertion", ""),
-                audience=f"{self.base_url}/token",
-                issuer=self.client_id,
-            )
-        except jwt.PyJWTError as err:
-            return 401, json.dumps({"error": "invalid_client", "error_description": str(err)})
-        if values.get("sub") != self.client_id or "jti" not in values:
-            return 401, json.dumps({"error": "invalid_client"})
-        token = uuid.uuid4().hex
-        self.access_tokens[token] = one.get("scope", "")
-        reply = {"access_token": token, "token_type": "Bearer", "expires_in": 3600}
-        return 200, json.dumps({**reply, "scope": one.get("scope", "")})
-
-    def _authorized(self, headers: dict[str, str], scope: str) -> bool:
-        bearer = headers.get("Authorization", "").removeprefix("Bearer ")
-        return scope in self.access_tokens.get(bearer, "").split()
-
-    def _line_items(
-        self, query: dict[str, list[str]], headers: dict[str, str]
-    ) -> tuple[int, str, str]:
-        """The line items service: the course's columns (``resource_id`` filters)."""
-        if self.down:
-            return 503, "text/plain", "down for maintenance"
-        if not self._authorized(headers, AGS_LINEITEM_SCOPE):
-            return 401, "text/plain", "no valid access token for the line items scope"
-        wanted = query.get("resource_id", [None])[0]
-        found = [i for i in self.line_items if wanted is None or i["resourceId"] == wanted]
-        return 200, "application/vnd.ims.lis.v2.lineitemcontainer+json", json.dumps(found)
-
-    def _ags_post(self, path: str, body: str, headers: dict[str, str]) -> tuple[int, str]:
-        """A new line item (``/lineitems``) or a score (``/lineitems/N/scores``)."""
-        if self.down:
-            return 503, json.dumps({"error": "down for maintenance"})
-        kind = headers.get("Content-Type", "")
-        if path == "/lineitems":
-            if not self._authorized(headers, AGS_LINEITEM_SCOPE):
-                return 401, json.dumps({"error": "line item scope"})
-            if kind != "application/vnd.ims.lis.v2.lineitem+json":
-                return 415, json.dumps({"error": kind})
-            item = {
-                **json.loads(body),
-                "id": f"{self.base_url}/lineitems/{len(self.line_items) + 1}",
-            }
-            self.line_items.append(item)
-            return 201, json.dumps(item)
-        if not self._authorized(headers, AGS_SCORE_SCOPE):
-            return 401, json.dumps({"error": "score scope"})
-        if kind != "application/vnd.ims.lis.v1.score+json" or not path.endswith("/scores"):
-            return 415, json.dumps({"error": kind})
-        self.scores.append((f"{self.base_url}{path.removesuffix('/scores')}", json.loads(body)))
-        return 200, json.dumps({})
-
-    def _memberships(
-        self, query: dict[str, list[str]], headers: dict[str, str]
-    ) -> tuple[int, str, str]:
-        """The names-and-roles service of the one course, ``page_size`` members a page."""
-        if self.down:
-            return 503, "text/plain", "down for maintenance"
-        bearer = headers.get("Authorization", "").removeprefix("Bearer ")
-        if NRPS_SCOPE not in self.access_tokens.get(bearer, "").split():
-            return 401, "text/plain", "no valid access token for the memberships scope"
-        if headers.get("Accept") != NRPS_MEDIA_TYPE:
-            return 406, "text/plain", f"Accept {NRPS_MEDIA_TYPE}"
-        page = int(query.get("page", ["1"])[0])
-        everyone = [
-            {
-                "status": self.statuses.get(hint, "Active"),
-                "name": user.name,
-                "email": user.email,
-                "user_id": user.sub,
-                "roles": user.roles,
-            }
-            for hint, user in self.users.items()
-        ]
-        members = everyone[(page - 1) * self.page_size : page * self.page_size]
-        body = {"id": f"{self.base_url}/memberships", "context": self.context, "members": members}
-        return 200, NRPS_MEDIA_TYPE, json.dumps(body)
-
     def _deep_link_return(self, path: str, form: dict[str, list[str]]) -> tuple[int, str]:
         """The deep-linking return URL: the tool's response, verified as an LMS does (the
         tool's key by its kid, issuer = our client id, audience = our issuer)."""
         if path != "/deep-link-return" or "JWT" not in form:
             return 400, "no JWT"
-        token = form["JWT"][0]
-        kid = jwt.get_unverified_header(token).get("kid")
-        jwks = [k for k in self.tool_jwks["keys"] if k["kid"] == kid]
-        if not jwks:
-            return 400, f"unknown tool key {kid!r}"
         try:
-            values = jwt.decode(
-                token,
-                jwt.PyJWK(jwks[0]),
-                algorithms=["RS256"],
-                audience=self.issuer,
-                issuer=self.client_id,
-                options={"require": ["exp", "iat", "nonce"]},
+            values = self._verify_tool_jwt(
+                form["JWT"][0], audience=self.issuer, issuer=self.client_id
             )
         except jwt.PyJWTError as err:
             return 400, f"refused: {err}"
+        if "nonce" not in values:
+            return 400, "no nonce"
         self.deep_links.append(values)
         return 200, "link added"
+
+    def _course_page(self, query: dict[str, list[str]]) -> tuple[int, str, str]:
+        """The LMS's course page: the tool's link launched in a frame, as Moodle and Canvas
+        embed it (``?login_hint=…``)."""
+        hint = query.get("login_hint", [""])[0]
+        login = self.tool_redirect_url.removesuffix("/launch") + "/login"
+        src = f"{login}?{urlencode(self.initiation(hint))}"
+        page = (
+            "<!doctype html><title>Control Engineering 3 · Test LMS</title>"
+            "<h1>Control Engineering 3</h1>"
+            f'<iframe title="nxtlab" src="{html.escape(src)}" width="1000" height="700"></iframe>'
+        )
+        return 200, "text/html", page
 
     def _jwks(self, _query: dict[str, list[str]]) -> tuple[int, str, str]:
         return 200, "application/json", json.dumps({"keys": [self.key.jwk()]})

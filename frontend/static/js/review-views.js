@@ -3,6 +3,7 @@
 // evidence and points, saved together).
 
 import { api } from "./api.js";
+import { lmsGrades } from "./lti-grades.js";
 import { answerOf, expectedText, gradeInputs } from "./review-parts.js";
 import { handedIn, questionsOf, replace, saveGrades, store, unsaved } from "./review-store.js";
 import { el, teamTitle } from "./worksheet-fields.js";
@@ -62,7 +63,7 @@ export function teamView(ws, done) {
       el("a", { href: `/labs/${ws.lab}/worksheet?worksheet=${ws.id}`, className: "team-page", text: "Its worksheet page" }), status(ws)),
     el("p", { className: "hint" }, `${when} · `, el("span", { className: "summary", text: total(ws) })),
     ...ws.sections.flatMap((s) => [el("h3", { text: s.title }), ...s.questions.map((q) => questionRow(ws, q, changed))]),
-    teamActions(ws, note, done), note);
+    teamActions(ws, note, done), note, lmsGrades(ws.id));
   if (!handedIn(ws)) note.textContent = "Still open: grade it once the team has submitted.";
   else changed();
   return node;

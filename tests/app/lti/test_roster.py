@@ -11,7 +11,8 @@ from app.courses.models import Course
 from app.users import service as users
 from app.users.models import Role
 from tests.app.lti.conftest import counts, launch
-from tests.support.lti_platform import NRPS_SCOPE, TestPlatform
+from tests.support.lti_platform import TestPlatform
+from tests.support.lti_services import NRPS_SCOPE
 
 
 def _instructor_launch(client: TestClient, lms: TestPlatform) -> int:
@@ -124,3 +125,16 @@ def test_only_the_courses_instructors_sync_it(client: TestClient, platform: Test
         f"/api/v1/lti/courses/{course_id}/roster", headers={"X-CSRF-Token": _csrf(client)}
     )
     assert reply.status_code == 403
+
+
+def test_an_instructors_launch_synchronises_the_class_list(
+    client: TestClient, platform: TestPlatform
+) -> None:
+    platform.add_user("lou", role="learner", name="Lou Student")
+    platform.tool_jwks = client.get("/lti/jwks").json()
+    assert launch(client, platform, "lena").status_code == 303
+    assert platform.access_tokens == {}  # a learner's launch does not sync
+    assert launch(client, platform, "ian").status_code == 303  # the sync runs after the reply
+    course = next(c for c in client.get("/api/v1/courses").json() if c["code"] == "CTRL301")
+    students = client.get(f"/api/v1/courses/{course['id']}/students").json()
+    assert sorted(s["username"] for s in students) == ["lena", "lou"]
