@@ -31,6 +31,7 @@ from app.labs.router import router as labs_router
 from app.lti import api as lti_api
 from app.lti import deep_links as lti_deep_links
 from app.lti import grades_api as lti_grades_api
+from app.lti import links_api as lti_links_api
 from app.lti import pages as lti_pages
 from app.lti import roster_api as lti_roster_api
 from app.lti import router as lti_router
@@ -75,6 +76,7 @@ def _api_router() -> APIRouter:
     authenticated.include_router(lti_api.router)
     authenticated.include_router(lti_roster_api.router)
     authenticated.include_router(lti_grades_api.router)
+    authenticated.include_router(lti_links_api.router)
     for router in (worksheets_router, worksheets_review_router):
         authenticated.include_router(router)
     return authenticated

@@ -10,7 +10,7 @@ from urllib.parse import urlsplit
 from pydantic import AfterValidator, BaseModel, Field
 from pydantic_core import PydanticCustomError
 
-from app.core.inputs import Text
+from app.core.inputs import Id, Text
 from app.courses.import_schemas import ImportRowRead
 
 LOOPBACK_NAMES = frozenset({"localhost"})
@@ -123,3 +123,21 @@ class ScoreRead(BaseModel):
     last_error: str = Field(description="why the last attempt failed ('' once posted)")
     returned_at: datetime
     posted_at: datetime | None
+
+
+class ContextRead(BaseModel):
+    """An LMS course (a platform's context) linked to an nxtlab course."""
+
+    id: int
+    platform: str = Field(description="the platform's name")
+    context_id: str
+    title: str
+    course_id: int
+    memberships: bool = Field(description="the LMS offers its class list (names and roles)")
+    grades: bool = Field(description="the LMS takes grades (assignment and grades)")
+
+
+class ContextMove(BaseModel):
+    """Where an LMS course's launches, class list and grades go from now on."""
+
+    course_id: Id = Field(description="an existing nxtlab course the caller teaches")
