@@ -136,7 +136,13 @@ def _send(db: Session, row: LtiScore) -> None:
     context = db.get(LtiContext, row.context_id)
     platform = db.get(LtiPlatform, context.platform_id) if context else None
     worksheet = db.get(Worksheet, row.worksheet_id)
-    link = db.scalars(select(LtiUser).where(LtiUser.user_id == row.user_id)).first()
+    link = (
+        db.scalars(
+            select(LtiUser).where(LtiUser.user_id == row.user_id, LtiUser.issuer == platform.issuer)
+        ).first()
+        if platform is not None
+        else None
+    )
     if context is None or platform is None or worksheet is None or link is None:
         raise services.PlatformUnreachable("the LMS course or user of this grade is gone")
     token = services.access_token(db, platform=platform, scopes=SCOPES)

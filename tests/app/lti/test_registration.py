@@ -24,12 +24,6 @@ MOODLE = {
 }
 
 
-@pytest.fixture
-def staff(client: TestClient) -> dict[str, str]:
-    """Headers of the lab's instructor (lab staff)."""
-    return api_token(client, "instructor", "instructor")
-
-
 def test_staff_register_list_change_and_remove_a_platform(
     client: TestClient, staff: dict[str, str]
 ) -> None:
