@@ -238,3 +238,14 @@ def test_an_lms_whose_keys_cannot_be_fetched_is_named(
     before = counts(db)
     _refused(launch(client, platform, "lena"), 502, "could not fetch the LMS&#39;s public keys")
     assert counts(db) == before
+
+
+def test_a_refusal_logs_the_values_compared(
+    client: TestClient, platform: TestPlatform, caplog: pytest.LogCaptureFixture
+) -> None:
+    """The page speaks to the LMS administrator; the log names what was compared."""
+    forgery = Forgery(claims={LTI + "deployment_id": "deployment-99"})
+    with caplog.at_level("WARNING", logger="app.lti.router"):
+        launch(client, platform, "lena", forge=forgery)
+    [record] = [r for r in caplog.records if "LTI launch refused" in r.getMessage()]
+    assert "deployment 'deployment-99' not among platform" in record.getMessage()
