@@ -100,24 +100,28 @@ def use_login(db: Session, *, state: str) -> LtiLogin:
     )
 
 
-def check_browser(*, state: str, cookie: str | None, login: LtiLogin, retry_url: str) -> None:
-    """The browser that posts the launch must be the one that started the login (it carries
-    the state in a cookie); ``LaunchRefused`` otherwise, offering a new window when the
-    cookie is missing (a browser that blocks the cookies of a site in another's frame)."""
-    if cookie is None:
-        raise LaunchRefused(
-            "Your browser did not send nxtlab's cookie back inside the LMS's page.",
-            "Open nxtlab in a new window with the button below. (LMS administrators: configure "
-            "the tool to open in a new window, or serve nxtlab over HTTPS.)",
-            detail=f"no state cookie for login {login.id}",
-            retry_in_window=retry_url,
-        )
-    if not hmac.compare_digest(cookie, state):
+def check_browser(
+    *, state: str, cookie: str | None, others: bool, login: LtiLogin, retry_url: str
+) -> None:
+    """The browser that posts the launch must be the one that started the login: it carries
+    the state in that login's cookie. ``LaunchRefused`` otherwise: another login's cookies
+    only (``others``: a launch started elsewhere, e.g. login CSRF), or none at all (a browser
+    that blocks the cookies of a site in another's frame: offered a new window)."""
+    if cookie is not None and hmac.compare_digest(cookie, state):
+        return
+    if others:
         raise LaunchRefused(
             "This launch was started in another browser window or by another site.",
             "Launch the tool again from the LMS.",
-            detail=f"the state cookie does not match login {login.id}",
+            detail=f"no state cookie of login {login.id}, only other logins'",
         )
+    raise LaunchRefused(
+        "Your browser did not send nxtlab's cookie back inside the LMS's page.",
+        "Open nxtlab in a new window with the button below. (LMS administrators: configure "
+        "the tool to open in a new window, or serve nxtlab over HTTPS.)",
+        detail=f"no state cookie for login {login.id}",
+        retry_in_window=retry_url,
+    )
 
 
 def verify(db: Session, *, id_token: str, login: LtiLogin) -> Launch:

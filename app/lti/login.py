@@ -22,6 +22,12 @@ LOGIN_TTL = timedelta(minutes=10)
 STATE_COOKIE = "nxtlab_lti_state"
 
 
+def state_cookie_name(state: str) -> str:
+    """The cookie of one login's state: one per login, so two of the LMS's frames logging in at
+    once in one browser do not overwrite each other's."""
+    return f"{STATE_COOKIE}_{hash_token(state)[:16]}"
+
+
 def _required(params: Mapping[str, str], name: str) -> str:
     value = params.get(name, "").strip()
     if not value:

@@ -57,9 +57,9 @@ def _state_cookie(response: Response, state: str, *, secure: bool) -> None:
     ``Partitioned``); ``Lax`` over plain HTTP (a platform on the same site only)."""
     max_age = int(login.LOGIN_TTL.total_seconds())
     flags = "SameSite=None; Secure; Partitioned" if secure else "SameSite=Lax"
+    name = login.state_cookie_name(state)
     response.headers.append(
-        "Set-Cookie",
-        f"{login.STATE_COOKIE}={state}; Max-Age={max_age}; Path=/lti; HttpOnly; {flags}",
+        "Set-Cookie", f"{name}={state}; Max-Age={max_age}; Path=/lti; HttpOnly; {flags}"
     )
 
 
@@ -164,7 +164,11 @@ def _launch(
     db.commit()  # used, whatever follows: a replay is refused
     retry = f"{LOGIN_PATH}?{found.initiation}"
     launch.check_browser(
-        state=state, cookie=request.cookies.get(login.STATE_COOKIE), login=found, retry_url=retry
+        state=state,
+        cookie=request.cookies.get(login.state_cookie_name(state)),
+        others=any(name.startswith(login.STATE_COOKIE) for name in request.cookies),
+        login=found,
+        retry_url=retry,
     )
     verified = launch.verify(db, id_token=id_token, login=found)
     deep_linking = verified.deep_linking

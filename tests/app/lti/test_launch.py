@@ -11,7 +11,7 @@ from app.courses.models import Course, CourseStaff, CourseStudent
 from app.lti.models import LtiUser
 from app.users import service as users
 from app.users.models import User
-from tests.app.lti.conftest import counts, launch
+from tests.app.lti.conftest import authorize, counts, launch, post_launch
 from tests.support.lti_platform import TestPlatform
 
 
@@ -108,3 +108,13 @@ def test_the_launch_session_may_be_framed_by_its_lms_only(
     policy = page.headers["content-security-policy"]
     assert f"frame-ancestors 'self' {platform.base_url}" in policy
     assert "x-frame-options" not in page.headers
+
+
+def test_two_logins_at_once_in_one_browser_both_land(
+    client: TestClient, platform: TestPlatform
+) -> None:
+    """Two of the LMS's frames on one page log in at once: each keeps its own state cookie."""
+    first = authorize(client, platform, "lena")
+    second = authorize(client, platform, "lena")
+    assert post_launch(client, first).status_code == 303
+    assert post_launch(client, second).status_code == 303

@@ -9,6 +9,7 @@ from typing import Any
 import httpx2
 import jwt
 import pytest
+from fastapi import FastAPI
 from fastapi.testclient import TestClient
 from sqlalchemy.orm import Session
 
@@ -191,11 +192,11 @@ def test_a_state_the_tool_never_issued_is_refused(
 
 
 def test_a_launch_started_in_another_browser_is_refused(
-    client: TestClient, platform: TestPlatform, db: Session, before: dict[str, int]
+    app: FastAPI, client: TestClient, platform: TestPlatform, db: Session, before: dict[str, int]
 ) -> None:
-    """The attacker's login, posted by the victim's browser (login CSRF): its state cookie is
-    the victim's own login's, not the attacker's."""
-    attackers = authorize(client, platform, "lena")
+    """The attacker's login, posted by the victim's browser (login CSRF): the victim's browser
+    has its own login's state cookie, not the attacker's."""
+    attackers = authorize(TestClient(app), platform, "lena")  # another browser (cookie jar)
     authorize(client, platform, "lena")  # the victim's browser: a state cookie of its own
     _refused(post_launch(client, attackers), 400, "started in another browser window")
     _nothing_made(db, before)
