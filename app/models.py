@@ -11,6 +11,16 @@ from app.courses.models import (
 )
 from app.labs.models import TeamModel
 from app.realtime.camera_models import CourseVideo
+from app.lti.models import (
+    LtiContext,
+    LtiDeployment,
+    LtiLineItem,
+    LtiLogin,
+    LtiPlatform,
+    LtiScore,
+    LtiToolKey,
+    LtiUser,
+)
 from app.runs.models import Run, RunData
 from app.scheduling.models import LabSession, SessionAssignment
 from app.stations.models import Station, StationCalibration
@@ -26,6 +36,14 @@ __all__ = [
     "CourseStudent",
     "CourseVideo",
     "LabSession",
+    "LtiContext",
+    "LtiDeployment",
+    "LtiLineItem",
+    "LtiLogin",
+    "LtiPlatform",
+    "LtiScore",
+    "LtiToolKey",
+    "LtiUser",
     "Run",
     "RunData",
     "SessionAssignment",

@@ -30,6 +30,7 @@ STAFF_PAGES = [
     "/courses/1/worksheets",
     "/worksheets/review",
     "/worksheets/paper-notes",
+    "/lti",
 ]
 # Pages a student may not see: the 403 page, itself checked.
 FORBIDDEN = [
@@ -39,6 +40,7 @@ FORBIDDEN = [
     "/courses/1/worksheets",
     "/courses/1/calendar",
     "/worksheets/paper-notes",
+    "/lti",
 ]
 USERS = {
     "student": ("student1", "student", STUDENT_PAGES + FORBIDDEN),
