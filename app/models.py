@@ -10,7 +10,6 @@ from app.courses.models import (
     TeamMember,
 )
 from app.labs.models import TeamModel
-from app.realtime.camera_models import CourseVideo
 from app.lti.models import (
     LtiContext,
     LtiDeployment,
@@ -21,6 +20,7 @@ from app.lti.models import (
     LtiToolKey,
     LtiUser,
 )
+from app.realtime.camera_models import CourseVideo
 from app.runs.models import Run, RunData
 from app.scheduling.models import LabSession, SessionAssignment
 from app.stations.models import Station, StationCalibration
