@@ -137,7 +137,7 @@ def _nxt_station(station: Any, port: str | None, loop: str) -> Any:
     if station.camera is not None and station.camera.source == "virtual":
         raise SystemExit(
             f"nxtlab agent: station {station.name!r}: the virtual camera films a simulated motor; "
-            "a brick needs a real camera (--camera /dev/video0)"
+            "a brick needs a real camera (--camera /dev/video0), or --device vbrick"
         )
     if not port:
         raise SystemExit(
@@ -155,8 +155,13 @@ def _agent(args: argparse.Namespace) -> int:
     from hardware.station.agent import run_agents
 
     entries = _stations_from(args)
+    fleet = None
     if args.device == "nxt":
         stations = [_nxt_station(s, port, args.loop) for s, port in entries]
+    elif args.device == "vbrick":  # virtual bricks in this process, driven over LCP
+        from hardware.sim.vbrick_stations import vbrick_stations
+
+        fleet, stations = vbrick_stations([s for s, _ in entries], loop=args.loop)
     else:
         stations = [s for s, _ in entries]
 
@@ -167,7 +172,11 @@ def _agent(args: argparse.Namespace) -> int:
             loop.add_signal_handler(sig, stop.set)
         await run_agents(args.server, stations, stop=stop)
 
-    asyncio.run(main())
+    try:
+        asyncio.run(main())
+    finally:
+        if fleet is not None:
+            fleet.close()
     return 0
 
 
@@ -247,7 +256,13 @@ def build_parser() -> argparse.ArgumentParser:
     agent.add_argument("--token", help="station token (or NXTLAB_STATION_TOKEN)")
     agent.add_argument("--name", default="sim")
     agent.add_argument("--seed", type=int)
-    agent.add_argument("--device", default="sim", choices=["sim", "nxt"])
+    agent.add_argument(
+        "--device",
+        default="sim",
+        choices=["sim", "nxt", "vbrick"],
+        help="sim (in-process model), nxt (a brick at --port), vbrick (a virtual brick per "
+        "station in this process, driven over LCP; --camera virtual films its true angle)",
+    )
     agent.add_argument("--stations-file", help="JSON list of {token, name, seed, port, camera}")
     agent.add_argument("--port", help="the brick's link for --device nxt: tcp://…, COM3, usb")
     agent.add_argument(

@@ -2,7 +2,9 @@
 
 The stations take the real path: each agent drives its brick through ``NxtDevice`` over LCP
 on a local TCP port, exactly as a lab's agents drive Bluetooth bricks; the bricks are virtual
-(hardware/sim/vbrick_fleet.py), hosted in this process, each with its own seeded motor.
+(hardware/sim/vbrick_stations.py), each with its own seeded motor, hosted in the agents' process
+(``nxtlab agent --device vbrick``) so that each station's virtual camera films its brick's motor
+at the simulator's true angle.
 """
 
 from __future__ import annotations
@@ -18,7 +20,6 @@ from app.core.db import make_engine, make_sessionmaker, transaction
 from app.core.migrate import upgrade
 from app.core.settings import Settings
 from app.demo import DEMO_LOGINS, rotate_station_tokens, seed, write_stations_file
-from hardware.sim.vbrick_fleet import Fleet, serve_fleet
 
 
 def _prepare(settings: Settings) -> dict[str, str]:
@@ -31,16 +32,11 @@ def _prepare(settings: Settings) -> dict[str, str]:
     return tokens
 
 
-def _stations_file(tokens: dict[str, str], ports: dict[str, str]) -> Path:
+def _stations_file(tokens: dict[str, str]) -> Path:
     fd, path = tempfile.mkstemp(prefix="nxtlab-demo-stations-", suffix=".json")
     os.close(fd)
-    write_stations_file(Path(path), tokens, ports)
+    write_stations_file(Path(path), tokens)  # seeds 1, 2, … in name order: the bricks' motors
     return Path(path)
-
-
-def start_bricks(names: list[str], host: str = "127.0.0.1") -> Fleet:
-    """One virtual brick per station name (seeds 1, 2, … in name order), on free ports."""
-    return serve_fleet(len(names), host=host, names=[f"NXT-{name}" for name in names])
 
 
 def _banner(host: str, port: int, n_stations: int) -> str:
@@ -61,18 +57,19 @@ def _child(*args: str) -> subprocess.Popen[bytes]:
 
 
 def run_demo(settings: Settings, *, host: str, port: int) -> int:
-    """Run the demo until Ctrl-C; the agents run in a child process over the real websocket."""
+    """Run the demo until Ctrl-C; the agents and their virtual bricks and cameras run in a child
+    process, over the real websocket."""
     tokens = _prepare(settings)
-    names = sorted(tokens)
-    fleet = start_bricks(names)
-    stations_file = _stations_file(tokens, dict(zip(names, fleet.urls, strict=True)))
+    stations_file = _stations_file(tokens)
     server = _child("serve", "--host", host, "--port", str(port), "--log-level", "warning")
     agents = _child(
         "agent",
         "--server",
         f"ws://{host}:{port}",
         "--device",
-        "nxt",
+        "vbrick",
+        "--camera",
+        "virtual",
         "--stations-file",
         str(stations_file),
     )
@@ -91,4 +88,3 @@ def run_demo(settings: Settings, *, host: str, port: int) -> int:
             except subprocess.TimeoutExpired:
                 child.kill()
         stations_file.unlink(missing_ok=True)
-        fleet.close()

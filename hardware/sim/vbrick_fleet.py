@@ -83,20 +83,23 @@ def serve_fleet(
     with_runner: bool = True,
     link: LinkProfile | None = None,
     names: list[str] | None = None,
+    seeds: list[int] | None = None,
 ) -> Fleet:
     """Start ``count`` bricks on ``base_port``, ``base_port + 1``, … (0: any free ports).
 
-    Brick i has the plant of seed ``seed_base + i`` and the name ``names[i]`` (default
-    ``NXT-01``, …); ``link`` applies the same latency/fault profile to every link.
+    Brick i has the plant of seed ``seeds[i]`` (default ``seed_base + i``) and the name
+    ``names[i]`` (default ``NXT-01``, …); ``link`` applies the same latency/fault profile to
+    every link.
     Raises ``ValueError`` for ``count < 1`` and OSError when a port is taken (nothing is left
     running then).
     """
     if count < 1:
         raise ValueError("count must be at least 1")
     labels = names or [f"NXT-{i + 1:02d}" for i in range(count)]
+    plant_seeds = seeds or [seed_base + i for i in range(count)]
     bricks = []
     for i in range(count):
-        brick = VirtualBrick(NxtPlant.from_seed(seed_base + i), name=labels[i][:15])
+        brick = VirtualBrick(NxtPlant.from_seed(plant_seeds[i]), name=labels[i][:15])
         if with_runner:
             install_runner(brick)
         bricks.append(brick)

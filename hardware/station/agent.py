@@ -64,6 +64,10 @@ class StationConfig:
     backoff_max_s: float = 10.0
     camera: CameraSettings | None = None
     """The station's camera (``hardware.station.camera``), or None: no video."""
+    true_angle: Callable[[], float] | None = None
+    """The true angle [deg] of the simulated motor this station drives, for a virtual camera
+    beside a virtual brick in this process (``hardware.sim.vbrick_stations``); None: the
+    device's own simulated plant, if it has one."""
 
     def make_device(self) -> Device:
         """Build the station's device; raises ``ValueError`` for ``nxt`` without a factory."""
@@ -90,6 +94,14 @@ class _ActiveRun:
     seq: int = 0
     started_s: float | None = None
     """When the device was handed the run, on the monotonic clock (the video's run time)."""
+
+
+def _plant_angle(device: Device) -> Callable[[], float] | None:
+    """The true angle of a simulated device's own plant, or None (a device that has none)."""
+    plant = getattr(device, "plant", None)
+    if plant is None:
+        return None
+    return lambda: float(plant.true_angle_deg)
 
 
 def _msg(kind: str, **fields: Any) -> str:
@@ -153,16 +165,16 @@ class StationAgent:
     def _scene(self) -> Callable[[], tuple[float, str]] | None:
         """What a virtual camera films: the simulated motor's true angle and the time (run
         time during a run); None for a device that is not simulated."""
-        plant = getattr(self.device, "plant", None)
-        if plant is None:
+        true_angle = self.station.true_angle or _plant_angle(self.device)
+        if true_angle is None:
             return None
 
         def scene() -> tuple[float, str]:
             run_id, start = self._run_clock()
             if run_id is None or start is None:
-                return float(plant.true_angle_deg), f"{self.station.name}  idle"
+                return true_angle(), f"{self.station.name}  idle"
             t = time.monotonic() - start
-            return float(plant.true_angle_deg), f"{self.station.name}  run {run_id}  t = {t:.2f} s"
+            return true_angle(), f"{self.station.name}  run {run_id}  t = {t:.2f} s"
 
         return scene
 

@@ -72,9 +72,19 @@ def _pulse_on_s03(base: str, headers: dict[str, str], stations: list[dict[str, A
     return np.array([data["data"][c] for c in ("t_s", "r", "y_deg", "u")])
 
 
+def _picture_of_s03(base: str, stations: list[dict[str, Any]]) -> httpx.Response:
+    """The instructor's current picture of S03's camera (its virtual brick's motor)."""
+    station = next(s["id"] for s in stations if s["name"] == "S03")
+    reply = httpx.post(
+        f"{base}/api/v1/auth/token", json={"username": "instructor", "password": "instructor"}
+    )
+    staff = {"Authorization": f"Bearer {reply.json()['token']}"}
+    return httpx.get(f"{base}/api/v1/stations/{station}/video/frame", headers=staff, timeout=30)
+
+
 def test_demo_serves_15_stations_and_stops_everything(tmp_path: Path) -> None:
     """The demo seeds once, brings 15 stations on virtual NXT bricks online (the real LCP path),
-    runs an experiment on one of them, and SIGTERM stops all of it."""
+    runs an experiment on one of them, shows its camera, and SIGTERM stops all of it."""
     port = free_port()
     base = f"http://127.0.0.1:{port}"
     for attempt in range(2):  # the second start finds the course seeded and seeds nothing
@@ -83,6 +93,7 @@ def test_demo_serves_15_stations_and_stops_everything(tmp_path: Path) -> None:
             headers = _token(base)
             stations = _wait_for_stations(base, headers, timeout_s=120)
             log = _pulse_on_s03(base, headers, stations) if attempt == 0 else None
+            picture = _picture_of_s03(base, stations) if attempt == 0 else None
             children = psutil.Process(demo.pid).children(recursive=True)
         finally:
             demo.send_signal(signal.SIGTERM)
@@ -93,6 +104,10 @@ def test_demo_serves_15_stations_and_stops_everything(tmp_path: Path) -> None:
         if log is not None:  # S03's brick has the motor of seed 3: its log is that simulation
             spec = station_spec({**PULSE_RUN, "duration_s": 1.0})
             np.testing.assert_array_equal(log, simulate(spec, NxtPlant.from_seed(3)).columns)
+        if picture is not None:  # the demo's stations have video by default
+            assert picture.status_code == 200, picture.text
+            assert picture.headers["content-type"] == "image/jpeg"
+            assert picture.content[:2] == b"\xff\xd8"
         assert "student1" in out and "instructor" in out and f":{port}/" in out
         assert len(children) >= 2
         assert not [c for c in children if c.is_running() and c.status() != "zombie"]
