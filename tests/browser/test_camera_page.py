@@ -1,5 +1,6 @@
-"""The station's camera on the Lab 1 page, from a virtual camera through the agent's video link,
-the server and the browser (Chromium), against a server of its own (one station films)."""
+"""The station's camera on the Lab 1 page and the Lab 2 motor panel, from a virtual camera through
+the agent's video link, the server and the browser (Chromium), against a server of its own (one
+station films)."""
 
 from __future__ import annotations
 
@@ -13,7 +14,7 @@ from playwright.sync_api import Page, expect
 
 from app.core.db import make_engine, make_sessionmaker
 from hardware.station.camera_frames import VideoFrame
-from tests.browser.helpers import numbers
+from tests.browser.helpers import numbers, use_the_papers_plant
 from tests.support.api import bearer
 from tests.support.camera import CameraAgent, angle_error
 from tests.support.factories import Lab, make_lab
@@ -21,6 +22,7 @@ from tests.support.live import LiveServer, serve, settings_for, wait_online
 
 pytestmark = pytest.mark.browser
 RUN_S = 3.0
+LAB2_RUN_S = 8.0  # time to spare for taking a picture off the page before the unplugging
 PERIOD_S = 0.1  # the virtual camera's 10 frames/s
 SHOWN = """() => {
   const root = document.getElementById('camera');
@@ -126,6 +128,65 @@ def test_a_camera_unplugged_mid_run_says_so_and_the_run_completes(
     expect(page.locator("#run-status")).to_have_attribute("data-status", "completed")
     expect(page.locator("#sample-count")).to_have_text(str(round(RUN_S / 0.01)))
     expect(camera.locator(".camera-note")).to_contain_text("Camera lost")
+
+
+def test_the_lab2_motor_panel_shows_the_runs_video_and_says_camera_lost(
+    page: Page, camera_server: tuple[LiveServer, Lab, CameraAgent]
+) -> None:
+    """Lab 2's "Run on the motor": the panel shows the run's pictures beside its plot, stamped
+    with the run's time and the picture's pointer at the plotted angle of that time; unplugged,
+    the panel says "Camera lost" and the run still completes with all its samples."""
+    server, lab, agent = camera_server
+    _log_in(page, server, "alice")
+    page.goto(f"{server.base_url}/labs/2")
+    use_the_papers_plant(page)
+    for field, value in {
+        "kp": "0.5",
+        "ki": "5",
+        "ts_ms": "10",
+        "duration_s": f"{LAB2_RUN_S:g}",
+    }.items():
+        page.locator(f"#{field}").fill(value)
+    page.locator("#predict").click()
+    expect(page.locator("#verdict")).to_have_attribute("data-stable", "true")
+    expect(page.locator("#motor-hint")).to_contain_text("kp 0.5, ki 5, kd 0 at Ts = 10 ms")
+    expect(page.locator("#motor-hint")).to_contain_text(f"for {LAB2_RUN_S:g} s.")
+    panel = page.locator("#motor")
+    panel.locator('[data-role="run"]').click()
+    camera = panel.locator('[data-role="camera"]')
+    expect(camera).to_be_visible()
+    expect(camera).to_have_attribute("data-state", "live")
+    expect(camera.locator(".camera-caption")).to_contain_text("Camera, live: picture at t = ")
+    page.wait_for_function(
+        "() => Number(document.querySelector('#motor [data-role=camera]').dataset.frameT) > 1.5"
+    )
+    agent.camera.unplug()
+    expect(camera).to_have_attribute("data-state", "lost")
+    expect(camera.locator(".camera-note")).to_have_text(
+        "Camera lost: virtual camera unplugged. The run goes on; its samples are unaffected."
+    )
+    status = panel.locator('[data-role="status"]')
+    expect(status).to_have_attribute("data-status", "completed", timeout=60_000)
+    expect(panel.locator('[data-role="samples"]')).to_have_text(str(round(LAB2_RUN_S / 0.01)))
+    expect(camera.locator(".camera-note")).to_contain_text("Camera lost")
+    # The pictures taken before the unplugging stay for the cursor: one of them, as shown.
+    box = panel.locator(".u-over").bounding_box()
+    assert box is not None
+    page.mouse.move(box["x"] + box["width"] * 0.13, box["y"] + box["height"] / 2)
+    expect(camera.locator(".camera-caption")).to_contain_text("at the cursor")
+    frame_t = float(camera.get_attribute("data-frame-t") or "nan")
+    picture = camera.locator("img")
+    shown = picture.screenshot(animations="disabled")
+    scale = picture.bounding_box()["width"] / agent.camera.settings.width  # type: ignore[index]
+    run_id = int(panel.locator('[data-role="run-id"]').inner_text().lstrip("#"))
+    alice = bearer(server.base_url, "alice", "pw-alice")
+    data = httpx.get(
+        f"{server.base_url}/api/v1/runs/{run_id}/data?format=json", headers=alice
+    ).json()["data"]
+    t, y = np.asarray(data["t_s"]), np.asarray(data["y_deg"])
+    frame = VideoFrame(lab.station_ids["S01"], run_id, 0, 0.0, frame_t, 320, 240, shown)
+    assert angle_error(frame, agent.camera, t, y, scale) < 3.0, frame_t
+    assert abs(np.interp(frame_t, t, y)) > 10, frame_t  # it had turned: 12 o'clock won't do
 
 
 def test_another_teams_video_is_refused_in_the_browser(
