@@ -8,10 +8,13 @@ none comes within a few seconds (no camera, camera lost, station offline).
 
 from __future__ import annotations
 
+from pathlib import Path
 from typing import Any
 
 from fastapi import APIRouter, Response
 from fastapi.responses import FileResponse
+from pydantic import BaseModel
+from sqlalchemy.orm import Session
 from starlette.concurrency import run_in_threadpool
 
 from app.core.deps import CurrentUser, SessionDep, StaffUser
@@ -21,7 +24,8 @@ from app.courses.models import Team
 from app.realtime import camera_policy
 from app.runs import service as runs
 from app.runs.models import FINISHED
-from app.services import ServicesDep
+from app.services import Services, ServicesDep
+from app.users.models import User
 from hardware.station.camera_frames import HEADER_SIZE
 
 router = APIRouter(tags=["video"])
@@ -56,23 +60,47 @@ AVI: dict[int | str, dict[str, Any]] = {
 }
 
 
+async def _recording(run_id: int, db: Session, user: User, services: Services) -> Path | None:
+    """The run's recording if it is kept now (the run visible to ``user``, else NotFound)."""
+    run = await run_in_threadpool(runs.get_visible, db, user=user, run_id=run_id)
+    team = await run_in_threadpool(db.get, Team, run.team_id) if run.team_id else None
+    recorder = services.camera.recorder
+    if team is None or recorder is None:
+        return None
+    policy = await run_in_threadpool(camera_policy.policy_of, db, team.course_id)
+    await run_in_threadpool(recorder.purge, team.course_id, policy.retention_days)
+    path = recorder.path_of(team.course_id, run_id)
+    return path if path.is_file() else None
+
+
 @router.get("/api/v1/runs/{run_id}/video", responses=AVI)
 async def read_run_video(
     run_id: Id, db: SessionDep, user: CurrentUser, services: ServicesDep
 ) -> FileResponse:
     """The run's recorded video (courses that record; kept for their retention days)."""
-    run = await run_in_threadpool(runs.get_visible, db, user=user, run_id=run_id)
-    team = await run_in_threadpool(db.get, Team, run.team_id) if run.team_id else None
-    recorder = services.camera.recorder
-    if team is None or recorder is None:
-        raise NotFound(f"run {run_id} has no recorded video")
-    policy = await run_in_threadpool(camera_policy.policy_of, db, team.course_id)
-    await run_in_threadpool(recorder.purge, team.course_id, policy.retention_days)
-    path = recorder.path_of(team.course_id, run_id)
-    if not path.is_file():
+    path = await _recording(run_id, db, user, services)
+    if path is None:
         raise NotFound(f"run {run_id} has no recorded video (not recorded, or past retention)")
     name = f"nxtlab-run-{run_id}.avi"
     return FileResponse(path, media_type="video/x-msvideo", filename=name)
+
+
+class RecordingInfo(BaseModel):
+    """Whether a run's video is kept (the pages offer its download only then)."""
+
+    recorded: bool
+    size_bytes: int | None = None
+
+
+@router.get("/api/v1/runs/{run_id}/video/info", response_model=RecordingInfo)
+async def read_run_video_info(
+    run_id: Id, db: SessionDep, user: CurrentUser, services: ServicesDep
+) -> RecordingInfo:
+    """Whether the run has a recorded video to download now, and its size (team and staff)."""
+    path = await _recording(run_id, db, user, services)
+    if path is None:
+        return RecordingInfo(recorded=False)
+    return RecordingInfo(recorded=True, size_bytes=path.stat().st_size)
 
 
 @router.get("/api/v1/stations/{station_id}/video/frame", responses=JPEG)

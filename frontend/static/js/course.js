@@ -1,7 +1,8 @@
 // A course's page: its groups and teams for everyone in it (course-teams.js; its instructors
 // edit them); the class list for its staff (course-students.js); the class-list import for its
-// instructors; the staff card (course-staff.js) and a link to the worksheet forms. After every
-// change the page is drawn again from the API, the focus and open editors kept where they were.
+// instructors; the staff card (course-staff.js), camera recording (course-video.js) and a link to
+// the worksheet forms. After every change the page is drawn again from the API, the focus and
+// open editors kept where they were.
 
 import { api } from "./api.js";
 import { actions } from "./course-controls.js";
@@ -10,6 +11,7 @@ import { setupStaff } from "./course-staff.js";
 import { setupStudents } from "./course-students.js";
 import { setupTeamForms } from "./course-team-forms.js";
 import { setupTeams } from "./course-teams.js";
+import { setupVideo } from "./course-video.js";
 import { copyText } from "./people-ui.js";
 
 const $ = (id) => document.getElementById(id);
@@ -87,6 +89,7 @@ async function start() {
   if (role === "instructor") setupImport(courseId, reload);
   $("course-links").hidden = role === "student";
   setupStaff(courseId, role);
+  setupVideo(courseId, role);
   setupEditing();
   $("reset-copy").addEventListener("click", () =>
     copyText($("reset-password").textContent, $("reset-copied"), $("reset-password")),

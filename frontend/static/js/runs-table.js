@@ -1,7 +1,8 @@
 // The Lab 1 page's "recent runs" table (GET /api/v1/runs): one row per run with its status,
-// sample count and downloads. The run the page watches keeps its row current: its status as it
-// changes and its live sample count while it runs (the API counts samples only once the log is
-// stored, so a running run would otherwise show 0).
+// sample count and downloads (the stored log; the camera's video where the course records). The
+// run the page watches keeps its row current: its status as it changes and its live sample count
+// while it runs (the API counts samples only once the log is stored, so a running run would
+// otherwise show 0).
 
 import { api } from "./api.js";
 import { FINISHED, STATUS_LABEL } from "./run-watch.js";
@@ -56,6 +57,24 @@ function downloads(run) {
   return data;
 }
 
+/** A recorded run's video (courses that record): its download joins the run's data links once
+ * the API says it is kept (GET …/video/info); nothing for a run without one. */
+async function addVideo(cell, run) {
+  if (!FINISHED.has(run.status)) return;
+  let info;
+  try {
+    info = await api(`/api/v1/runs/${run.id}/video/info`);
+  } catch {
+    return;
+  }
+  if (!info.recorded) return;
+  const video = link(`/api/v1/runs/${run.id}/video`, "Video (AVI)", true);
+  video.dataset.role = "video";
+  if (cell.textContent === "–") cell.textContent = "";
+  else cell.append(" · ");
+  cell.append(video);
+}
+
 export class RunsTable {
   /**
    * @param {HTMLTableElement} table the table whose body receives the rows
@@ -102,6 +121,7 @@ export class RunsTable {
       text("span", samplesText(run, 0)),
       downloads(run),
     ];
+    addVideo(cells[5], run);
     cells.forEach((content, i) => {
       const td = document.createElement("td");
       if (i === SAMPLES) td.className = "num";
