@@ -1,4 +1,5 @@
-"""``GET …/video/frame``: one current picture of a run's or a station's camera (JPEG).
+"""``GET …/video/frame``: one current picture of a run's or a station's camera (JPEG); ``GET
+/api/v1/runs/{id}/video`` a recorded run's video, ``…/video/info`` whether it is kept.
 
 The same access as the websockets (``app.realtime.camera_ws``): a run's picture for those who
 may see the run while it runs on a station, a station's for staff only. The picture is the
@@ -20,6 +21,7 @@ from starlette.concurrency import run_in_threadpool
 from app.core.deps import CurrentUser, SessionDep, StaffUser
 from app.core.errors import NotFound
 from app.core.inputs import Id
+from app.core.openapi_errors import errors
 from app.courses.models import Team
 from app.realtime import camera_policy
 from app.runs import service as runs
@@ -103,7 +105,7 @@ async def read_run_video_info(
     return RecordingInfo(recorded=True, size_bytes=path.stat().st_size)
 
 
-@router.get("/api/v1/stations/{station_id}/video/frame", responses=JPEG)
+@router.get("/api/v1/stations/{station_id}/video/frame", responses={**JPEG, **errors(403)})
 async def read_station_picture(
     station_id: Id, _staff: StaffUser, services: ServicesDep
 ) -> Response:
