@@ -133,9 +133,9 @@ def test_a_camera_unplugged_mid_run_says_so_and_the_run_completes(
 def test_the_lab2_motor_panel_shows_the_runs_video_and_says_camera_lost(
     page: Page, camera_server: tuple[LiveServer, Lab, CameraAgent]
 ) -> None:
-    """Lab 2's "Run on the motor": the panel shows the run's pictures beside its plot, stamped
-    with the run's time and the picture's pointer at the plotted angle of that time; unplugged,
-    the panel says "Camera lost" and the run still completes with all its samples."""
+    """Lab 2's "Run on the motor": the panel shows the run's pictures beside its plot, live;
+    unplugged, it says "Camera lost" and the run still completes with all its samples; the
+    pictures taken before stay for the cursor, the pointer at the plotted angle of their time."""
     server, lab, agent = camera_server
     _log_in(page, server, "alice")
     page.goto(f"{server.base_url}/labs/2")
