@@ -111,13 +111,14 @@ services:
     build: .
     environment: *nxtlab-env
     # Demo only: seeds the demo course if missing, issues fresh tokens for its 15 stations, runs
-    # their agents. They connect through nginx, so each may land on any server.
+    # their agents, each filming its simulated motor with a virtual camera. They connect through
+    # nginx, so each may land on any server.
     command:
       - sh
       - -c
       - >-
         nxtlab seed --stations-file /tmp/stations.json &&
-        exec nxtlab agent --server ws://nginx:80 --stations-file /tmp/stations.json
+        exec nxtlab agent --server ws://nginx:80 --stations-file /tmp/stations.json --camera virtual
     depends_on:
       migrate:
         condition: service_completed_successfully
