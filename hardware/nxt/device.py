@@ -104,6 +104,8 @@ class NxtDevice:
         self._info = DeviceInfo("nxt", False, name or url, capabilities=CAPABILITIES)
         self._transport: Transport | None = None
         self._brick: Brick | None = None
+        self._session: RunnerSession | None = None
+        self._pc_started_s: float | None = None
         self._lock = asyncio.Lock()
         self._keeper: asyncio.Task[None] | None = None
         self.keepalives = 0
@@ -251,6 +253,7 @@ class NxtDevice:
             )
         except rp.ProtocolError as err:
             return RunResult.failed(f"the runner cannot execute this spec: {err}")
+        self._session = session
         try:
             try:
                 result = session.execute()
@@ -269,6 +272,16 @@ class NxtDevice:
         except NxtError as err:
             self._disconnect()
             raise NxtDeviceError(f"link to the brick at {self.url} failed: {err}") from err
+        finally:
+            self._session = None
+
+    @property
+    def run_started_s(self) -> float | None:
+        """When the current run's t = 0 was (monotonic [s]): the runner's start on the brick, or
+        the PC loop's; None while the run is being set up, or between runs. The camera's run
+        clock: its pictures are the run's from the brick's t = 0, in step with the samples."""
+        session = self._session
+        return session.started_s if session is not None else self._pc_started_s
 
     def _resume(self, session: RunnerSession, lost: NxtError) -> RunResult:
         """Re-open the link lost mid-run and let the session collect the run's log.
@@ -294,6 +307,7 @@ class NxtDevice:
         self, spec: RunSpec, emit: BatchCallback, cancel: threading.Event
     ) -> RunResult:
         session = PcLoopSession(self._live_brick(), spec, port=self.port, emit=emit, cancel=cancel)
+        self._pc_started_s = time.monotonic()  # the loop's t = 0 is the PC's: about now
         try:
             result = session.execute()
         except LinkTooSlowError as err:
@@ -302,6 +316,8 @@ class NxtDevice:
             self._stop_motor(session.brick, False)
             self._disconnect()
             raise NxtDeviceError(f"link to the brick at {self.url} failed: {err}") from err
+        finally:
+            self._pc_started_s = None
         self._refresh_battery(session.brick)
         return result
 

@@ -83,6 +83,9 @@ class RunnerSession:
         """True once the runner reported the end of the run (it then idles in DONE)."""
         self.started = False
         """True once the runner confirmed the start: from then on its log file exists."""
+        self.started_s: float | None = None
+        """When the runner's t = 0 was on ``clock`` (the midpoint of the GO message's write),
+        once it confirmed the start: what a camera beside the brick stamps its pictures from."""
         self._next_index = 0
 
     def execute(self) -> RunResult:
@@ -95,12 +98,14 @@ class RunnerSession:
             raise RunnerSessionError(f"the runner announced {ready}, expected version 1, idle")
         for parameter_set in self.sets:
             self._upload(parameter_set)
+        before = self.clock()
         self.brick.message_write(rp.PARAM_INBOX, rp.go_message(len(self.sets)))
+        go_s = (before + self.clock()) / 2
         started = self._status_until(lambda s: s.state != State.IDLE or s.reason != 0)
         if started.state != State.RUNNING:
             self.clean = started.state == State.DONE
             return RunResult.failed(f"the runner refused the run: {_REASONS[started.reason]}")
-        self.started = True
+        self.started, self.started_s = True, go_s
         return self._finish(self._follow())
 
     def resume(self, brick: Brick, lost: str) -> RunResult:

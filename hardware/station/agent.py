@@ -156,10 +156,15 @@ class StationAgent:
                 await close()
 
     def _run_clock(self) -> tuple[int | None, float | None]:
-        """The run executing now and its start on the monotonic clock, for the video."""
+        """The run executing now and its start on the monotonic clock, for the video. A device
+        that knows its own t = 0 (a brick's runner, ``run_started_s``) gives it: until then
+        (uploading the run) the pictures are the station's, not yet the run's."""
         active = self._run
         if active is None or active.started_s is None:
             return None, None
+        if hasattr(self.device, "run_started_s"):
+            start = getattr(self.device, "run_started_s", None)
+            return (active.run_id, float(start)) if start is not None else (None, None)
         return active.run_id, active.started_s
 
     def _scene(self) -> Callable[[], tuple[float, str]] | None:
