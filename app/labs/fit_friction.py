@@ -15,6 +15,13 @@ Why the ripple: without it, on the paper's pulse run, a free ζ trades against �
 profile of the cost over ζ is flat); with it the same run determines ζ within 0.13 of the
 stations' 1 and the residual falls to the encoder's quantization. ζ can still be fixed (≥ 1).
 
+Weights: a 1° encoder at rest repeats one reading, and its quantization error, for the whole
+rest (2.5 s on the paper's run); fitted sample by sample, those few errors outweigh the
+transients, and ζ and ωn bend to them (ζ 1.11 and ωn +10 % on the nominal station and S05,
+where the station's own motor leaves a residual of 0.34°). Each stretch of L equal readings is
+therefore weighted 1/√L (:func:`reading_weights`): it counts as one observation, as does each
+sample in motion. The residuals returned are unweighted.
+
 The covariance is the block one of :mod:`app.labs.fit_uncertainty` over (k, ζ, ωn, c, s) with
 the offset and ripple amplitudes as nuisance parameters, differentiated in ζ itself (the
 response is smooth in ζ at 1, where it is flat in β = 2·acosh ζ), so ωn's σ includes its trade
@@ -68,9 +75,10 @@ class FrictionFit:
 @dataclass(frozen=True)
 class _Problem:
     run: LabRun
-    y: FloatArray  # corrected angle
+    y: FloatArray  # corrected angle, weighted
     zeta: float | None  # fixed ζ, None: searched
     forces: FloatArray  # the ripple's sine and cosine at the measured angle
+    weights: FloatArray  # each sample's (reading_weights); columns and y carry them
     cache: dict[bytes, FloatArray] = field(default_factory=dict)  # recent columns, by x
     jacobians: dict[bytes, FloatArray] = field(default_factory=dict)  # unprojected, by x
 
@@ -98,6 +106,7 @@ class _Problem:
         columns[:, 0] = shape
         columns[:, 1] = 1.0
         columns[:, 2:] = ripple_regressors(shape, self.forces, run.ts_s, poles(beta, wn)[1])
+        columns *= self.weights[:, None]
         _remember(self.cache, key, columns)
         return columns
 
@@ -145,6 +154,14 @@ class _Problem:
         return np.asarray(jac - columns @ coef, dtype=np.float64)
 
 
+def reading_weights(y_deg: FloatArray) -> FloatArray:
+    """Each sample's weight: 1/√L in a stretch of L equal encoder readings, so that a stretch
+    counts as one observation (its squared weights sum to 1) and a moving sample as one."""
+    change = np.flatnonzero(np.diff(y_deg) != 0.0) + 1
+    lengths = np.diff(np.concatenate([[0], change, [len(y_deg)]]))
+    return np.asarray(np.repeat(lengths.astype(np.float64) ** -0.5, lengths), dtype=np.float64)
+
+
 def _remember(cache: dict[bytes, FloatArray], key: bytes, value: FloatArray) -> None:
     if len(cache) >= CACHED:
         del cache[next(iter(cache))]
@@ -159,7 +176,8 @@ def fit_friction(
     ``LabInputError`` (field ``zeta`` for ζ < 1, ``y_deg`` when the fit fails)."""
     if zeta is not None and zeta < 1.0:
         raise LabInputError("zeta", "the friction model has two real lags: ζ must be ≥ 1")
-    problem = _Problem(run, y, zeta, ripple_forces(y))
+    weights = reading_weights(run.y_deg)
+    problem = _Problem(run, y * weights, zeta, ripple_forces(y), weights)
     height = float(np.max(np.abs(run.u)))
     lower = [1e-2, 0.0, 0.0]
     upper = [20.0 / run.ts_s, 0.5 * height, 0.45 * height]
@@ -195,11 +213,12 @@ def _result(problem: _Problem, x: FloatArray) -> FrictionFit:
     if k <= 0.0:
         raise LabInputError("y_deg", "the angle does not follow the input (gain ≤ 0)")
     zeta, wn, c, s = problem.split(x)
-    fitted = columns @ coef
-    residuals = fitted - problem.y
+    weighted = columns @ coef - problem.y
+    fitted = columns @ coef / problem.weights
+    residuals = weighted / problem.weights
     jac = np.column_stack([columns, problem.unprojected(x)])
     block = block_samples(problem.run.ts_s, len(residuals))
-    cov = _physical(block_covariance(jac, residuals, block), problem)
+    cov = _physical(block_covariance(jac, weighted, block), problem)
     return FrictionFit(
         k=k,
         zeta=zeta,

@@ -13,8 +13,9 @@ a transient and a period of the gears' friction ripple. The intervals are ±1.96
 The friction model's residuals do not show all of its error: battery sag (the terminal voltage
 drops with the current, so the drive is a little short during each start) is not modelled and
 moves the fit by amounts the residuals barely change. On the 15 demo stations (0.75 Ω packs,
-the paper's 20-unit pulses) removing the sag moves ωn by 5.2 % RMS (up to 11 %), k by 3.1 %
-RMS (up to 6 %) and ζ by 0.04 RMS (up to 0.1); :data:`MODEL_ERROR` adds these RMS shifts in
+the paper's 20-unit pulses) removing the sag moves ωn by 3.3 % RMS (up to 9 %), k by 1.6 %
+RMS (up to 3 %) and ζ by 0.02 RMS (up to 0.05) (part of it is the encoder: the sag also moves
+where the shaft comes to rest within a count); :data:`MODEL_ERROR` adds these RMS shifts in
 quadrature to the friction fit's σ (:func:`with_model_error`).
 """
 
@@ -27,8 +28,8 @@ from app.labs.validate import FloatArray
 
 BLOCK_S = 1.0
 Z_95 = 1.96
-MODEL_ERROR = {"k": 0.031, "wn_rad_s": 0.052}  # relative 1-σ of the unmodelled battery sag
-MODEL_ERROR_ZETA = 0.04  # absolute 1-σ of ζ, same origin
+MODEL_ERROR = {"k": 0.016, "wn_rad_s": 0.033}  # relative 1-σ of the unmodelled battery sag
+MODEL_ERROR_ZETA = 0.02  # absolute 1-σ of ζ, same origin
 
 
 def block_covariance(jac: FloatArray, residuals: FloatArray, block: int) -> FloatArray:

@@ -33,36 +33,41 @@ def _station_fit(seed: int, *, friction: bool = True) -> FitResult:
     return fit_model(u=u, y_deg=y, ts_ms=PAPER_RUN.ts_ms, friction=friction)
 
 
-SAG_BIASED = 5  # S05: the unmodelled battery sag takes ζ to 1.11 and ωn 10 % high
+def _true_model_rms(seed: int) -> float:
+    """The residual RMS [deg] the station's own motor leaves on its readings (the true angle
+    against the +0.5°-corrected encoder): what quantization alone costs, 0.22–0.40° on the
+    demo stations, since each rest stretch repeats one reading's error for 2.5 s."""
+    _, _, y, u = simulate(PAPER_RUN, NxtPlant.from_seed(seed)).columns
+    plant, angles = NxtPlant.from_seed(seed), []
+    for value in u:
+        angles.append(plant.true_angle_deg)
+        plant.advance(int(value), PAPER_RUN.ts_ms)
+    corrected = y - y[0]
+    corrected[1:] += 0.5
+    return float(np.sqrt(np.mean((corrected - (np.array(angles) - angles[0])) ** 2)))
 
 
-@pytest.mark.parametrize(
-    "seed",
-    [
-        pytest.param(
-            seed,
-            marks=pytest.mark.xfail(
-                strict=True,
-                reason="battery sag (not in the model) biases S05's ζ to 1.11 and ωn by "
-                "+10 %; without the sag the same fit gives 1.04 and +2 %, and the 95 % "
-                "intervals of ζ and ωn cover the truth either way",
-            ),
-        )
-        if seed == SAG_BIASED
-        else seed
-        for seed in SEEDS
-    ],
-)
+@pytest.mark.parametrize("seed", SEEDS)
 def test_the_friction_fit_recovers_each_stations_linear_core(seed: int) -> None:
     """ζ, fitted (not held), within 0.1 of the core's 1 and ωn within 10 %; the residual is
-    near the encoder's quantization, where the linear fit leaves 0.4–0.7°."""
+    the quantization's (within 0.05° of what the station's own motor leaves, where the linear
+    fit leaves 0.4–0.7°): the fit does not bend its transients to the rest readings' errors."""
     truth = spread_params(seed)
     fit = _station_fit(seed)
     assert fit.friction and fit.sigma.zeta is not None
     assert abs(fit.model.zeta - 1.0) <= 0.1
     assert_allclose(fit.model.wn_rad_s, truth.wn_rad_s, rtol=0.10)
     assert 0.5 * truth.friction.coulomb < fit.model.deadzone < 1.5 * truth.friction.coulomb
-    assert fit.residual_rms_deg < 0.3
+    assert fit.residual_rms_deg < _true_model_rms(seed) + 0.05
+
+
+def test_the_friction_fit_recovers_the_nominal_stations_linear_core() -> None:
+    """The nominal station (no spread), where fitting every reading alike gave ζ 1.11 and ωn
+    +10 %: ζ within 0.1 of 1, ωn within 10 % of 40 rad/s."""
+    _, _, y, u = simulate(PAPER_RUN, NxtPlant()).columns
+    fit = fit_model(u=u, y_deg=y, ts_ms=PAPER_RUN.ts_ms, friction=True)
+    assert abs(fit.model.zeta - 1.0) <= 0.1
+    assert_allclose(fit.model.wn_rad_s, PlantParams().wn_rad_s, rtol=0.10)
 
 
 def test_the_friction_fit_finds_a_zeta_other_than_one() -> None:
@@ -81,8 +86,8 @@ def test_the_friction_fit_finds_a_zeta_other_than_one() -> None:
 
 def test_the_95_percent_intervals_cover_the_truth_on_every_station() -> None:
     """ωn ± 1.96 σ and ζ ± 1.96 σ (residual-based, with the battery sag's model error) contain
-    the station's ωn and ζ = 1 on all 15 stations; ωn's is no wider than ±40 % anywhere (S05's,
-    where ζ and ωn trade off most, is the widest)."""
+    the station's ωn and ζ = 1 on all 15 stations; ωn's is no wider than ±40 % anywhere (±17 % at
+    most, on S12)."""
     missed = []
     for seed in SEEDS:
         fit = _station_fit(seed)
