@@ -161,13 +161,21 @@ def _open(part: Path, frame: bytes) -> tuple[Any, Any]:
 
 
 def _mux(container: Any, stream: Any, rec: _Recording, frame: bytes) -> None:
-    import av
-
     run_t = HEADER.unpack_from(frame)[9]
     at = round(run_t * TICKS_PER_S) if run_t == run_t else rec.last_pts + TICKS_PER_S // 10
     pts = max(rec.last_pts + 1, at)
+    if rec.last_pts < 0 < pts:
+        # The AVI muxer fills gaps with empty chunks only after its first chunk: a first
+        # picture taken after t = 0 (the probe, up to PROBE_S late) would be played at 0 s.
+        _mux_packet(container, stream, b"", 0)
     rec.last_pts = pts
-    packet = av.Packet(frame[HEADER_SIZE:])
+    _mux_packet(container, stream, frame[HEADER_SIZE:], pts)
+
+
+def _mux_packet(container: Any, stream: Any, data: bytes, pts: int) -> None:
+    import av
+
+    packet = av.Packet(data)
     packet.stream = stream
     packet.pts = packet.dts = pts
     packet.time_base = TIME_BASE

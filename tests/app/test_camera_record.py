@@ -7,6 +7,7 @@ import io
 import os
 import time
 from collections.abc import Iterator
+from pathlib import Path
 
 import av
 import httpx
@@ -14,10 +15,12 @@ import numpy as np
 import pytest
 
 from app.core.db import make_engine, make_sessionmaker
+from app.realtime.camera_record import _mux, _open, _Recording
 from app.services import services_of
-from hardware.station.camera import pointer_angle
+from hardware.station.camera import VirtualCamera, pointer_angle
+from hardware.station.camera_frames import encode_video_frame
 from tests.support.api import bearer, wait_for_run
-from tests.support.camera import CameraAgent
+from tests.support.camera import SMALL, CameraAgent
 from tests.support.factories import PULSE_RUN, Lab, make_lab
 from tests.support.live import LiveServer, serve, settings_for, wait_online
 
@@ -129,3 +132,37 @@ def test_a_recorded_run_downloads_as_an_avi_in_step_with_its_samples(
     os.utime(path, (old, old))
     assert httpx.get(f"{base}/api/v1/runs/{run_id}/video", headers=alice).status_code == 404
     assert not path.exists()
+
+
+def test_a_first_picture_taken_after_the_start_plays_at_its_run_time(tmp_path: Path) -> None:
+    """The AVI muxer pads gaps only after its first chunk: the run's first picture (the probe,
+    taken up to PROBE_S after the start) must still play at its run time, not at 0 s."""
+    camera = VirtualCamera(SMALL, lambda: (0.0, ""))
+    rec = _Recording(7, 1, 3, tmp_path / "run-7.avi")
+    frames = [
+        encode_video_frame(
+            picture=camera.render(angle, ""),
+            width=320,
+            height=240,
+            seq=i,
+            captured_s=at,
+            run_id=7,
+            run_t_s=at,
+        )
+        for i, (at, angle) in enumerate([(0.18, 20.0), (0.2, 25.0), (0.3, 40.0)])
+    ]
+    container, stream = _open(rec.path, frames[0])
+    for frame in frames:
+        _mux(container, stream, rec, frame)
+    container.close()
+    with av.open(str(rec.path), "r") as video:
+        played = [
+            (float(p.pts * p.time_base), pointer_angle(bytes(p), camera.geometry))
+            for p in video.demux(video.streams.video[0])
+            if p.size and p.pts is not None and p.time_base is not None
+        ]
+    assert [at for at, _ in played] == [0.18, 0.2, 0.3]
+    assert all(
+        shown is not None and abs(shown - want) < 3.0
+        for (_, shown), want in zip(played, [20.0, 25.0, 40.0], strict=True)
+    )
