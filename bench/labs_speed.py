@@ -29,11 +29,18 @@ from __future__ import annotations
 
 import argparse
 import functools
+import os
 import statistics
 import sys
 import time
 from collections.abc import Callable
 from pathlib import Path
+
+# As `nxtlab serve` does (app/cli.py): one BLAS thread, set before numpy loads. OpenBLAS's own
+# threads make these small problems several times slower on a busy machine.
+os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
+os.environ.setdefault("OMP_NUM_THREADS", "1")
+os.environ.setdefault("MKL_NUM_THREADS", "1")
 
 import control
 import numpy as np
