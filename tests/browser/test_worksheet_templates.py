@@ -17,6 +17,8 @@ from tests.support.live import LiveServer
 
 pytestmark = pytest.mark.browser
 PROMPT = "Is the angle gained proportional to the pulse's amplitude?"
+PAPER_ANGLE = 410
+"""The paper form's expected angle at t = 2.5 s (the paper's 417° is the pulse's total gain)."""
 
 
 def _field(question: Locator, name: str) -> Locator:
@@ -51,7 +53,7 @@ def test_an_instructor_edits_lab_1s_form_and_a_student_sees_it(
     _open_editor(page)
     expect(page.locator("#editor-title")).to_contain_text("Lab 1")
     angle = page.locator('fieldset[data-key="pulse_angle"]')
-    expect(_field(angle, "expected")).to_have_value("417")
+    expect(_field(angle, "expected")).to_have_value(str(PAPER_ANGLE))
     _field(angle, "expected").fill("420")
     _field(angle, "tolerance").fill("-0.1")
     observation = page.locator('[data-section="observation"]')
@@ -65,7 +67,7 @@ def test_an_instructor_edits_lab_1s_form_and_a_student_sees_it(
     expect(_field(angle, "tolerance")).to_have_attribute("aria-invalid", "true")
     expect(_error_of(page, added, "prompt")).to_contain_text("at least 1 character")
     unsaved = {q["key"]: q for s in _lab1_template(live_server)["sections"] for q in s["questions"]}
-    assert unsaved["pulse_angle"]["expected"] == 417 and "choice_1" not in unsaved
+    assert unsaved["pulse_angle"]["expected"] == PAPER_ANGLE and "choice_1" not in unsaved
 
     _field(angle, "tolerance").fill("0.1")
     _field(added, "prompt").fill(PROMPT)
@@ -102,7 +104,7 @@ def test_an_instructor_edits_lab_1s_form_and_a_student_sees_it(
     page.locator("#tpl-reset").click()
     expect(page.locator("#save-status")).to_contain_text("restored")
     expect(added).to_have_count(0)
-    expect(_field(angle, "expected")).to_have_value("417")
+    expect(_field(angle, "expected")).to_have_value(str(PAPER_ANGLE))
     student.reload()  # the worksheet already opened keeps its version
     expect(student.get_by_text(PROMPT)).to_be_visible()
     student.close()
