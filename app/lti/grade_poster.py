@@ -23,6 +23,7 @@ class GradePoster:
         self.sessions = sessions
         self.tick_s = tick_s
         self._task: asyncio.Task[None] | None = None
+        self._posting: asyncio.Future[int] | None = None
 
     def start(self) -> None:
         """Begin ticking (on the event loop); a ``tick_s`` of 0 never does."""
@@ -30,17 +31,25 @@ class GradePoster:
             self._task = asyncio.create_task(self._run(), name="lti-grade-poster")
 
     async def stop(self) -> None:
-        """Stop ticking; a post in flight finishes in its thread."""
+        """Stop ticking; a post in flight finishes in its thread first, so that its database
+        connection is back in the pool before the caller disposes of the engine."""
         task, self._task = self._task, None
         if task is not None:
             task.cancel()
             with contextlib.suppress(asyncio.CancelledError):
                 await task
+        posting, self._posting = self._posting, None
+        if posting is not None:
+            with contextlib.suppress(Exception):  # logged by _run
+                await posting
 
     async def _run(self) -> None:
         while True:
+            self._posting = asyncio.ensure_future(run_in_threadpool(grades.post_due, self.sessions))
             try:
-                await run_in_threadpool(grades.post_due, self.sessions)
+                await asyncio.shield(self._posting)
+            except asyncio.CancelledError:
+                raise
             except Exception:
                 log.exception("posting LTI grades failed; trying again in %s s", self.tick_s)
             await asyncio.sleep(self.tick_s)
